@@ -1,0 +1,40 @@
+"""The seven bundled ECE276B maps and their start/goal scenarios."""
+from __future__ import annotations
+
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+SCENARIOS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "single_cube": ((2.3, 2.3, 1.3), (7.0, 7.0, 5.5)),
+    "maze": ((0.0, 0.0, 1.0), (12.0, 12.0, 5.0)),
+    "flappy_bird": ((0.5, 2.5, 5.5), (19.0, 2.5, 5.5)),
+    "monza": ((0.5, 1.0, 4.9), (3.8, 1.0, 0.1)),
+    "window": ((0.2, -4.9, 0.2), (6.0, 18.0, 3.0)),
+    "tower": ((2.5, 4.0, 0.5), (4.0, 2.5, 19.5)),
+    "room": ((1.0, 5.0, 1.5), (9.0, 7.0, 1.5)),
+}
+
+
+def names() -> list[str]:
+    """The bundled map names."""
+    return list(SCENARIOS)
+
+
+def scenario(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Bundled (start, goal), each an (3,) array in metres."""
+    from maps.format import MapError
+
+    if name not in SCENARIOS:
+        raise MapError(f"{name}: no bundled scenario (bundled maps: {', '.join(SCENARIOS)})")
+    start, goal = SCENARIOS[name]
+    return np.array(start, dtype=float), np.array(goal, dtype=float)
+
+
+@lru_cache(maxsize=None)
+def load_bundled(name: str):
+    from maps.format import parse_map
+
+    text = resources.files("maps").joinpath("data", f"{name}.txt").read_text(encoding="utf-8")
+    return parse_map(text, source=f"{name}.txt", name=name)

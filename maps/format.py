@@ -1,0 +1,169 @@
+"""Parsing and validating the ECE276B map format.
+
+One record a line, ``#`` starts a comment, blank lines allowed::
+
+    boundary xmin ymin zmin xmax ymax zmax [r g b]
+    block    xmin ymin zmin xmax ymax zmax [r g b]
+
+Coordinates are metres; colours are 0-255 (optional, default grey).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_COLOR = (120.0, 120.0, 120.0)
+MAX_MAP_BYTES = 64 * 1024 * 1024  # refuse absurd files before reading them whole
+_KEYWORDS = ("boundary", "block")
+
+
+class MapError(ValueError):
+    """A map file or map data that cannot be used; the message names file, line and reason."""
+
+
+@dataclass(frozen=True, eq=False)
+class Map:
+    """An axis-aligned workspace with closed axis-aligned box obstacles.
+
+    ``boundary``: (6,) ``xmin ymin zmin xmax ymax zmax`` in metres.
+    ``blocks``: (N, 6) in the same column order.
+    ``colors``: (N, 3) block colours, 0-255.
+    """
+
+    boundary: np.ndarray
+    blocks: np.ndarray
+    colors: np.ndarray = field(default=None)  # type: ignore[assignment]
+    name: str = "map"
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        boundary = np.array(self.boundary, dtype=float).reshape(-1)
+        blocks = np.array(self.blocks, dtype=float).reshape(-1, 6) if np.size(self.blocks) else np.zeros((0, 6))
+        if boundary.shape != (6,):
+            raise MapError(f"{self.source}: boundary needs 6 numbers, got {boundary.size}")
+        if not np.all(np.isfinite(boundary)) or not np.all(np.isfinite(blocks)):
+            raise MapError(f"{self.source}: coordinates must be finite numbers")
+        if np.any(boundary[:3] > boundary[3:]):
+            raise MapError(f"{self.source}: boundary has min > max")
+        if blocks.size and np.any(blocks[:, :3] > blocks[:, 3:]):
+            bad = int(np.argmax(np.any(blocks[:, :3] > blocks[:, 3:], axis=1)))
+            raise MapError(f"{self.source}: block {bad} has min > max")
+        if self.colors is None:
+            colors = np.tile(DEFAULT_COLOR, (len(blocks), 1))
+        else:
+            colors = np.array(self.colors, dtype=float).reshape(-1, 3)
+            if len(colors) != len(blocks):
+                raise MapError(f"{self.source}: {len(colors)} colours for {len(blocks)} blocks")
+        for name, arr in (("boundary", boundary), ("blocks", blocks), ("colors", colors)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Boundary minimum corner (3,), metres."""
+        return self.boundary[:3]
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Boundary maximum corner (3,), metres."""
+        return self.boundary[3:]
+
+    def __repr__(self) -> str:
+        return f"Map({self.name!r}, boundary={self.boundary.tolist()}, blocks={len(self.blocks)})"
+
+
+def _parse_numbers(tokens: list[str], where: str) -> list[float]:
+    values = []
+    for tok in tokens:
+        try:
+            v = float(tok)
+        except ValueError:
+            raise MapError(f"{where}: {tok!r} is not a number") from None
+        if not math.isfinite(v):
+            raise MapError(f"{where}: {tok!r} is not a finite number")
+        values.append(v)
+    return values
+
+
+def parse_map(text: str, source: str = "<string>", name: str | None = None) -> Map:
+    """Parse map text; raises MapError naming ``source``, the line number and the reason."""
+    if "\x00" in text:
+        raise MapError(f"{source}: binary data (NUL byte), not a map file")
+    boundary = None
+    boundary_line = 0
+    blocks: list[list[float]] = []
+    colors: list[list[float]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        where = f"{source}:{lineno}"
+        keyword, *rest = line.split()
+        if keyword not in _KEYWORDS:
+            raise MapError(f"{where}: unknown keyword {keyword!r} (expected 'boundary' or 'block')")
+        if len(rest) not in (6, 9):
+            raise MapError(f"{where}: {keyword} needs 6 coordinates and an optional r g b colour, got {len(rest)} values")
+        values = _parse_numbers(rest, where)
+        lo, hi = values[0:3], values[3:6]
+        for axis, a, b in zip("xyz", lo, hi):
+            if a > b:
+                raise MapError(f"{where}: {keyword} has {axis}min {a:g} > {axis}max {b:g}")
+        color = values[6:9] if len(values) == 9 else list(DEFAULT_COLOR)
+        if keyword == "boundary":
+            if boundary is not None:
+                raise MapError(f"{where}: second boundary (the first is on line {boundary_line})")
+            boundary, boundary_line = values[:6], lineno
+        else:
+            blocks.append(values[:6])
+            colors.append(color)
+    if boundary is None:
+        what = "empty file" if not text.strip() else "no boundary line"
+        raise MapError(f"{source}: {what}: a map needs exactly one 'boundary' record")
+    return Map(
+        boundary=np.array(boundary),
+        blocks=np.array(blocks, dtype=float).reshape(-1, 6),
+        colors=np.array(colors, dtype=float).reshape(-1, 3),
+        name=name or Path(source).stem,
+        source=source,
+    )
+
+
+def read_map_file(path: str | os.PathLike, name: str | None = None) -> Map:
+    """Read and parse a map file; every failure is a MapError naming the file."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if not path.is_file():
+            raise MapError(f"{path}: not a regular file")
+        if size > MAX_MAP_BYTES:
+            raise MapError(f"{path}: {size} bytes is too large for a map file (limit {MAX_MAP_BYTES})")
+        data = path.read_bytes()
+    except MapError:
+        raise
+    except FileNotFoundError:
+        raise MapError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise MapError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        lineno = data[: exc.start].count(b"\n") + 1
+        raise MapError(f"{path}:{lineno}: undecodable bytes (not UTF-8 text)") from None
+    return parse_map(text, source=str(path), name=name)
+
+
+def load_map(name_or_path: str | os.PathLike) -> Map:
+    """A bundled map by name (see ``maps.names()``) or a map file by path."""
+    from maps import bundled
+
+    key = str(name_or_path)
+    if key in bundled.SCENARIOS:
+        return bundled.load_bundled(key)
+    path = Path(key)
+    if path.exists() or os.sep in key or key.endswith(".txt"):
+        return read_map_file(path)
+    raise MapError(f"{key}: neither a bundled map ({', '.join(bundled.names())}) nor an existing file")

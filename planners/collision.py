@@ -1,0 +1,166 @@
+"""Exact segment/box collision checks (slab method) for a point robot.
+
+Boxes and the boundary are closed sets: touching a face, an edge or a corner is a collision,
+and a point on the boundary is inside the workspace. The only deviation from exact real
+arithmetic is a rounding guard: every box is grown by ``ROUNDING_GUARD_M`` (1e-9 m) on each
+side, so floating-point round-off can only ever call a segment that passes within 1e-9 m of a
+box blocked, never a touching or crossing segment free.
+
+The kernel is compiled with numba; one loop over segments and boxes needs no temporaries, so
+memory stays O(M) however many segments and boxes are checked.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+ROUNDING_GUARD_M = 1e-9
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_hits_box(ax, ay, az, bx, by, bz, box) -> bool:
+    """True when the closed segment a-b touches the closed box ``box`` (xmin..zmax)."""
+    tmin = 0.0
+    tmax = 1.0
+    a = (ax, ay, az)
+    d = (bx - ax, by - ay, bz - az)
+    for axis in range(3):
+        lo = box[axis] - ROUNDING_GUARD_M
+        hi = box[axis + 3] + ROUNDING_GUARD_M
+        if d[axis] == 0.0:
+            # Parallel to this slab: the segment is inside it everywhere or nowhere.
+            if a[axis] < lo or a[axis] > hi:
+                return False
+        else:
+            t0 = (lo - a[axis]) / d[axis]
+            t1 = (hi - a[axis]) / d[axis]
+            if t0 > t1:
+                t0, t1 = t1, t0
+            if t0 > tmin:
+                tmin = t0
+            if t1 < tmax:
+                tmax = t1
+            if tmin > tmax:
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_free_kernel(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
+    """Both ends inside the closed boundary and no closed box touched."""
+    if not (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4]
+            and boundary[2] <= az <= boundary[5]):
+        return False
+    if not (boundary[0] <= bx <= boundary[3] and boundary[1] <= by <= boundary[4]
+            and boundary[2] <= bz <= boundary[5]):
+        return False
+    for i in range(boxes.shape[0]):
+        if segment_hits_box(ax, ay, az, bx, by, bz, boxes[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _segments_free_loop(boundary, boxes, p0, p1, out):
+    for m in range(p0.shape[0]):
+        out[m] = segment_free_kernel(boundary, boxes, p0[m, 0], p0[m, 1], p0[m, 2],
+                                     p1[m, 0], p1[m, 1], p1[m, 2])
+
+
+def _as_points(p, name: str) -> np.ndarray:
+    arr = np.ascontiguousarray(np.asarray(p, dtype=np.float64))
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (M, 3), got {np.shape(p)}")
+    return arr
+
+
+def _geometry(world) -> tuple[np.ndarray, np.ndarray]:
+    boundary = np.ascontiguousarray(world.boundary, dtype=np.float64)
+    boxes = np.ascontiguousarray(np.asarray(world.blocks, dtype=np.float64).reshape(-1, 6))
+    return boundary, boxes
+
+
+def segments_free_arrays(boundary: np.ndarray, boxes: np.ndarray, p0, p1) -> np.ndarray:
+    """``segments_free`` on raw arrays: boundary (6,), boxes (N, 6), p0/p1 (M, 3) -> (M,) bool."""
+    a, b = _as_points(p0, "p0"), _as_points(p1, "p1")
+    if a.shape != b.shape:
+        raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    if a.shape[0]:
+        _segments_free_loop(np.ascontiguousarray(boundary, dtype=np.float64),
+                            np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6), a, b, out)
+    return out
+
+
+def segments_free(world, p0, p1) -> np.ndarray:
+    """Exact test of M segments p0[i]-p1[i] (each (M, 3), metres) against a map.
+
+    ``world`` is a ``maps.Map`` (anything with ``boundary`` (6,) and ``blocks`` (N, 6)).
+    Returns (M,) bool: True where both ends are inside the boundary and no closed box is touched.
+    """
+    boundary, boxes = _geometry(world)
+    return segments_free_arrays(boundary, boxes, p0, p1)
+
+
+def segment_free(world, a, b) -> bool:
+    """Single-segment fast path of ``segments_free``."""
+    boundary, boxes = _geometry(world)
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    return bool(segment_free_kernel(boundary, boxes, a[0], a[1], a[2], b[0], b[1], b[2]))
+
+
+def points_free(world, points) -> np.ndarray:
+    """(M, 3) points -> (M,) bool: inside the closed boundary and in no closed box."""
+    pts = _as_points(points, "points")
+    return segments_free(world, pts, pts)
+
+
+def distance_to_boxes(points, boxes: np.ndarray) -> np.ndarray:
+    """Euclidean distance (metres) from each of (M, 3) points to the nearest of (N, 6) boxes.
+
+    0 inside or on a box; ``inf`` when there are no boxes.
+    """
+    pts = _as_points(points, "points")
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    out = np.full(len(pts), np.inf)
+    if not len(boxes):
+        return out
+    chunk = max(1, 2_000_000 // len(boxes))
+    for s in range(0, len(pts), chunk):
+        p = pts[s:s + chunk, None, :]
+        gap = np.maximum(np.maximum(boxes[None, :, :3] - p, p - boxes[None, :, 3:]), 0.0)
+        out[s:s + chunk] = np.sqrt((gap ** 2).sum(axis=2)).min(axis=1)
+    return out
+
+
+class BoxChecker:
+    """The collision check a planner is given: boxes inflated by ``clearance`` metres.
+
+    Counts every segment it checks in ``checks``. Tests may pass any object with the same
+    ``segments_free`` / ``segment_free`` / ``boundary`` / ``boxes`` members.
+    """
+
+    def __init__(self, world, clearance: float = 0.0):
+        if not np.isfinite(clearance) or clearance < 0:
+            raise ValueError(f"clearance must be a finite number >= 0 m, got {clearance}")
+        boundary, boxes = _geometry(world)
+        self.clearance = float(clearance)
+        self.boundary = boundary
+        self.boxes = np.ascontiguousarray(
+            np.hstack([boxes[:, :3] - clearance, boxes[:, 3:] + clearance]) if len(boxes) else boxes)
+        self.checks = 0
+
+    def segments_free(self, p0, p1) -> np.ndarray:
+        out = segments_free_arrays(self.boundary, self.boxes, p0, p1)
+        self.checks += len(out)
+        return out
+
+    def segment_free(self, a, b) -> bool:
+        self.checks += 1
+        return bool(segment_free_kernel(self.boundary, self.boxes, a[0], a[1], a[2], b[0], b[1], b[2]))
+
+    def point_free(self, p) -> bool:
+        return self.segment_free(p, p)

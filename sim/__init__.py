@@ -1,0 +1,1 @@
+"""PyBullet worlds, ruckig trajectories, rollouts and rendering."""

@@ -1,0 +1,180 @@
+"""A headless PyBullet world built from a map: one static body per box.
+
+``World.segments_free`` is the independent validator: it answers from PyBullet ray tests and
+point queries only and shares no code with ``planners.collision``. Each box body is padded by
+``PAD_M`` so that rays grazing a face still hit it; a segment passing within about
+``PAD_M + PROBE_RADIUS_M`` (< 1e-3 m) of a box may therefore be called blocked, but a segment
+that touches a box is never called free.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import logging
+import os
+import sys
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def _quiet_stdio():
+    """Silence what Bullet's C code prints (build time, ``argv[0]=``) on stdout and stderr."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        try:
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers go to /dev/null, not later to the tty
+        except (OSError, AttributeError):
+            pass
+        for fd, copy in ((1, saved[0]), (2, saved[1])):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+with _quiet_stdio():
+    import pybullet
+    from pybullet_utils import bullet_client
+
+log = logging.getLogger(__name__)
+
+PAD_M = 4e-4            # added to every half-extent of the PyBullet boxes
+PROBE_RADIUS_M = 2e-4   # radius of the sphere used for point queries
+RAY_CHUNK = 8192        # rayTestBatch silently drops results for batches of 16384
+# Bullet's oblique ray-vs-box tests near edges and corners err by about 1e-3 *Bullet units*
+# either way (measured). Building the Bullet world in decimetres shrinks that band tenfold,
+# so the padded boxes catch every touching segment while over-blocking stays below 1e-3 m.
+SCALE = 10.0            # Bullet units per metre
+
+
+class World:
+    """Headless (DIRECT) PyBullet world owning its client; use as a context manager."""
+
+    def __init__(self, world_map):
+        self.map = world_map
+        with _quiet_stdio():
+            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self.client_id = self._client._client
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- construction -------------------------------------------------------------------
+    def _build(self) -> None:
+        c = self._client
+        c.setGravity(0, 0, 0)
+        self.box_ids: list[int] = []
+        for box, rgb in zip(self.map.blocks, self.map.colors):
+            half = ((box[3:] - box[:3]) / 2.0 + PAD_M) * SCALE
+            center = (box[3:] + box[:3]) / 2.0 * SCALE
+            col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
+            vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=(half - PAD_M * SCALE).tolist(),
+                                      rgbaColor=[*(np.clip(rgb, 0, 255) / 255.0).tolist(), 1.0])
+            body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
+                                     baseVisualShapeIndex=vis, basePosition=center.tolist())
+            if body < 0:
+                raise RuntimeError(f"PyBullet refused box {box.tolist()}")
+            self.box_ids.append(body)
+        probe_shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS_M * SCALE)
+        lo = self.map.boundary[:3]
+        self._probe = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=probe_shape,
+                                        basePosition=((lo - 10.0) * SCALE).tolist())
+        # The probe must never collide with anything in a simulation step.
+        c.setCollisionFilterGroupMask(self._probe, -1, 0, 0)
+        c.performCollisionDetection()
+
+    def add_marker(self, position, radius: float = 0.05, rgba=(0.9, 0.1, 0.1, 1.0)) -> int:
+        """A visual-only sphere (no collision shape), e.g. the point robot."""
+        c = self._client
+        vis = c.createVisualShape(pybullet.GEOM_SPHERE, radius=radius * SCALE, rgbaColor=list(rgba))
+        return c.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
+                                 basePosition=(np.asarray(position, float) * SCALE).tolist())
+
+    def move_marker(self, body: int, position) -> None:
+        """Move a marker to ``position`` (metres)."""
+        self._client.resetBasePositionAndOrientation(
+            body, (np.asarray(position, float) * SCALE).tolist(), [0, 0, 0, 1])
+
+    @property
+    def client(self):
+        """The owned ``BulletClient`` (for rendering and tests)."""
+        return self._client
+
+    # -- queries ------------------------------------------------------------------------
+    def points_free(self, points) -> np.ndarray:
+        """(M, 3) -> (M,) bool from PyBullet point queries plus the boundary comparison."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        lo, hi = self.map.boundary[:3], self.map.boundary[3:]
+        free = np.all((pts >= lo) & (pts <= hi), axis=1)
+        c = self._client
+        reach = (PAD_M + 2 * PROBE_RADIUS_M) * SCALE
+        for i in np.flatnonzero(free):
+            p = pts[i] * SCALE
+            near = c.getOverlappingObjects((p - reach).tolist(), (p + reach).tolist()) or ()
+            candidates = {body for body, _link in near if body != self._probe}
+            if not candidates:
+                continue
+            c.resetBasePositionAndOrientation(self._probe, p.tolist(), [0, 0, 0, 1])
+            for body in candidates:
+                if c.getClosestPoints(self._probe, body, distance=0.0):
+                    free[i] = False
+                    break
+        return free
+
+    def segments_free(self, p0, p1) -> np.ndarray:
+        """(M, 3), (M, 3) -> (M,) bool: ray tests both ways plus endpoint queries."""
+        a = np.ascontiguousarray(np.asarray(p0, dtype=float).reshape(-1, 3))
+        b = np.ascontiguousarray(np.asarray(p1, dtype=float).reshape(-1, 3))
+        if a.shape != b.shape:
+            raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
+        free = self.points_free(a) & self.points_free(b)
+        moving = np.flatnonzero(free & np.any(a != b, axis=1))
+        if len(moving) and self.box_ids:
+            hit = self.rays_hit(a[moving], b[moving]) | self.rays_hit(b[moving], a[moving])
+            free[moving[hit]] = False
+        return free
+
+    def rays_hit(self, origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """(M,) bool: does the ray origin->target (metres) hit any box (chunks of <= RAY_CHUNK)."""
+        hit = np.zeros(len(origins), dtype=bool)
+        c = self._client
+        for s in range(0, len(origins), RAY_CHUNK):
+            fr = np.ascontiguousarray(origins[s:s + RAY_CHUNK] * SCALE)
+            to = np.ascontiguousarray(targets[s:s + RAY_CHUNK] * SCALE)
+            results = c.rayTestBatch(fr, to)
+            if len(results) != len(fr):
+                raise RuntimeError(f"rayTestBatch returned {len(results)} results for {len(fr)} rays")
+            hit[s:s + len(fr)] = [r[0] >= 0 and r[0] != self._probe for r in results]
+        return hit
+
+    # -- lifetime -----------------------------------------------------------------------
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            try:
+                client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
