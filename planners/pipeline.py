@@ -1,0 +1,43 @@
+"""What every planner does after its search: smoothing and the exact re-check."""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from planners.collision import segments_free
+from planners.problem import Deadline, Problem, Result, Status, path_length
+from planners.smoothing import SmoothingParams, smooth_path
+
+log = logging.getLogger(__name__)
+
+
+def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing: SmoothingParams) -> Result:
+    """Smooth a raw result's path and re-check it exactly before anyone sees it.
+
+    ``plan_time_s`` covers the search and the smoothing. A path that fails the exact closed-box
+    re-check on the original map is never returned: the result becomes ``no_path`` with
+    ``stats['rejected_path']`` set (that would be a planner bug, and is logged as an error).
+    """
+    stats = dict(raw.stats)
+    if not raw.ok:
+        stats.setdefault("raw_length", 0.0)
+        return Result(raw.status, plan_time_s=deadline.elapsed(), stats=stats)
+    stats["raw_length"] = path_length(raw.path)
+    before = checker.checks
+    path, smooth_stats = smooth_path(raw.path, checker, smoothing, deadline)
+    stats.update(smooth_stats)
+    stats["smoothing_checks"] = checker.checks - before
+    stats["collision_checks"] = stats.get("collision_checks", 0) + stats["smoothing_checks"]
+    elapsed = deadline.elapsed()
+    if elapsed > problem.time_limit_s:
+        return Result(Status.TIMEOUT, plan_time_s=elapsed, stats=stats)
+    path = np.asarray(path, dtype=float)
+    path[0], path[-1] = problem.start, problem.goal
+    ok_exact = bool(np.all(segments_free(problem.map, path[:-1], path[1:])))
+    ok_planner = bool(np.all(checker.segments_free(path[:-1], path[1:])))
+    if not (ok_exact and ok_planner):
+        log.error("planner produced a path that fails the exact re-check; rejected")
+        stats["rejected_path"] = True
+        return Result(Status.NO_PATH, plan_time_s=elapsed, stats=stats)
+    return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
