@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""Plan, verify, execute and render one problem headless. Exit 0 ok, 1 failed, 2 bad input."""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import signal
+import sys
+import time
+
+os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        sys.stderr.write(f"run_sim: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def parse_args(argv=None):
+    p = _Parser(description=__doc__)
+    p.add_argument("--map", required=True, help="bundled map name or path to a map file")
+    p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"))
+    p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
+    p.add_argument("--planner", default="astar", help="astar (default) or birrt")
+    p.add_argument("--weight", type=_number, default=1.0, help="A* heuristic weight w >= 1 (default 1)")
+    p.add_argument("--resolution", type=_number, default=0.1, help="A* lattice spacing in m (default 0.1)")
+    p.add_argument("--seed", type=int, default=0, help="Bi-RRT random seed (default 0)")
+    p.add_argument("--time-limit", type=_number, default=60.0, help="planning budget in s (default 60)")
+    p.add_argument("--clearance", type=_number, default=0.01, help="distance kept from boxes in m (default 0.01)")
+    p.add_argument("--v-max", type=_number, default=2.0, help="trajectory speed limit, m/s")
+    p.add_argument("--a-max", type=_number, default=2.0, help="trajectory acceleration limit, m/s^2")
+    p.add_argument("--j-max", type=_number, default=10.0, help="trajectory jerk limit, m/s^3")
+    p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
+    p.add_argument("--report", help="report JSON path (default OUT/report.json)")
+    p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    t0 = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n")
+        sys.stderr.flush()
+
+    try:
+        from sim.run import BadInput, RunOptions, run
+
+        opts = RunOptions(map=args.map, start=args.start, goal=args.goal, planner=args.planner,
+                          weight=args.weight, resolution=args.resolution, seed=args.seed,
+                          time_limit=args.time_limit, clearance=args.clearance, out=args.out,
+                          report=args.report, render=not args.no_render,
+                          v_max=args.v_max, a_max=args.a_max, j_max=args.j_max)
+        report, status = run(opts, progress)
+    except KeyboardInterrupt:
+        sys.stderr.write("run_sim: interrupted; no partial report was written\n")
+        return 130
+    except BadInput as exc:
+        sys.stderr.write(f"run_sim: error: {exc}\n")
+        return 2
+    print(summary(report, status))
+    return status
+
+
+def summary(report: dict, status: int) -> str:
+    lines = [f"{report['map']} / {report['planner']}: {report['status']}"
+             + (f", length {report['length']:.3f} m" if report["status"] == "solved" else "")
+             + f", planned in {report['plan_time_s']:.3f} s"]
+    st = report["stats"]
+    lines.append(f"  search: {st.get('expansions', 0)} expansions, {st.get('nodes', 0)} nodes, "
+                 f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
+    v = report["verification"]
+    if v["segments"]:
+        lines.append(f"  verification: {v['segments']} segments, {v['ray_hits']} ray hits, "
+                     f"exact re-check {'ok' if v['exact_ok'] else 'FAILED'}")
+    e = report.get("execution")
+    if e:
+        lines.append(f"  execution: {e['duration_s']:.2f} s, {e['samples']} samples, {e['collisions']} collisions, "
+                     f"min clearance {e['min_clearance']:.4f} m, max deviation {e['max_deviation']:.2e} m")
+    if report["frames"]:
+        out = os.path.dirname(report["report_path"]) or "."
+        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), rollout.gif, plot.png in {out}/")
+    lines.append(f"  report: {report['report_path']}")
+    lines.append("  verdict: " + ("OK: path found, verified and executed without collision" if status == 0
+                                  else "FAILED (see status, verification and execution above)"))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,220 @@
+"""Offscreen rendering of a map, a path and the robot: OSMesa first, PyBullet's TinyRenderer as fallback.
+
+The OSMesa renderer uses PyOpenGL's fixed-function pipeline in a software context
+(``PYOPENGL_PLATFORM=osmesa``, Debian's ``libosmesa6``); no window, display or GPU is needed.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+WIDTH, HEIGHT = 640, 480
+PATH_RGB = (0.1, 0.35, 0.95)
+TRAIL_RGB = (0.95, 0.55, 0.05)
+ROBOT_RGB = (0.9, 0.1, 0.1)
+
+
+class RendererUnavailable(RuntimeError):
+    """No usable OSMesa (library or PyOpenGL support missing)."""
+
+
+def _look_at(eye, target, up):
+    f = target - eye
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, up)
+    s = s / np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def _perspective(fovy_deg, aspect, near, far):
+    f = 1.0 / math.tan(math.radians(fovy_deg) / 2)
+    m = np.zeros((4, 4))
+    m[0, 0], m[1, 1] = f / aspect, f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2 * far * near / (near - far)
+    m[3, 2] = -1
+    return m
+
+
+def camera_for(boundary: np.ndarray, fovy_deg: float = 40.0):
+    """Eye, target and up (metres) that frame the whole boundary from an oblique view."""
+    lo, hi = boundary[:3], boundary[3:]
+    centre = (lo + hi) / 2
+    radius = max(np.linalg.norm(hi - lo) / 2, 1e-3)
+    direction = np.array([-0.45, -0.6, 0.95])
+    direction /= np.linalg.norm(direction)
+    dist = radius / math.sin(math.radians(fovy_deg) / 2) * 1.02
+    return centre + direction * dist, centre, np.array([0.0, 0.0, 1.0]), dist, radius
+
+
+class OSMesaRenderer:
+    """Software OpenGL renderer; ``frame(robot, trail)`` returns an (H, W, 3) uint8 image."""
+
+    name = "osmesa"
+
+    def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT):
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        if os.environ["PYOPENGL_PLATFORM"] != "osmesa":
+            raise RendererUnavailable(f"PYOPENGL_PLATFORM is {os.environ['PYOPENGL_PLATFORM']!r}, not osmesa")
+        try:
+            from OpenGL import GL, arrays, osmesa
+            self._ctx = osmesa.OSMesaCreateContextAttribs(
+                [osmesa.OSMESA_FORMAT, osmesa.OSMESA_RGBA, osmesa.OSMESA_DEPTH_BITS, 24,
+                 osmesa.OSMESA_PROFILE, osmesa.OSMESA_COMPAT_PROFILE, 0], None)
+        except Exception as exc:  # ImportError, missing libOSMesa, missing symbol
+            raise RendererUnavailable(f"OSMesa unavailable: {exc}") from None
+        if not self._ctx:
+            raise RendererUnavailable("OSMesaCreateContextAttribs returned no context")
+        self.GL, self._osmesa = GL, osmesa
+        self.width, self.height = width, height
+        self._buf = arrays.GLubyteArray.zeros((height, width, 4))
+        if not osmesa.OSMesaMakeCurrent(self._ctx, self._buf, GL.GL_UNSIGNED_BYTE, width, height):
+            raise RendererUnavailable("OSMesaMakeCurrent failed")
+        self.map = world_map
+        self.path = np.asarray(path, dtype=float).reshape(-1, 3)
+        eye, target, up, dist, radius = camera_for(world_map.boundary)
+        self._view = _look_at(eye, target, up)
+        self._proj = _perspective(40.0, width / height, max(dist - 3 * radius, dist * 0.01), dist + 3 * radius)
+        self._robot_radius = radius * 0.02
+        self._setup()
+
+    def _setup(self) -> None:
+        GL = self.GL
+        GL.glViewport(0, 0, self.width, self.height)
+        GL.glEnable(GL.GL_DEPTH_TEST)
+        GL.glEnable(GL.GL_LIGHTING)
+        GL.glEnable(GL.GL_LIGHT0)
+        GL.glEnable(GL.GL_COLOR_MATERIAL)
+        GL.glColorMaterial(GL.GL_FRONT_AND_BACK, GL.GL_AMBIENT_AND_DIFFUSE)
+        GL.glEnable(GL.GL_NORMALIZE)
+        GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, [0.35, 0.35, 0.35, 1.0])
+        GL.glLightfv(GL.GL_LIGHT0, GL.GL_DIFFUSE, [0.75, 0.75, 0.75, 1.0])
+        GL.glShadeModel(GL.GL_FLAT)
+        GL.glMatrixMode(GL.GL_PROJECTION)
+        GL.glLoadMatrixd(self._proj.T.reshape(-1))
+        GL.glMatrixMode(GL.GL_MODELVIEW)
+        GL.glLoadMatrixd(self._view.T.reshape(-1))
+        # light fixed in world space, from above and behind the camera
+        GL.glLightfv(GL.GL_LIGHT0, GL.GL_POSITION, [-0.3, -0.5, 1.0, 0.0])
+        self._scene = GL.glGenLists(1)
+        GL.glNewList(self._scene, GL.GL_COMPILE)
+        self._draw_static()
+        GL.glEndList()
+
+    def _box(self, lo, hi) -> None:
+        GL = self.GL
+        x0, y0, z0 = lo
+        x1, y1, z1 = hi
+        faces = [((1, 0, 0), [(x1, y0, z0), (x1, y1, z0), (x1, y1, z1), (x1, y0, z1)]),
+                 ((-1, 0, 0), [(x0, y0, z0), (x0, y0, z1), (x0, y1, z1), (x0, y1, z0)]),
+                 ((0, 1, 0), [(x0, y1, z0), (x0, y1, z1), (x1, y1, z1), (x1, y1, z0)]),
+                 ((0, -1, 0), [(x0, y0, z0), (x1, y0, z0), (x1, y0, z1), (x0, y0, z1)]),
+                 ((0, 0, 1), [(x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]),
+                 ((0, 0, -1), [(x0, y0, z0), (x0, y1, z0), (x1, y1, z0), (x1, y0, z0)])]
+        GL.glBegin(GL.GL_QUADS)
+        for normal, quad in faces:
+            GL.glNormal3d(*normal)
+            for v in quad:
+                GL.glVertex3d(*v)
+        GL.glEnd()
+
+    def _draw_static(self) -> None:
+        GL = self.GL
+        for box, rgb in zip(self.map.blocks, self.map.colors):
+            GL.glColor3d(*(np.clip(rgb, 0, 255) / 255.0))
+            self._box(box[:3], box[3:])
+        GL.glDisable(GL.GL_LIGHTING)
+        lo, hi = self.map.boundary[:3], self.map.boundary[3:]
+        GL.glColor3d(0.2, 0.2, 0.2)
+        GL.glLineWidth(1.0)
+        GL.glBegin(GL.GL_LINES)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        for i in range(8):
+            for j in range(i + 1, 8):
+                if np.sum(corners[i] != corners[j]) == 1:
+                    GL.glVertex3d(*corners[i])
+                    GL.glVertex3d(*corners[j])
+        GL.glEnd()
+        GL.glEnable(GL.GL_LIGHTING)
+
+    def _polyline(self, pts, rgb, width) -> None:
+        GL = self.GL
+        if len(pts) < 2:
+            return
+        GL.glColor3d(*rgb)
+        GL.glLineWidth(width)
+        GL.glBegin(GL.GL_LINE_STRIP)
+        for p in pts:
+            GL.glVertex3d(*p)
+        GL.glEnd()
+
+    def frame(self, robot, trail=None) -> np.ndarray:
+        GL = self.GL
+        GL.glClearColor(0.97, 0.97, 0.99, 1.0)
+        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+        GL.glCallList(self._scene)
+        # path, trail and robot are drawn over the walls so they are never hidden
+        GL.glDisable(GL.GL_DEPTH_TEST)
+        GL.glDisable(GL.GL_LIGHTING)
+        self._polyline(self.path, PATH_RGB, 2.0)
+        if trail is not None and len(trail) > 1:
+            self._polyline(trail, TRAIL_RGB, 3.0)
+        GL.glEnable(GL.GL_LIGHTING)
+        GL.glColor3d(*ROBOT_RGB)
+        r = self._robot_radius
+        self._box(np.asarray(robot) - r, np.asarray(robot) + r)
+        GL.glEnable(GL.GL_DEPTH_TEST)
+        GL.glFinish()
+        img = np.asarray(self._buf, dtype=np.uint8).reshape(self.height, self.width, 4)
+        return img[::-1, :, :3].copy()
+
+    def close(self) -> None:
+        if getattr(self, "_ctx", None):
+            self._osmesa.OSMesaDestroyContext(self._ctx)
+            self._ctx = None
+
+
+class TinyRenderer:
+    """PyBullet's CPU TinyRenderer through the World's own client (fallback)."""
+
+    name = "tiny"
+
+    def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT):
+        import pybullet
+        from sim.world import SCALE
+
+        self.world, self.width, self.height = world, width, height
+        self._pb = pybullet
+        eye, target, up, dist, radius = camera_for(world.map.boundary)
+        c = world.client
+        self._view = c.computeViewMatrix((eye * SCALE).tolist(), (target * SCALE).tolist(), up.tolist())
+        self._proj = c.computeProjectionMatrixFOV(40.0, width / height, max(dist - 3 * radius, 0.01) * SCALE,
+                                                  (dist + 3 * radius) * SCALE)
+        self._robot = world.add_marker(path[0], radius=radius * 0.02)
+
+    def frame(self, robot, trail=None) -> np.ndarray:
+        self.world.move_marker(self._robot, robot)
+        _, _, rgba, _, _ = self.world.client.getCameraImage(
+            self.width, self.height, self._view, self._proj, renderer=self._pb.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3].copy()
+
+    def close(self) -> None:
+        pass
+
+
+def make_renderer(world, path):
+    """OSMesa when it works, else TinyRenderer with one warning."""
+    try:
+        return OSMesaRenderer(world.map, path)
+    except RendererUnavailable as exc:
+        log.warning("%s; falling back to PyBullet's TinyRenderer", exc)
+        return TinyRenderer(world, path)

@@ -1,0 +1,47 @@
+"""Execute a timed polyline in a PyBullet world and check the executed motion."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.collision import distance_to_boxes
+from sim.trajectory import PolylineTrajectory, polyline_deviation
+from sim.world import World
+
+
+@dataclass
+class Rollout:
+    times: np.ndarray          # (T,) seconds
+    positions: np.ndarray      # (T, 3) metres
+    collisions: int            # sample-to-sample steps (or samples) PyBullet calls blocked
+    min_clearance: float       # metres, smallest distance of any sample to any box
+    max_deviation: float       # metres, largest distance of any sample from the polyline
+
+    def report(self) -> dict:
+        return {"duration_s": float(self.times[-1]) if len(self.times) else 0.0,
+                "samples": int(len(self.times)), "collisions": int(self.collisions),
+                "min_clearance": float(self.min_clearance), "max_deviation": float(self.max_deviation)}
+
+
+def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01, robot_radius: float = 0.05,
+            on_step=None) -> Rollout:
+    """Drive a visual-only robot marker along ``trajectory`` every ``period_s`` seconds.
+
+    Continuous check: every step between consecutive samples is a PyBullet ray test plus point
+    queries, so a wall thinner than one step is still caught. ``on_step(i, n)`` reports progress.
+    """
+    times, positions = trajectory.sample(period_s)
+    marker = world.add_marker(positions[0], radius=robot_radius)
+    for i, p in enumerate(positions):
+        world.move_marker(marker, p)
+        if on_step is not None and i % 500 == 0:
+            on_step(i, len(positions))
+    world.client.stepSimulation()
+    if len(positions) > 1:
+        free = world.segments_free(positions[:-1], positions[1:])
+    else:
+        free = world.points_free(positions)
+    clearance = distance_to_boxes(positions, world.map.blocks)
+    deviation = polyline_deviation(positions, trajectory.points)
+    return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()))

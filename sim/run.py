@@ -1,0 +1,199 @@
+"""The plan -> verify -> execute -> render pipeline behind ``scripts/run_sim.py`` and the benchmark."""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import maps
+from planners.collision import segments_free
+from planners.problem import DEFAULT_CLEARANCE_M, InvalidProblem, Problem, Result
+from planners.registry import make_planner
+from sim.trajectory import Limits, TrajectoryError
+
+log = logging.getLogger(__name__)
+
+N_FRAMES = 40
+
+
+class BadInput(ValueError):
+    """Unusable input (map, start/goal, options): exit status 2, one line, no report."""
+
+
+@dataclass
+class RunOptions:
+    map: str
+    start: tuple | None = None
+    goal: tuple | None = None
+    planner: str = "astar"
+    weight: float = 1.0
+    resolution: float = 0.1
+    seed: int = 0
+    time_limit: float = 60.0
+    clearance: float = DEFAULT_CLEARANCE_M
+    out: str | None = None
+    report: str | None = None
+    render: bool = True
+    execute: bool = True
+    v_max: float = 2.0
+    a_max: float = 2.0
+    j_max: float = 10.0
+    period: float = 0.01
+    extra: dict = field(default_factory=dict)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def prepare(opts: RunOptions):
+    """Validate everything up front; returns (map, problem, planner, limits) or raises BadInput."""
+    try:
+        world_map = maps.load_map(opts.map)
+    except maps.MapError as exc:
+        raise BadInput(str(exc)) from None
+    if (opts.start is None) != (opts.goal is None):
+        raise BadInput("give both --start and --goal, or neither")
+    if opts.start is None:
+        if opts.map not in maps.names():
+            raise BadInput(f"{opts.map}: a map file needs --start X Y Z and --goal X Y Z")
+        start, goal = maps.scenario(opts.map)
+    else:
+        start, goal = np.array(opts.start, float), np.array(opts.goal, float)
+    if not (math.isfinite(opts.time_limit) and opts.time_limit > 0):
+        raise BadInput(f"--time-limit must be > 0 s, got {opts.time_limit}")
+    try:
+        problem = Problem(world_map, start, goal, clearance=opts.clearance, time_limit_s=opts.time_limit)
+    except InvalidProblem as exc:
+        msg = str(exc)
+        if "clearance of" in msg:
+            msg += " (--clearance)"
+        raise BadInput(msg) from None
+    try:
+        planner = make_planner(opts.planner, weight=opts.weight, resolution_m=opts.resolution, **opts.extra)
+        limits = Limits(opts.v_max, opts.a_max, opts.j_max)
+    except (ValueError, TrajectoryError) as exc:
+        raise BadInput(str(exc)) from None
+    if not (math.isfinite(opts.period) and opts.period > 0):
+        raise BadInput(f"control period must be > 0 s, got {opts.period}")
+    return world_map, problem, planner, limits
+
+
+def plan(problem: Problem, planner, seed: int) -> Result:
+    try:
+        return planner.solve(problem, rng=np.random.default_rng(seed))
+    except InvalidProblem as exc:  # e.g. a grid that would not fit in memory
+        raise BadInput(str(exc)) from None
+
+
+def verify(world, world_map, path: np.ndarray) -> dict:
+    """Re-check every segment exactly and with PyBullet ray tests."""
+    if len(path) < 2:
+        return {"segments": 0, "ray_hits": 0, "exact_ok": False}
+    exact = segments_free(world_map, path[:-1], path[1:])
+    rays = world.segments_free(path[:-1], path[1:])
+    return {"segments": int(len(path) - 1), "ray_hits": int((~rays).sum()), "exact_ok": bool(exact.all())}
+
+
+def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
+    """Run the whole pipeline; returns (report, exit status 0 or 1). Raises BadInput."""
+    world_map, problem, planner, limits = prepare(opts)
+    out = Path(opts.out) if opts.out else Path("runs") / f"{world_map.name}-{planner.name}"
+    params = dict(planner.describe())
+    if planner.name == "birrt":
+        params["seed"] = opts.seed
+    params["clearance"] = problem.clearance
+    params["time_limit_s"] = problem.time_limit_s
+    report = {"map": world_map.name, "planner": planner.name, "params": params,
+              "start": problem.start.tolist(), "goal": problem.goal.tolist()}
+    progress(f"planning with {planner.name} on {world_map.name} ...")
+    result = plan(problem, planner, opts.seed)
+    report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
+                   "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
+    ok = result.ok
+    report["verification"] = {"segments": 0, "ray_hits": 0, "exact_ok": False}
+    report["execution"] = None
+    report["renderer"] = "none"
+    report["frames"] = []
+    if result.ok and opts.execute:
+        from sim.rollout import execute
+        from sim.trajectory import time_polyline
+        from sim.world import World
+
+        with World(world_map) as world:
+            progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
+            report["verification"] = verify(world, world_map, result.path)
+            ok = ok and report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
+            progress("timing the path with ruckig and executing it ...")
+            trajectory = time_polyline(result.path, limits)
+            rollout = execute(world, trajectory, opts.period)
+            report["execution"] = rollout.report()
+            ok = ok and rollout.collisions == 0
+            if opts.render:
+                report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
+                                                                      out, progress)
+    report_path = Path(opts.report) if opts.report else out / "report.json"
+    report["report_path"] = str(report_path)
+    write_atomic(report_path, json.dumps(report, indent=2) + "\n")
+    return report, 0 if ok else 1
+
+
+def render_outputs(world, world_map, problem, result, rollout, out: Path, progress):
+    """Frames (PNG), an animation (GIF) and a 3-D plot; returns (renderer name, frame paths)."""
+    from PIL import Image
+
+    from sim.plot import plot_map
+    from sim.render import make_renderer
+
+    frames_dir = out / "frames"
+    frames_dir.mkdir(parents=True, exist_ok=True)
+    for old in frames_dir.glob("*.png"):
+        old.unlink()
+    renderer = make_renderer(world, result.path)
+    picks = np.unique(np.linspace(0, len(rollout.positions) - 1, N_FRAMES).round().astype(int))
+    names, images = [], []
+    try:
+        for k, i in enumerate(picks):
+            img = renderer.frame(rollout.positions[i], rollout.positions[: i + 1])
+            name = f"frames/{k:04d}.png"
+            Image.fromarray(img).save(out / name)
+            names.append(name)
+            images.append(Image.fromarray(img).convert("P", palette=Image.Palette.ADAPTIVE))
+            if k % 10 == 0:
+                progress(f"rendering frame {k + 1}/{len(picks)} ({renderer.name})")
+    finally:
+        renderer.close()
+    gif_tmp = out / ".rollout.gif.tmp"
+    images[0].save(gif_tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
+    os.replace(gif_tmp, out / "rollout.gif")
+    plot_tmp = out / ".plot.png.tmp"
+    plot_map(world_map, {"path": result.path, "executed": rollout.positions}, plot_tmp,
+             title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
+    os.replace(plot_tmp, out / "plot.png")
+    return renderer.name, names
+
+
+def _jsonable(d: dict) -> dict:
+    return {k: (float(v) if isinstance(v, (np.floating,)) else int(v) if isinstance(v, np.integer) else v)
+            for k, v in d.items()}

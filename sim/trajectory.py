@@ -1,0 +1,124 @@
+"""Jerk-limited time parameterisation of a verified polyline with ruckig.
+
+Each segment is a rest-to-rest 1-DoF ruckig profile along the segment's arc length, mapped
+to 3-D on that segment, so the executed motion never leaves the verified segments (the
+deviation is floating-point round-off). Only ``Ruckig.calculate`` is used, offline; the
+community ruckig's ``intermediate_positions`` (a cloud API) is never touched.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import ruckig
+
+
+class TrajectoryError(ValueError):
+    """Invalid limits or a polyline ruckig cannot time."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Path-tangential limits: ``v_max`` m/s, ``a_max`` m/s^2, ``j_max`` m/s^3."""
+
+    v_max: float = 2.0
+    a_max: float = 2.0
+    j_max: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "a_max", "j_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise TrajectoryError(f"{name.replace('_', '-')} must be a finite number > 0, got {v}")
+
+
+@dataclass
+class PolylineTrajectory:
+    """A timed polyline: segment i runs from ``t0[i]`` for ``durations[i]`` seconds."""
+
+    points: np.ndarray          # (K, 3) the polyline
+    t0: np.ndarray              # (S,) start time of each moving segment
+    durations: np.ndarray       # (S,)
+    segments: list              # (a, b, length, ruckig.Trajectory) per moving segment
+
+    @property
+    def duration(self) -> float:
+        return float(self.t0[-1] + self.durations[-1]) if len(self.t0) else 0.0
+
+    def sample(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Times (T,) and positions (T, 3) every ``period_s`` seconds, the final rest included."""
+        if not (math.isfinite(period_s) and period_s > 0):
+            raise TrajectoryError(f"control period must be > 0 s, got {period_s}")
+        total = self.duration
+        n = int(math.floor(total / period_s + 1e-9)) + 1
+        times = np.arange(n) * period_s
+        if times[-1] < total:
+            times = np.append(times, total)
+        return times, self.positions(times)
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        times = np.asarray(times, dtype=float)
+        out = np.empty((len(times), 3))
+        if not self.segments:
+            out[:] = self.points[0]
+            return out
+        which = np.clip(np.searchsorted(self.t0, times, side="right") - 1, 0, len(self.segments) - 1)
+        for i, (a, b, length, traj) in enumerate(self.segments):
+            sel = np.flatnonzero(which == i)
+            if not len(sel):
+                continue
+            local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
+            s = np.array([traj.at_time(float(t))[0][0] for t in local])
+            frac = np.clip(s / length, 0.0, 1.0)
+            out[sel] = a + frac[:, None] * (b - a)
+        return out
+
+
+def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
+    """Rest-to-rest jerk-limited motion through every vertex of ``points`` (K, 3)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if not len(pts) or not np.all(np.isfinite(pts)):
+        raise TrajectoryError("polyline must be a non-empty (K, 3) array of finite numbers")
+    otg = ruckig.Ruckig(1)
+    segments, t0, durations = [], [], []
+    clock = 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        length = float(np.linalg.norm(b - a))
+        if length == 0.0:
+            continue
+        inp = ruckig.InputParameter(1)
+        inp.current_position = [0.0]
+        inp.target_position = [length]
+        inp.max_velocity = [limits.v_max]
+        inp.max_acceleration = [limits.a_max]
+        inp.max_jerk = [limits.j_max]
+        traj = ruckig.Trajectory(1)
+        try:
+            result = otg.calculate(inp, traj)
+        except (ruckig.RuckigError, ValueError, RuntimeError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise TrajectoryError(f"ruckig rejected a {length:.3g} m segment: {first}") from None
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment: {result}")
+        segments.append((a.copy(), b.copy(), length, traj))
+        t0.append(clock)
+        durations.append(traj.duration)
+        clock += traj.duration
+    return PolylineTrajectory(pts, np.array(t0), np.array(durations), segments)
+
+
+def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (m) of each sample (T, 3) to the nearest point of the polyline (K, 3)."""
+    samples = np.asarray(samples, dtype=float).reshape(-1, 3)
+    poly = np.asarray(polyline, dtype=float).reshape(-1, 3)
+    if len(poly) == 1:
+        return np.linalg.norm(samples - poly[0], axis=1)
+    best = np.full(len(samples), np.inf)
+    for a, b in zip(poly[:-1], poly[1:]):
+        ab = b - a
+        denom = float(ab @ ab)
+        t = np.zeros(len(samples)) if denom == 0 else np.clip((samples - a) @ ab / denom, 0, 1)
+        d = np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
+        best = np.minimum(best, d)
+    return best
