@@ -148,6 +148,9 @@ def read_map_file(path: str | os.PathLike, name: str | None = None) -> Map:
         raise MapError(f"{path}: no such file") from None
     except OSError as exc:
         raise MapError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if b"\x00" in data:
+        lineno = data[: data.index(b"\x00")].count(b"\n") + 1
+        raise MapError(f"{path}:{lineno}: binary data (NUL byte), not a map file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -285,21 +285,28 @@ class AStar:
         raw = self.search(problem, checker, deadline)
         return finish(problem, checker, raw, deadline, self.params.smoothing)
 
-    def search(self, problem: Problem, checker, deadline: Deadline) -> Result:
-        """The grid search alone: returns the raw (unsmoothed) path."""
+    def preflight(self, problem: Problem) -> None:
+        """Raise ResourceLimit if the grid for ``problem`` would not fit, before anything is allocated."""
         p = self.params
-        start, goal = problem.start, problem.goal
-        stats = {"expansions": 0, "nodes": 0, "collision_checks": 0}
-        if checker.segment_free(start, goal):
-            stats["collision_checks"] = 1
-            return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
-        cells = grid_cells(checker.boundary, p.resolution_m)
+        cells = grid_cells(np.asarray(problem.map.boundary, float), p.resolution_m)
         need = cells * BYTES_PER_CELL
         if need > p.max_grid_bytes:
             raise ResourceLimit(
                 f"a {p.resolution_m:g} m grid over this map has {cells:.3g} cells and needs about "
                 f"{need / 1e9:.1f} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
+
+    def search(self, problem: Problem, checker, deadline: Deadline) -> Result:
+        """The grid search alone: returns the raw (unsmoothed) path."""
+        p = self.params
+        start, goal = problem.start, problem.goal
+        stats = {"expansions": 0, "nodes": 0, "collision_checks": 0}
+        self.preflight(problem)
+        if checker.segment_free(start, goal):
+            stats["collision_checks"] = 1
+            return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
         lat = build_lattice(checker.boundary, checker.boxes, p.resolution_m)
+        if deadline.expired():
+            return Result(Status.TIMEOUT, stats=stats)
         n = lat.blocked.shape[0]
         stats["nodes"] = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)

@@ -104,6 +104,9 @@ class BiRRT:
     def describe(self) -> dict:
         return {"step": self.params.step_m, "goal_bias": self.params.goal_bias}
 
+    def preflight(self, problem: Problem) -> None:
+        """Nothing to refuse up front: memory grows with the trees, bounded by max_iterations."""
+
     def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
         from planners.pipeline import finish
 

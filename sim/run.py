@@ -93,6 +93,7 @@ def prepare(opts: RunOptions):
     try:
         planner = make_planner(opts.planner, weight=opts.weight, resolution_m=opts.resolution, **opts.extra)
         limits = Limits(opts.v_max, opts.a_max, opts.j_max)
+        planner.preflight(problem)
     except (ValueError, TrajectoryError) as exc:
         raise BadInput(str(exc)) from None
     if not (math.isfinite(opts.period) and opts.period > 0):

@@ -67,7 +67,7 @@ def test_file_errors(tmp_path):
     with pytest.raises(MapError, match="neither a bundled map"):
         maps.load_map("no_such_map")
     binary = tmp_path / "bin.txt"
-    binary.write_bytes(b"boundary 0 0 0 1 1 1\n\xff\xfe\x00")
+    binary.write_bytes(b"boundary 0 0 0 1 1 1\n\xff\xfe")
     with pytest.raises(MapError, match=r"bin.txt:2: undecodable"):
         maps.load_map(binary)
     nul = tmp_path / "nul.txt"

@@ -1,0 +1,166 @@
+import heapq
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import maps
+from planners import collision
+from planners.astar import AStar, AStarParams, build_lattice
+from planners.collision import BoxChecker
+from planners.problem import Deadline, InvalidProblem, Problem, ResourceLimit, Status
+from planners.smoothing import SmoothingParams
+
+RAW = SmoothingParams(enabled=False)
+
+
+def dijkstra_cost(checker, lat, start, goal, r):
+    """Plain Dijkstra over the same lattice, edges checked with planners.collision (independent loop)."""
+    axes = lat.axes
+    shape = lat.shape
+    blocked = lat.blocked.reshape(shape)
+    def coord(i, j, k):
+        return np.array([axes[0][i], axes[1][j], axes[2][k]])
+    free_nodes = [(i, j, k) for i in range(1, shape[0] - 1) for j in range(1, shape[1] - 1)
+                  for k in range(1, shape[2] - 1) if not blocked[i, j, k]]
+    # The graph: start and goal join the free lattice points of the 3x3x3 block around them
+    # (indices within 1 of the first lattice coordinate >= theirs) that they see.
+    def block(p):
+        idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(axes, p)]
+        return {n for n in free_nodes if all(abs(n[a] - idx[a]) <= 1 for a in range(3))}
+    start_block, goal_block = block(start), block(goal)
+    dist = {}
+    heap = []
+    for n in start_block:
+        p = coord(*n)
+        if checker.segment_free(start, p):
+            d = float(np.linalg.norm(p - start))
+            if d < dist.get(n, math.inf):
+                dist[n] = d
+                heapq.heappush(heap, (d, n))
+    best = math.inf
+    done = set()
+    while heap:
+        d, n = heapq.heappop(heap)
+        if n in done:
+            continue
+        done.add(n)
+        if d >= best:
+            break
+        p = coord(*n)
+        if n in goal_block and checker.segment_free(p, goal):
+            best = min(best, d + float(np.linalg.norm(goal - p)))
+        for dx, dy, dz in itertools.product((-1, 0, 1), repeat=3):
+            if (dx, dy, dz) == (0, 0, 0):
+                continue
+            m = (n[0] + dx, n[1] + dy, n[2] + dz)
+            if blocked[m]:
+                continue
+            q = coord(*m)
+            if not checker.segment_free(p, q):
+                continue
+            nd = d + float(np.linalg.norm(q - p))
+            if nd < dist.get(m, math.inf):
+                dist[m] = nd
+                heapq.heappush(heap, (nd, m))
+    return best
+
+
+def small_maps():
+    rng = np.random.default_rng(11)
+    out = []
+    for _ in range(4):
+        c = rng.uniform(0.5, 3.0, (6, 3))
+        blocks = np.hstack([c, c + rng.uniform(0.1, 1.2, (6, 3))])
+        blocks = np.vstack([blocks, [1.6, 1.6, 0, 2.4, 2.4, 2]])  # so the straight line is blocked
+        out.append(maps.Map(boundary=[0, 0, 0, 4, 4, 2], blocks=blocks))
+    # a thin wall off the lattice with a gap
+    out.append(maps.Map(boundary=[0, 0, 0, 4, 4, 2],
+                        blocks=[[1.93, 0, 0, 1.97, 4, 1.45], [1.93, 0, 1.55, 1.97, 4, 2]]))
+    return out
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_w1_matches_dijkstra_and_weight_bound(k):
+    m = small_maps()[k]
+    start, goal = np.array([0.1, 0.1, 0.2]), np.array([3.9, 3.8, 1.7])
+    problem = Problem(m, start, goal, clearance=0.02)
+    checker = problem.checker()
+    if checker.segment_free(start, goal):
+        pytest.skip("straight line free")
+    r = 0.25
+    res1 = AStar(AStarParams(weight=1, resolution_m=r, smoothing=RAW)).solve(problem)
+    assert res1.ok
+    lat = build_lattice(checker.boundary, checker.boxes, r)
+    ref = dijkstra_cost(checker, lat, start, goal, r)
+    assert res1.length == pytest.approx(ref, rel=1e-9)
+    assert np.all(collision.segments_free(m, res1.path[:-1], res1.path[1:]))
+    for w in (1.5, 2.0, 5.0):
+        rw = AStar(AStarParams(weight=w, resolution_m=r, smoothing=RAW)).solve(problem)
+        assert rw.ok and rw.length <= w * res1.length + 1e-9
+        assert np.all(collision.segments_free(m, rw.path[:-1], rw.path[1:]))
+
+
+def test_thin_off_lattice_wall_is_never_crossed():
+    # walls 0.04 thick between lattice planes: every edge crossing them joins two free points
+    m = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=[[1.93, 0, 0, 1.97, 3.0, 1], [1.93, 3.2, 0, 1.97, 4, 1]])
+    problem = Problem(m, [0.5, 0.5, 0.5], [3.5, 0.5, 0.5], clearance=0.0)
+    res = AStar(AStarParams(resolution_m=0.1, smoothing=RAW)).solve(problem)
+    assert res.ok
+    assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+    assert res.path[:, 1].max() > 3.0  # it went round through the gap
+    assert np.array_equal(res.path[0], problem.start) and np.array_equal(res.path[-1], problem.goal)
+
+
+def test_enclosed_goal_is_no_path():
+    cage = [[2, 2, 0, 3, 2.1, 1], [2, 2.9, 0, 3, 3, 1], [2, 2, 0, 2.1, 3, 1], [2.9, 2, 0, 3, 3, 1],
+            [2, 2, 0.9, 3, 3, 1], [2, 2, 0, 3, 3, 0.1]]
+    m = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=cage)
+    problem = Problem(m, [0.5, 0.5, 0.5], [2.5, 2.5, 0.5])
+    res = AStar(AStarParams(resolution_m=0.1)).solve(problem)
+    assert res.status is Status.NO_PATH and len(res.path) == 0 and not res.ok
+
+
+def test_timeout_is_reported_quickly():
+    m = maps.load_map("maze")
+    s, g = maps.scenario("maze")
+    problem = Problem(m, s, g, time_limit_s=0.3)
+    res = AStar(AStarParams(resolution_m=0.1, expansions_per_slice=2000)).solve(problem)
+    assert res.status is Status.TIMEOUT and len(res.path) == 0
+    assert res.plan_time_s < 0.3 * 1.1 + 0.1
+
+
+def test_oversized_grid_is_refused_before_allocation():
+    m = maps.load_map("maze")
+    s, g = maps.scenario("maze")
+    with pytest.raises(ResourceLimit, match="GB"):
+        AStar(AStarParams(resolution_m=0.001)).solve(Problem(m, s, g))
+
+
+def test_bad_params_and_problems():
+    with pytest.raises(ValueError):
+        AStarParams(weight=0.5)
+    with pytest.raises(ValueError):
+        AStarParams(resolution_m=0)
+    m = maps.load_map("room")
+    with pytest.raises(InvalidProblem, match="outside"):
+        Problem(m, [-1, 5, 1], [9, 7, 1.5])
+    with pytest.raises(InvalidProblem, match="inside or touching"):
+        Problem(m, [0.05, 5, 1], [9, 7, 1.5])
+    with pytest.raises(InvalidProblem, match="clearance"):
+        Problem(m, [0.105, 5, 1], [9, 7, 1.5], clearance=0.01)
+    with pytest.raises(InvalidProblem, match="finite"):
+        Problem(m, [float("nan"), 5, 1], [9, 7, 1.5])
+
+
+@pytest.mark.parametrize("name", maps.names())
+def test_seed_maps_default_settings(name):
+    m = maps.load_map(name)
+    s, g = maps.scenario(name)
+    res = AStar().solve(Problem(m, s, g))
+    assert res.ok
+    assert np.array_equal(res.path[0], s) and np.array_equal(res.path[-1], g)
+    assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+    assert np.all(BoxChecker(m, 0.01).segments_free(res.path[:-1], res.path[1:]))
+    assert res.length <= res.stats["raw_length"] + 1e-9

@@ -1,0 +1,103 @@
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "run_sim.py"
+
+
+def run(*args, cwd=None):
+    env = dict(os.environ, MESA_SHADER_CACHE_DISABLE="true")
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=cwd,
+                          env=env, timeout=600)
+
+
+def test_room_end_to_end_with_osmesa(tmp_path):
+    out = tmp_path / "room"
+    r = run("--map", "room", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["status"] == "solved" and rep["renderer"] == "osmesa"
+    assert rep["path"][0] == rep["start"] and rep["path"][-1] == rep["goal"]
+    assert rep["verification"]["ray_hits"] == 0 and rep["verification"]["segments"] == len(rep["path"]) - 1
+    ex = rep["execution"]
+    assert ex["collisions"] == 0 and ex["max_deviation"] <= 1e-6 and ex["samples"] > 100
+    assert rep["params"]["clearance"] == 0.01
+    assert len(rep["frames"]) >= 10
+    assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
+    imgs = [np.asarray(Image.open(out / f).convert("RGB")).astype(float) for f in rep["frames"]]
+    assert all(img.std() > 10 for img in imgs)  # not blank
+    # the robot (pure red) moves between the first and the last frame
+    def robot_px(img):
+        mask = (img[:, :, 0] > 180) & (img[:, :, 1] < 60) & (img[:, :, 2] < 60)
+        ys, xs = np.nonzero(mask)
+        return np.array([xs.mean(), ys.mean()])
+    assert np.linalg.norm(robot_px(imgs[0]) - robot_px(imgs[-1])) > 20
+    assert "verdict: OK" in r.stdout
+
+
+def test_window_birrt_no_render(tmp_path):
+    rep_path = tmp_path / "r.json"
+    r = run("--map", "window", "--planner", "birrt", "--seed", "1", "--no-render", "--report", str(rep_path),
+            "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(rep_path.read_text())
+    assert rep["planner"] == "birrt" and rep["params"]["seed"] == 1 and rep["frames"] == []
+    assert rep["execution"]["collisions"] == 0
+
+
+def test_no_path_exits_1_with_report(tmp_path):
+    mapfile = tmp_path / "cage.txt"
+    mapfile.write_text("boundary 0 0 0 4 4 1\n" + "\n".join(
+        "block " + " ".join(map(str, b)) for b in
+        [[2, 2, 0, 3, 2.1, 1], [2, 2.9, 0, 3, 3, 1], [2, 2, 0, 2.1, 3, 1], [2.9, 2, 0, 3, 3, 1]]))
+    r = run("--map", str(mapfile), "--start", "0.5", "0.5", "0.5", "--goal", "2.5", "2.5", "0.5",
+            "--out", str(tmp_path / "o"))
+    assert r.returncode == 1
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert rep["status"] == "no_path" and rep["path"] == []
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--map", "nope"], "neither a bundled map"),
+    (["--map", "room", "--weight", "0.5"], "weight"),
+    (["--map", "room", "--resolution", "0"], "resolution"),
+    (["--map", "room", "--resolution", "-1"], "resolution"),
+    (["--map", "room", "--planner", "dijkstra"], "unknown planner"),
+    (["--map", "room", "--start", "1", "5", "nan", "--goal", "9", "7", "1.5"], "finite"),
+    (["--map", "room", "--start", "-3", "5", "1", "--goal", "9", "7", "1.5"], "outside"),
+    (["--map", "room", "--start", "0.05", "5", "1", "--goal", "9", "7", "1.5"], "inside or touching"),
+    (["--map", "room", "--start", "0.105", "5", "1", "--goal", "9", "7", "1.5"], "clearance"),
+    (["--map", "room", "--v-max", "0"], "v-max"),
+    (["--map", "room", "--a-max", "-2"], "a-max"),
+    (["--map", "room", "--j-max", "nan"], "j-max"),
+    (["--map", "room", "--time-limit", "0"], "time-limit"),
+    (["--map", "maze", "--resolution", "0.001"], "GB"),
+    (["--map", "room", "--start", "1", "5", "1"], "both --start and --goal"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, args, needle):
+    r = run(*args, "--out", str(tmp_path / "o"))
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert needle in lines[0]
+    assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_map_file_problems_exit_2(tmp_path):
+    empty = tmp_path / "empty.txt"
+    empty.write_text("")
+    binary = tmp_path / "bin.txt"
+    binary.write_bytes(b"\x00\xff\xfe")
+    nostart = tmp_path / "ok.txt"
+    nostart.write_text("boundary 0 0 0 1 1 1\n")
+    for path, needle in [(empty, "empty file"), (binary, "binary"), (nostart, "needs --start"),
+                         (tmp_path / "missing.txt", "no such file")]:
+        r = run("--map", str(path), "--out", str(tmp_path / "o"))
+        assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
