@@ -25,7 +25,7 @@ class SmoothingParams:
 
     enabled: bool = True
     max_sweeps: int = 300
-    tolerance: float = 1e-7
+    tolerance: float = 1e-5
     steps: int = 20
     max_rounds: int = 10
     round_tolerance: float = 1e-6
@@ -97,6 +97,8 @@ def _best_moves(a: np.ndarray, p: np.ndarray, b: np.ndarray, factors: np.ndarray
     dirs = np.concatenate(dirs, axis=1)               # (n, D, 3), each scaled to the chord distance
     cand = p[:, None, None, :] + dirs[:, :, None, :] * factors[None, None, :, None]  # (n, D, S, 3)
     cand = cand.reshape(n, -1, 3)
+    if len(checker.boxes):
+        cand = np.concatenate([cand, _edge_candidates(a, p, b, checker.boxes)], axis=1)
     k = cand.shape[1]
     aa = np.repeat(a, k, axis=0)
     bb = np.repeat(b, k, axis=0)
@@ -112,6 +114,45 @@ def _best_moves(a: np.ndarray, p: np.ndarray, b: np.ndarray, factors: np.ndarray
     out = p.copy()
     out[better] = cand[np.arange(n), best][better]
     return out
+
+
+EDGE_OFFSET_M = 1e-7   # how far outside a box edge a bend point is put (the boxes are closed)
+EDGE_BOXES = 2         # nearest boxes whose edges are tried for each bend point
+
+
+def _edge_candidates(a: np.ndarray, p: np.ndarray, b: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Exact optima of |q-a| + |q-b| for q on the nearest axis-parallel edges of the nearest boxes.
+
+    A taut path among boxes bends on box edges. For q = o + t*u on a line, with a and b at
+    line parameters t_a, t_b and distances r_a, r_b from it, the optimum is
+    t* = (t_a r_b + t_b r_a) / (r_a + r_b) (unfold b into a's half-plane), clamped to the edge.
+    Returns (n, 3 * EDGE_BOXES, 3) candidates, offset EDGE_OFFSET_M outside the edge.
+    """
+    n = len(p)
+    lo, hi = boxes[:, :3], boxes[:, 3:]
+    gap = np.maximum(np.maximum(lo[None] - p[:, None], p[:, None] - hi[None]), 0.0)
+    near = np.argsort((gap ** 2).sum(axis=2), axis=1)[:, :EDGE_BOXES]          # (n, K)
+    blo, bhi = lo[near], hi[near]                                              # (n, K, 3)
+    pp = p[:, None, :]
+    # for the two axes across an edge, the nearer box side; outward sign for the offset
+    use_hi = np.abs(pp - bhi) < np.abs(pp - blo)
+    side = np.where(use_hi, bhi, blo)
+    sign = np.where(use_hi, 1.0, -1.0)
+    out = []
+    for axis in range(3):
+        others = [i for i in range(3) if i != axis]
+        ta, tb = a[:, None, axis], b[:, None, axis]
+        ra = np.sqrt(sum((a[:, None, i] - side[:, :, i]) ** 2 for i in others))
+        rb = np.sqrt(sum((b[:, None, i] - side[:, :, i]) ** 2 for i in others))
+        denom = ra + rb
+        t = np.where(denom > 0, (ta * rb + tb * ra) / np.where(denom > 0, denom, 1.0), pp[:, :, axis])
+        t = np.clip(t, blo[:, :, axis], bhi[:, :, axis])
+        q = np.empty_like(side)
+        q[:, :, axis] = t
+        for i in others:
+            q[:, :, i] = side[:, :, i] + sign[:, :, i] * EDGE_OFFSET_M
+        out.append(q)
+    return np.concatenate(out, axis=1).reshape(n, -1, 3)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
