@@ -267,7 +267,11 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
 
 
 class AStar:
-    """Weighted A* planner; ``solve(problem)`` returns a ``Result``."""
+    """Weighted A* planner; ``solve(problem, checker=None)`` returns a ``Result``.
+
+    ``checker`` (default: the problem's boxes inflated by its clearance) must expose
+    ``boundary`` and ``boxes``, from which the lattice is built, and ``segments_free``.
+    """
 
     name = "astar"
 

@@ -6,8 +6,19 @@ Trees grow from the start and from the goal. Each iteration samples uniformly in
 toward the new vertex, step by step, until it reaches it exactly (a checked final segment, so
 the trees truly join) or is blocked. Then the trees swap roles.
 
-Nearest neighbours: a ``scipy.spatial.cKDTree`` over most of a tree, rebuilt in batches, plus a
-linear scan of the vertices added since the last rebuild.
+Once the trees join, the path is by default re-routed through both trees used as a roadmap:
+the trees keep growing for ``explore_factor`` times the iterations the join took, then every
+vertex is linked to its nearest neighbours within ``roadmap_radius_m`` where that segment is
+free, and Dijkstra picks the shortest start-goal route among everything the trees explored.
+RRT-Connect's first path often takes a long way round (in a maze, a different corridor), which
+no amount of smoothing can undo.
+
+Speed: the sampling loop is compiled with numba. Randomness still comes only from the
+``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
+compiled loop in order, so a seed gives the same path every time. Nearest neighbours use a
+uniform spatial hash per tree (cells of about ``step_m``, searched in growing shells), which
+measured faster here than a batched ``scipy.spatial.cKDTree`` with a linear buffer once the
+loop itself is compiled (see docs/RESULTS.md).
 """
 from __future__ import annotations
 
@@ -15,25 +26,42 @@ import logging
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from planners.collision import segment_free_kernel
 from planners.problem import Deadline, Problem, Result, Status
 from planners.smoothing import SmoothingParams
 
 log = logging.getLogger(__name__)
+
+_FOUND, _OUT_OF_SAMPLES, _FULL = 1, 2, 3
+LINEAR_SCAN_BELOW = 64     # vertices: below this a linear scan beats the shell search
+MAX_HASH_CELLS = 1 << 20   # per tree
 
 
 @dataclass(frozen=True)
 class BiRRTParams:
     """``step_m``: longest extension (metres); ``goal_bias``: probability of sampling the other
     root; ``max_iterations``: extensions before giving up with ``timeout``;
-    ``rebuild_every``: vertices buffered before the k-d tree is rebuilt."""
+    ``batch``: random samples drawn per batch (the time limit is checked between batches);
+    ``roadmap_radius_m``: re-route through both trees with edges up to this long (0 = off)
+    to each vertex's ``roadmap_neighbors`` nearest vertices;
+    ``explore_factor`` / ``explore_min``: after the trees join, keep growing them for this many
+    times the iterations the join took, and at least ``explore_min`` iterations (more of the
+    free space for the re-route to choose from)."""
 
     step_m: float = 1.5
     goal_bias: float = 0.05
-    max_iterations: int = 200_000
-    rebuild_every: int = 256
+    max_iterations: int = 1_000_000
+    batch: int = 4096
+    roadmap_radius_m: float = 1.5
+    roadmap_neighbors: int = 12
+    explore_factor: float = 1.0
+    explore_min: int = 5000
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
 
     def __post_init__(self) -> None:
@@ -43,58 +71,184 @@ class BiRRTParams:
             raise ValueError(f"goal bias must be in [0, 1], got {self.goal_bias}")
         if self.max_iterations < 1:
             raise ValueError(f"max iterations must be >= 1, got {self.max_iterations}")
+        if self.batch < 1:
+            raise ValueError(f"batch must be >= 1, got {self.batch}")
 
 
-class _Tree:
-    def __init__(self, root: np.ndarray, rebuild_every: int):
-        self.points = np.empty((1024, 3))
-        self.parent = np.empty(1024, dtype=np.int64)
-        self.points[0] = root
-        self.parent[0] = -1
-        self.n = 1
-        self.rebuild_every = rebuild_every
-        self.kd = None
-        self.kd_n = 0
+# ----------------------------------------------------------------------------------------
+# compiled core: two trees in stacked arrays, tree t in P[t, :N[t]]
 
-    @property
-    def root(self) -> np.ndarray:
-        return self.points[0]
 
-    def add(self, p: np.ndarray, parent: int) -> int:
-        if self.n == len(self.points):
-            self.points = np.resize(self.points, (2 * self.n, 3))
-            self.parent = np.resize(self.parent, 2 * self.n)
-        self.points[self.n] = p
-        self.parent[self.n] = parent
-        self.n += 1
-        if self.n - self.kd_n >= self.rebuild_every:
-            self.kd = cKDTree(self.points[:self.n])
-            self.kd_n = self.n
-        return self.n - 1
+@numba.njit(cache=True, nogil=True)
+def _cell(p, origin, inv_cell, dims):
+    i = min(max(int((p[0] - origin[0]) * inv_cell), 0), dims[0] - 1)
+    j = min(max(int((p[1] - origin[1]) * inv_cell), 0), dims[1] - 1)
+    k = min(max(int((p[2] - origin[2]) * inv_cell), 0), dims[2] - 1)
+    return i, j, k
 
-    def nearest(self, q: np.ndarray) -> int:
-        best, best_d = -1, math.inf
-        if self.kd is not None:
-            best_d, best = self.kd.query(q)
-            best_d = best_d * best_d
-        tail = self.points[self.kd_n:self.n]
-        if len(tail):
-            d = ((tail - q) ** 2).sum(axis=1)
-            i = int(np.argmin(d))
-            if d[i] < best_d:
-                best, best_d = self.kd_n + i, d[i]
-        return int(best)
 
-    def branch(self, i: int) -> np.ndarray:
+@numba.njit(cache=True, nogil=True)
+def _insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
+    n = N[t]
+    P[t, n, 0] = x
+    P[t, n, 1] = y
+    P[t, n, 2] = z
+    PAR[t, n] = parent
+    i, j, k = _cell(P[t, n], origin, inv_cell, dims)
+    c = (i * dims[1] + j) * dims[2] + k
+    NXT[t, n] = HEAD[t, c]
+    HEAD[t, c] = n
+    N[t] = n + 1
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims):
+    n = N[t]
+    best = -1
+    best_d = np.inf
+    if n < LINEAR_SCAN_BELOW:
+        for v in range(n):
+            d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
+            if d < best_d:
+                best, best_d = v, d
+        return best
+    ci, cj, ck = _cell(q, origin, inv_cell, dims)
+    rmax = max(dims[0], dims[1], dims[2])
+    for r in range(rmax + 1):
+        for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
+            for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
+                edge_ij = abs(i - ci) == r or abs(j - cj) == r
+                for k in range(max(ck - r, 0), min(ck + r, dims[2] - 1) + 1):
+                    if not edge_ij and abs(k - ck) != r:
+                        continue  # interior of the shell: searched in an earlier ring
+                    v = HEAD[t, (i * dims[1] + j) * dims[2] + k]
+                    while v >= 0:
+                        d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
+                        if d < best_d:
+                            best, best_d = v, d
+                        v = NXT[t, v]
+        # every vertex outside this shell is at least r cells away from q
+        if best >= 0 and best_d <= (r * cell) ** 2:
+            break
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _steer(a, q, step, out):
+    dx, dy, dz = q[0] - a[0], q[1] - a[1], q[2] - a[2]
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist <= step:
+        out[0], out[1], out[2] = q[0], q[1], q[2]
+    else:
+        s = step / dist
+        out[0], out[1], out[2] = a[0] + dx * s, a[1] + dy * s, a[2] + dz * s
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, step, goal_bias,
+          samples, coins, state, explore, margin):
+    """Consume ``samples`` from ``state[1]``; ``state``: [active tree, cursor, join a, join b, checks].
+
+    Returns _FOUND when the trees join (state[2], state[3] are the joined vertices of trees
+    0 and 1), _OUT_OF_SAMPLES, or _FULL when a tree is within ``margin`` of its capacity.
+    """
+    cap = P.shape[1]
+    q_new = np.empty(3)
+    target = np.empty(3)
+    checks = state[4]
+    for s in range(state[1], samples.shape[0]):
+        if N[0] > cap - margin or N[1] > cap - margin:
+            state[1] = s
+            state[4] = checks
+            return _FULL
+        a = state[0]
+        b = 1 - a
+        if not explore and coins[s] < goal_bias:
+            q = P[b, 0]
+        else:
+            q = samples[s]
+        near = _nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims)
+        _steer(P[a, near], q, step, q_new)
+        state[0] = b
+        pa = P[a, near]
+        if q_new[0] == pa[0] and q_new[1] == pa[1] and q_new[2] == pa[2]:
+            continue
+        checks += 1
+        if not segment_free_kernel(boundary, boxes, pa[0], pa[1], pa[2], q_new[0], q_new[1], q_new[2]):
+            continue
+        new = _insert(a, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+        if explore:
+            continue
+        target[:] = P[a, new]
+        cur = _nearest(b, target, P, NXT, HEAD, N, origin, inv_cell, cell, dims)
+        while True:
+            pc = P[b, cur]
+            if pc[0] == target[0] and pc[1] == target[1] and pc[2] == target[2]:
+                state[2 + a] = new
+                state[2 + b] = cur
+                state[1] = s + 1
+                state[4] = checks
+                return _FOUND
+            _steer(pc, target, step, q_new)
+            checks += 1
+            if not segment_free_kernel(boundary, boxes, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
+                break
+            cur = _insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+    state[1] = samples.shape[0]
+    state[4] = checks
+    return _OUT_OF_SAMPLES
+
+
+# ----------------------------------------------------------------------------------------
+# planner
+
+
+class _Trees:
+    """Both trees' arrays, grown in Python when the compiled loop runs out of room."""
+
+    def __init__(self, start, goal, boundary, step):
+        lo, hi = boundary[:3], boundary[3:]
+        extent = np.maximum(hi - lo, 1e-9)
+        cell = max(step, float(np.cbrt(np.prod(extent) / MAX_HASH_CELLS)))
+        self.cell = cell
+        self.inv_cell = 1.0 / cell
+        self.origin = lo.astype(float).copy()
+        self.dims = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
+        cap = 1024
+        self.P = np.zeros((2, cap, 3))
+        self.PAR = np.full((2, cap), -1, dtype=np.int64)
+        self.NXT = np.full((2, cap), -1, dtype=np.int64)
+        self.HEAD = np.full((2, int(np.prod(self.dims))), -1, dtype=np.int64)
+        self.N = np.zeros(2, dtype=np.int64)
+        for t, root in enumerate((start, goal)):
+            _insert(t, root[0], root[1], root[2], -1, self.P, self.PAR, self.NXT, self.HEAD, self.N,
+                    self.origin, self.inv_cell, self.dims)
+        # the longest possible connect adds this many vertices in one go
+        self.margin = int(np.linalg.norm(extent) / step) + 4
+
+    def grow_capacity(self) -> None:
+        cap = self.P.shape[1] * 2
+        for name, fill in (("P", 0.0), ("PAR", -1), ("NXT", -1)):
+            old = getattr(self, name)
+            new = np.full((2, cap) + old.shape[2:], fill, dtype=old.dtype)
+            new[:, : old.shape[1]] = old
+            setattr(self, name, new)
+
+    def branch(self, t: int, v: int) -> np.ndarray:
         out = []
-        while i >= 0:
-            out.append(self.points[i])
-            i = int(self.parent[i])
+        while v >= 0:
+            out.append(self.P[t, v].copy())
+            v = int(self.PAR[t, v])
         return np.array(out)
 
 
 class BiRRT:
-    """RRT-Connect planner; ``solve(problem, rng=...)`` returns a ``Result``."""
+    """RRT-Connect planner; ``solve(problem, checker=None, rng=...)`` returns a ``Result``.
+
+    ``checker`` (default: the problem's boxes inflated by its clearance) must expose
+    ``boundary`` and ``boxes``, which the compiled loop tests exactly, and ``segments_free``.
+    """
 
     name = "birrt"
 
@@ -118,67 +272,90 @@ class BiRRT:
 
     def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
         p = self.params
-        lo, hi = checker.boundary[:3], checker.boundary[3:]
-        trees = [_Tree(problem.start, p.rebuild_every), _Tree(problem.goal, p.rebuild_every)]
+        boundary = np.ascontiguousarray(checker.boundary, dtype=float)
+        boxes = np.ascontiguousarray(checker.boxes, dtype=float).reshape(-1, 6)
         stats = {"expansions": 0, "nodes": 2, "collision_checks": 0, "iterations": 0}
         checks0 = checker.checks
         if checker.segment_free(problem.start, problem.goal):
             stats["collision_checks"] = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
-        a, b = 0, 1
-        status = Status.TIMEOUT
+        trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
+        state = np.zeros(5, dtype=np.int64)
+        lo, hi = boundary[:3], boundary[3:]
+
+        def run(iterations: int, explore: bool) -> tuple[int, int]:
+            done = 0
+            while done < iterations:
+                if deadline.expired():
+                    return _OUT_OF_SAMPLES, done
+                count = min(p.batch, iterations - done)
+                samples = rng.uniform(lo, hi, size=(count, 3))
+                coins = rng.random(count)
+                state[1] = 0
+                while True:
+                    code = _grow(trees.P, trees.PAR, trees.NXT, trees.HEAD, trees.N, trees.origin,
+                                 trees.inv_cell, trees.cell, trees.dims, boundary, boxes, p.step_m,
+                                 p.goal_bias, samples, coins, state, explore, trees.margin)
+                    if code != _FULL:
+                        break
+                    trees.grow_capacity()
+                if code == _FOUND:
+                    return _FOUND, done + int(state[1])
+                done += count
+            return _OUT_OF_SAMPLES, done
+
+        code, used = run(p.max_iterations, explore=False)
+        stats["iterations"] = stats["expansions"] = used
+        status = Status.SOLVED if code == _FOUND else Status.TIMEOUT
         path = None
-        for it in range(p.max_iterations):
-            if it % 64 == 0 and deadline.expired():
-                break
-            ta, tb = trees[a], trees[b]
-            q_rand = tb.root if rng.random() < p.goal_bias else rng.uniform(lo, hi)
-            new = self._extend(ta, q_rand, checker)
-            stats["expansions"] += 1
-            if new >= 0:
-                joined = self._connect(tb, ta.points[new], checker)
-                if joined >= 0:
-                    first = ta.branch(new)[::-1]
-                    second = tb.branch(joined)
-                    path = np.vstack([first, second[1:]])  # both end at the same point
-                    if a == 1:
-                        path = path[::-1]
-                    status = Status.SOLVED
-                    stats["iterations"] = it + 1
-                    break
-            a, b = b, a
-        else:
-            stats["iterations"] = p.max_iterations
-        stats["nodes"] = trees[0].n + trees[1].n
+        if status is Status.SOLVED:
+            first = trees.branch(0, int(state[2]))[::-1]
+            second = trees.branch(1, int(state[3]))
+            path = np.vstack([first, second[1:]])  # both branches end at the meeting point
+            if p.roadmap_radius_m > 0:
+                stats["tree_path_length"] = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+                if p.explore_factor > 0:
+                    extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
+                    _, stats["explore_iterations"] = run(extra, explore=True)
+                path = self._roadmap_path(trees, path, checker)
+        stats["nodes"] = int(trees.N.sum())
+        checker.checks += int(state[4])
         stats["collision_checks"] = checker.checks - checks0
         if status is not Status.SOLVED:
             return Result(status, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
 
-    def _steer(self, q_near: np.ndarray, q: np.ndarray) -> np.ndarray:
-        d = q - q_near
-        dist = math.sqrt(float(d @ d))
-        if dist <= self.params.step_m:
-            return q.copy()
-        return q_near + d * (self.params.step_m / dist)
+    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, checker) -> np.ndarray:
+        """Shortest start-goal route through both trees plus free short links between vertices."""
+        n0, n1 = int(trees.N[0]), int(trees.N[1])
+        pts = np.vstack([trees.P[0, :n0], trees.P[1, :n1]])
+        par = np.concatenate([trees.PAR[0, :n0], np.where(trees.PAR[1, :n1] >= 0, trees.PAR[1, :n1] + n0, -1)])
+        child = np.flatnonzero(par >= 0)
+        k = min(self.params.roadmap_neighbors + 1, len(pts))
+        _, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=self.params.roadmap_radius_m)
+        rows = np.repeat(np.arange(len(pts)), k)
+        cols = idx.reshape(-1)
+        keep = (cols < len(pts)) & (cols > rows)
+        links = np.stack([rows[keep], cols[keep]], axis=1)
+        if len(links):
+            links = links[checker.segments_free(pts[links[:, 0]], pts[links[:, 1]])]
+        # tree edges, and the join: the trees share the meeting point, so coincident vertices link
+        edges = np.vstack([links.reshape(-1, 2), np.stack([child, par[child]], axis=1), self._coincident(pts, n0)])
+        w = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1) + 1e-12
+        graph = coo_matrix((np.r_[w, w], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
+                           shape=(len(pts), len(pts))).tocsr()
+        dist, pred = dijkstra(graph, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[n0]):
+            return tree_path
+        route = [n0]
+        while route[-1] != 0:
+            route.append(int(pred[route[-1]]))
+        return pts[route[::-1]].copy()
 
-    def _extend(self, tree: _Tree, q: np.ndarray, checker) -> int:
-        near = tree.nearest(q)
-        q_near = tree.points[near]
-        q_new = self._steer(q_near, q)
-        if (q_new == q_near).all() or not checker.segment_free(q_near, q_new):
-            return -1
-        return tree.add(q_new, near)
-
-    def _connect(self, tree: _Tree, target: np.ndarray, checker) -> int:
-        """Grow ``tree`` toward ``target`` until it is reached (index returned) or blocked (-1)."""
-        cur = tree.nearest(target)
-        while True:
-            q_cur = tree.points[cur]
-            if (q_cur == target).all():
-                return cur
-            q_new = self._steer(q_cur, target)
-            if not checker.segment_free(q_cur, q_new):
-                return -1
-            cur = tree.add(q_new, cur)
+    @staticmethod
+    def _coincident(pts: np.ndarray, n0: int) -> np.ndarray:
+        """Links between vertices of tree 0 and tree 1 at exactly the same point (the join)."""
+        index = {tuple(p): i for i, p in enumerate(pts[:n0])}
+        out = [(index[tuple(p)], n0 + j) for j, p in enumerate(pts[n0:]) if tuple(p) in index]
+        return np.array(out, dtype=np.int64).reshape(-1, 2)

@@ -24,11 +24,11 @@ class SmoothingParams:
     gains less than this fraction of the length."""
 
     enabled: bool = True
-    max_sweeps: int = 300
+    max_sweeps: int = 50
     tolerance: float = 1e-5
-    steps: int = 20
+    steps: int = 10
     max_rounds: int = 10
-    round_tolerance: float = 1e-6
+    round_tolerance: float = 1e-4
 
 
 def shortcut(path: np.ndarray, checker, deadline: Deadline | None = None) -> np.ndarray:
@@ -160,16 +160,23 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
 
 
-def subdivide(path: np.ndarray) -> np.ndarray:
-    """Insert the midpoint of every segment (more freedom for refinement; same geometry)."""
+def subdivide(path: np.ndarray, checker) -> np.ndarray:
+    """Insert the midpoint of every segment (more freedom for refinement).
+
+    A rounded midpoint is not exactly on its segment; where that makes a half touch a box (the
+    segment grazed it within the rounding guard), the midpoint is left out.
+    """
     path = np.asarray(path, dtype=float)
     if len(path) < 2:
         return path.copy()
     mids = (path[:-1] + path[1:]) / 2
-    out = np.empty((2 * len(path) - 1, 3))
-    out[0::2] = path
-    out[1::2] = mids
-    return out
+    ok = checker.segments_free(path[:-1], mids) & checker.segments_free(mids, path[1:])
+    out = [path[0]]
+    for i in range(len(mids)):
+        if ok[i]:
+            out.append(mids[i])
+        out.append(path[i + 1])
+    return np.array(out)
 
 
 def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams(),
@@ -183,7 +190,7 @@ def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingPa
         stats["shortcut_length"] = path_length(path)
         for rounds in range(1, params.max_rounds + 1):
             before = path_length(path)
-            path = shortcut(refine(subdivide(path), checker, params, deadline), checker, deadline)
+            path = shortcut(refine(subdivide(path, checker), checker, params, deadline), checker, deadline)
             if before - path_length(path) <= params.round_tolerance * before:
                 break
             if deadline is not None and deadline.expired():

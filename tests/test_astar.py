@@ -164,3 +164,11 @@ def test_seed_maps_default_settings(name):
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
     assert np.all(BoxChecker(m, 0.01).segments_free(res.path[:-1], res.path[1:]))
     assert res.length <= res.stats["raw_length"] + 1e-9
+
+
+def test_injected_checker_is_the_one_used():
+    free = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=np.zeros((0, 6)))
+    walled = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=[[1.9, -1, -1, 2.1, 5, 2]])
+    problem = Problem(free, [0.5, 0.5, 0.5], [3, 3, 0.5])
+    res = AStar().solve(problem, checker=BoxChecker(walled, 0.0))
+    assert res.status is Status.NO_PATH

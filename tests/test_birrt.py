@@ -4,6 +4,7 @@ import pytest
 import maps
 from planners import collision
 from planners.birrt import BiRRT, BiRRTParams
+from planners.collision import BoxChecker
 from planners.problem import Problem, Status
 
 
@@ -49,16 +50,13 @@ def test_enclosed_goal_times_out_within_limit():
     assert res.plan_time_s < 1.1
 
 
-def test_rejecting_checker_gives_timeout():
-    class RejectAll:
-        checks = 0
-        boundary = np.array([0, 0, 0, 4, 4, 1.0])
-        boxes = np.zeros((0, 6))
-        def segment_free(self, a, b):
-            return False
-        def segments_free(self, a, b):
-            return np.zeros(len(a), bool)
-    m = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=np.zeros((0, 6)))
-    res = BiRRT(BiRRTParams(max_iterations=500)).solve(Problem(m, [0.5, 0.5, 0.5], [3, 3, 0.5]),
-                                                       checker=RejectAll(), rng=np.random.default_rng(0))
+def test_injected_checker_is_the_one_used():
+    # The problem's own map is empty; the injected checker has a wall separating start and goal.
+    # A planner that looked at the map instead of its checker would return the straight line.
+    free = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=np.zeros((0, 6)))
+    walled = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=[[1.9, -1, -1, 2.1, 5, 2]])
+    problem = Problem(free, [0.5, 0.5, 0.5], [3, 3, 0.5], time_limit_s=0.5)
+    res = BiRRT(BiRRTParams(max_iterations=20_000)).solve(problem, checker=BoxChecker(walled, 0.0),
+                                                          rng=np.random.default_rng(0))
     assert res.status is Status.TIMEOUT and len(res.path) == 0
+    assert res.stats["collision_checks"] > 0
