@@ -20,6 +20,7 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     ``stats['rejected_path']`` set (that would be a planner bug, and is logged as an error).
     """
     stats = dict(raw.stats)
+    stats["search_time_s"] = deadline.elapsed()
     if not raw.ok:
         stats.setdefault("raw_length", 0.0)
         return Result(raw.status, plan_time_s=deadline.elapsed(), stats=stats)

@@ -41,6 +41,7 @@ class RunOptions:
     report: str | None = None
     render: bool = True
     execute: bool = True
+    write_report: bool = True
     v_max: float = 2.0
     a_max: float = 2.0
     j_max: float = 10.0
@@ -102,6 +103,10 @@ def prepare(opts: RunOptions):
 
 
 def plan(problem: Problem, planner, seed: int) -> Result:
+    """Plan after warming up the compiled kernels, so ``plan_time_s`` is planning alone."""
+    from planners.warmup import warm_up
+
+    warm_up()
     try:
         return planner.solve(problem, rng=np.random.default_rng(seed))
     except InvalidProblem as exc:  # e.g. a grid that would not fit in memory
@@ -137,7 +142,7 @@ def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
     report["execution"] = None
     report["renderer"] = "none"
     report["frames"] = []
-    if result.ok and opts.execute:
+    if result.ok:
         from sim.rollout import execute
         from sim.trajectory import time_polyline
         from sim.world import World
@@ -146,6 +151,8 @@ def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
             progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
             report["verification"] = verify(world, world_map, result.path)
             ok = ok and report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
+            if not opts.execute:
+                return _finish_report(report, opts, out, ok)
             progress("timing the path with ruckig and executing it ...")
             trajectory = time_polyline(result.path, limits)
             rollout = execute(world, trajectory, opts.period)
@@ -154,9 +161,14 @@ def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
             if opts.render:
                 report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
                                                                       out, progress)
-    report_path = Path(opts.report) if opts.report else out / "report.json"
-    report["report_path"] = str(report_path)
-    write_atomic(report_path, json.dumps(report, indent=2) + "\n")
+    return _finish_report(report, opts, out, ok)
+
+
+def _finish_report(report: dict, opts: RunOptions, out: Path, ok: bool) -> tuple[dict, int]:
+    if opts.write_report:
+        report_path = Path(opts.report) if opts.report else out / "report.json"
+        report["report_path"] = str(report_path)
+        write_atomic(report_path, json.dumps(report, indent=2) + "\n")
     return report, 0 if ok else 1
 
 
