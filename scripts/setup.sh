@@ -23,7 +23,7 @@ fi
 if [ ! -x .venv/bin/python ]; then
     python3 -m venv .venv
 fi
-extras="${BOXPLAN_EXTRAS:-dev}"
+extras="${BOXPLAN_EXTRAS:-dev,peers,cluster}"
 stamp=".venv/.installed-$(sha1sum pyproject.toml | cut -c1-12)-${extras//,/_}"
 if [ ! -f "$stamp" ]; then
     .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip

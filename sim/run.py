@@ -97,6 +97,8 @@ def prepare(opts: RunOptions):
         planner.preflight(problem)
     except (ValueError, TrajectoryError) as exc:
         raise BadInput(str(exc)) from None
+    if not (isinstance(opts.seed, int) and 0 <= opts.seed < 2**63):
+        raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"control period must be > 0 s, got {opts.period}")
     return world_map, problem, planner, limits
@@ -111,6 +113,14 @@ def plan(problem: Problem, planner, seed: int) -> Result:
         return planner.solve(problem, rng=np.random.default_rng(seed))
     except InvalidProblem as exc:  # e.g. a grid that would not fit in memory
         raise BadInput(str(exc)) from None
+
+
+def verify_path(world_map, path: np.ndarray) -> dict:
+    """``verify`` in a World of its own (for paths planned elsewhere, e.g. by a peer)."""
+    from sim.world import World
+
+    with World(world_map) as world:
+        return verify(world, world_map, np.asarray(path, dtype=float).reshape(-1, 3))
 
 
 def verify(world, world_map, path: np.ndarray) -> dict:

@@ -101,3 +101,33 @@ def test_map_file_problems_exit_2(tmp_path):
                          (tmp_path / "missing.txt", "no such file")]:
         r = run("--map", str(path), "--out", str(tmp_path / "o"))
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+
+
+def test_negative_seed_and_clearance(tmp_path):
+    for args, needle in ((["--seed", "-1"], "--seed"), (["--clearance", "-0.1"], "clearance"),
+                         (["--clearance", "nan"], "finite")):
+        r = run("--map", "room", *args, "--out", str(tmp_path / "o"))
+        assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_ctrl_c_exits_130_and_leaves_no_report(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "o"
+    env = dict(os.environ, MESA_SHADER_CACHE_DISABLE="true")
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), "--map", "maze", "--resolution", "0.05", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.time() + 60
+    while time.time() < deadline:  # wait until planning has started
+        time.sleep(0.2)
+        if proc.poll() is not None:
+            break
+        if out.exists() or time.time() > deadline - 55:
+            break
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert not (out / "report.json").exists()
+    assert not list(out.glob(".*tmp")) if out.exists() else True

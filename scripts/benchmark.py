@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""Benchmark sweep over maps x planners x weights x resolutions x seeds, with peers side by side.
+
+Writes DIR/results.csv (row by row), DIR/summary.md and figures DIR/*.png. Exit 2 on bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        sys.stderr.write(f"benchmark: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _list(kind):
+    def parse(text: str):
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError("empty list")
+        if kind is float:
+            try:
+                values = [float(t) for t in items]
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{text!r} is not a list of numbers") from None
+            if not all(math.isfinite(v) for v in values):
+                raise argparse.ArgumentTypeError(f"{text!r} has a non-finite number")
+            return values
+        return items
+    return parse
+
+
+def parse_args(argv=None):
+    p = _Parser(description=__doc__)
+    p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
+    p.add_argument("--planners", type=_list(str), default=["astar", "birrt"])
+    p.add_argument("--weights", type=_list(float), default=[1.0, 2.0, 5.0])
+    p.add_argument("--resolutions", type=_list(float), default=[0.1])
+    p.add_argument("--runs", type=int, default=5, help="seeds (and timing repeats) per configuration")
+    p.add_argument("--peers", type=_list(str), default=None,
+                   help="comma list of ompl,skimage (default: those installed); 'none' for none")
+    p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: timings stay clean)")
+    p.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler")
+    p.add_argument("--time-limit", type=float, default=60.0)
+    p.add_argument("--clearance", type=float, default=0.01)
+    p.add_argument("--bitstar-time", type=float, default=2.0, help="BIT* time budget in s")
+    p.add_argument("--out", default="runs/benchmark")
+    p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
+    return p.parse_args(argv)
+
+
+def validate(args):
+    import maps
+    from planners.peers import available
+    from planners.registry import names as planner_names
+
+    args.maps = args.maps or maps.names()
+    for m in args.maps:
+        try:
+            maps.load_map(m)
+        except maps.MapError as exc:
+            raise SystemExit(_bad(str(exc)))
+        if m not in maps.names():
+            raise SystemExit(_bad(f"{m}: map files need a start and goal; the benchmark takes bundled maps"))
+    for pl in args.planners:
+        if pl not in planner_names():
+            raise SystemExit(_bad(f"unknown planner {pl!r} (choose from {', '.join(planner_names())})"))
+    if any(w < 1 for w in args.weights):
+        raise SystemExit(_bad("weights must be >= 1"))
+    if any(r <= 0 for r in args.resolutions):
+        raise SystemExit(_bad("resolutions must be > 0"))
+    if args.runs < 1 or args.jobs < 1:
+        raise SystemExit(_bad("--runs and --jobs must be >= 1"))
+    if not (args.time_limit > 0 and args.bitstar_time > 0 and args.clearance >= 0):
+        raise SystemExit(_bad("--time-limit and --bitstar-time must be > 0, --clearance >= 0"))
+    have = available()
+    if args.peers is None:
+        args.peers = [p for p, ok in have.items() if ok]
+    elif args.peers == ["none"]:
+        args.peers = []
+    for peer in args.peers:
+        if peer not in have:
+            raise SystemExit(_bad(f"unknown peer {peer!r} (ompl, skimage)"))
+        if not have[peer]:
+            raise SystemExit(_bad(f"peer {peer} is not installed: pip install -e '.[peers]'"))
+    if args.scheduler:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise SystemExit(_bad("--scheduler needs dask.distributed: pip install -e '.[cluster]'"))
+
+
+def _bad(msg: str) -> int:
+    sys.stderr.write(f"benchmark: error: {msg}\n")
+    return 2
+
+
+def make_executor(args):
+    if args.scheduler:
+        from distributed import Client
+
+        client = Client(args.scheduler)
+        return client.get_executor(), client
+    from concurrent.futures import ProcessPoolExecutor
+
+    from planners.warmup import warm_up
+    return ProcessPoolExecutor(max_workers=args.jobs, initializer=warm_up), None
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    validate(args)
+    from tqdm import tqdm
+
+    from sim import bench
+    from sim.run import write_atomic
+
+    out = Path(args.out)
+    jobs = bench.make_jobs(args.maps, args.planners, args.weights, args.resolutions, args.runs, args.peers,
+                           args.time_limit, args.clearance, args.bitstar_time)
+    sink = bench.CsvSink(out / "results.csv")
+    executor, client = make_executor(args)
+    bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True)
+    t0 = time.time()
+    try:
+        def progress(row):
+            bar.set_postfix_str(f"{row['map']} {row['planner']} {row['status']}", refresh=False)
+            bar.update(1)
+        rows = bench.sweep(jobs, sink, executor, progress)
+    except KeyboardInterrupt:
+        bar.close()
+        sink.close()
+        sys.stderr.write(f"benchmark: interrupted; the finished runs are in {out / 'results.csv'}\n")
+        executor.shutdown(wait=False, cancel_futures=True)
+        return 130
+    finally:
+        bar.close()
+        sink.close()
+    executor.shutdown()
+    if client is not None:
+        client.close()
+    summary = bench.summarize(rows)
+    table = bench.summary_markdown(summary)
+    write_atomic(out / "summary.md", f"# Benchmark summary\n\n{len(rows)} runs in {time.time() - t0:.0f} s on "
+                                     f"{bench.machine_description()}.\n\n{table}")
+    figs = bench.figures(rows, out)
+    if args.results_md:
+        write_results_page(Path(args.results_md), args, table, figs, len(rows), time.time() - t0)
+    print(f"{len(rows)} runs; results in {out / 'results.csv'}, summary in {out / 'summary.md'}, "
+          f"{len(figs)} figures in {out}/")
+    return 0
+
+
+def write_results_page(path: Path, args, table: str, figs, n_rows: int, seconds: float) -> None:
+    from sim.bench import machine_description
+    from sim.run import write_atomic
+
+    fig_dir = path.parent / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    links = []
+    for f in figs:
+        shutil.copy(f, fig_dir / f.name)
+        links.append(f"![{f.stem}](figures/{f.name})")
+    cmd = "python scripts/benchmark.py " + " ".join(sys.argv[1:])
+    text = (f"# Results\n\nGenerated by `{cmd}` on {machine_description()}: {n_rows} runs in {seconds:.0f} s.\n"
+            f"Every number below comes from that one sweep (peers in the same processes).\n\n{table}\n"
+            + "\n\n".join(links) + "\n")
+    write_atomic(path, text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

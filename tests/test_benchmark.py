@@ -1,0 +1,60 @@
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim import bench
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
+    out = tmp_path / "b"
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--maps", "single_cube,room",
+                        "--planners", "astar,birrt", "--weights", "1,2", "--runs", "2", "--peers", "none",
+                        "--out", str(out)], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, MESA_SHADER_CACHE_DISABLE="true"))
+    assert r.returncode == 0, r.stderr
+    with open(out / "results.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0])[:12] == ["map", "planner", "weight", "resolution", "seed", "status", "length",
+                                  "plan_time_s", "expansions", "nodes", "collision_checks", "verified"]
+    assert len(rows) == 2 * 2 * (2 + 1)
+    assert all(row["status"] == "solved" and row["verified"] == "True" for row in rows)
+    summary = (out / "summary.md").read_text()
+    assert "| room | astar | 1.0 | 0.1 | 2 | 100% |" in summary
+    for name in ("weights.png", "planners.png", "paths_room.png", "paths_single_cube.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_benchmark_bad_input_exit_2(tmp_path):
+    for args in (["--planners", "dijkstra"], ["--weights", "0.5"], ["--maps", "nope"], ["--runs", "0"]):
+        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), *args, "--out", str(tmp_path)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def _key(rows, digits=9):
+    return sorted((r["map"], r["planner"], float(r["weight"] or 0), int(r["seed"]), r["status"],
+                   round(float(r["length"]), digits)) for r in rows)
+
+
+def test_dask_cluster_rows_match_local_run(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    jobs = bench.make_jobs(["room"], ["astar", "birrt"], [1.0], [0.1], 2, [], 60.0, 0.01, 1.0)
+    from concurrent.futures import ProcessPoolExecutor
+
+    from planners.warmup import warm_up
+    with ProcessPoolExecutor(1, initializer=warm_up) as ex:
+        local = bench.sweep(jobs, bench.CsvSink(tmp_path / "local.csv"), ex)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = bench.sweep(jobs, bench.CsvSink(tmp_path / "dask.csv"), client.get_executor())
+    assert len(local) == len(remote) == 4
+    assert _key(local) == _key(remote)
+    from_csv = _key(bench.read_rows(tmp_path / "dask.csv"))
+    for a, b in zip(from_csv, _key(remote)):
+        assert a[:5] == b[:5] and a[5] == pytest.approx(b[5], rel=1e-5)  # the CSV keeps 6 digits
