@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 _FOUND, _OUT_OF_SAMPLES, _FULL = 1, 2, 3
 LINEAR_SCAN_BELOW = 64     # vertices: below this a linear scan beats the shell search
 MAX_HASH_CELLS = 1 << 20   # per tree
+HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
 
 
 @dataclass(frozen=True)
@@ -115,13 +116,22 @@ def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims):
         return best
     ci, cj, ck = _cell(q, origin, inv_cell, dims)
     rmax = max(dims[0], dims[1], dims[2])
+    visited = 0
     for r in range(rmax + 1):
+        if visited > n:
+            # a sparse tree in a big hash: a linear scan is cheaper than more empty shells
+            for v in range(n):
+                d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
+                if d < best_d:
+                    best, best_d = v, d
+            return best
         for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
             for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
                 edge_ij = abs(i - ci) == r or abs(j - cj) == r
                 for k in range(max(ck - r, 0), min(ck + r, dims[2] - 1) + 1):
                     if not edge_ij and abs(k - ck) != r:
                         continue  # interior of the shell: searched in an earlier ring
+                    visited += 1
                     v = HEAD[t, (i * dims[1] + j) * dims[2] + k]
                     while v >= 0:
                         d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
@@ -210,7 +220,7 @@ class _Trees:
     def __init__(self, start, goal, boundary, step):
         lo, hi = boundary[:3], boundary[3:]
         extent = np.maximum(hi - lo, 1e-9)
-        cell = max(step, float(np.cbrt(np.prod(extent) / MAX_HASH_CELLS)))
+        cell = max(step / HASH_CELLS_PER_STEP, float(np.cbrt(np.prod(extent) / MAX_HASH_CELLS)))
         self.cell = cell
         self.inv_cell = 1.0 / cell
         self.origin = lo.astype(float).copy()

@@ -188,8 +188,11 @@ def summarize(rows: list[dict]) -> list[dict]:
         if r["status"] == "solved" and str(r["verified"]) == "True":
             best[r["map"]] = min(best.get(r["map"], math.inf), _num(r["length"]))
     med_time = {k: float(np.median([_num(r["plan_time_s"]) for r in v])) for k, v in by_key.items()}
+    import maps as maps_pkg
+
+    order = {m: i for i, m in enumerate(maps_pkg.names())}
     out = []
-    for key in sorted(by_key, key=lambda k: (k[0], k[1] not in OURS, k[1], k[2], k[3])):
+    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in OURS, k[1], k[2], k[3])):
         group = by_key[key]
         solved = [r for r in group if r["status"] == "solved"]
         times = np.array([_num(r["plan_time_s"]) for r in group])

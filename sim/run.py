@@ -104,15 +104,34 @@ def prepare(opts: RunOptions):
     return world_map, problem, planner, limits
 
 
-def plan(problem: Problem, planner, seed: int) -> Result:
-    """Plan after warming up the compiled kernels, so ``plan_time_s`` is planning alone."""
+def plan(problem: Problem, planner, seed: int, progress=None, every_s: float = 5.0) -> Result:
+    """Plan after warming up the compiled kernels, so ``plan_time_s`` is planning alone.
+
+    ``progress`` hears "still planning" every ``every_s`` seconds of a long plan (the compiled
+    kernels release the GIL, so a timer thread can speak while they run).
+    """
+    import threading
+    import time
+
     from planners.warmup import warm_up
 
     warm_up()
+    done = threading.Event()
+    t0 = time.perf_counter()
+
+    def tick() -> None:
+        while not done.wait(every_s):
+            progress(f"still planning ({time.perf_counter() - t0:.0f} s of {problem.time_limit_s:g} s allowed)")
+
+    ticker = threading.Thread(target=tick, daemon=True) if progress is not None else None
+    if ticker is not None:
+        ticker.start()
     try:
         return planner.solve(problem, rng=np.random.default_rng(seed))
     except InvalidProblem as exc:  # e.g. a grid that would not fit in memory
         raise BadInput(str(exc)) from None
+    finally:
+        done.set()
 
 
 def verify_path(world_map, path: np.ndarray) -> dict:
@@ -132,9 +151,14 @@ def verify(world, world_map, path: np.ndarray) -> dict:
     return {"segments": int(len(path) - 1), "ray_hits": int((~rays).sum()), "exact_ok": bool(exact.all())}
 
 
-def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
-    """Run the whole pipeline; returns (report, exit status 0 or 1). Raises BadInput."""
+def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
+    """Run the whole pipeline; returns (report, exit status 0 or 1). Raises BadInput.
+
+    ``progress(message)``, if given, hears what stage is running (and a heartbeat while planning).
+    """
     world_map, problem, planner, limits = prepare(opts)
+    heartbeat = progress
+    progress = progress or (lambda msg: None)
     out = Path(opts.out) if opts.out else Path("runs") / f"{world_map.name}-{planner.name}"
     params = dict(planner.describe())
     if planner.name == "birrt":
@@ -144,7 +168,7 @@ def run(opts: RunOptions, progress=lambda msg: None) -> tuple[dict, int]:
     report = {"map": world_map.name, "planner": planner.name, "params": params,
               "start": problem.start.tolist(), "goal": problem.goal.tolist()}
     progress(f"planning with {planner.name} on {world_map.name} ...")
-    result = plan(problem, planner, opts.seed)
+    result = plan(problem, planner, opts.seed, heartbeat)
     report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
                    "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
     ok = result.ok

@@ -140,7 +140,10 @@ class World:
         b = np.ascontiguousarray(np.asarray(p1, dtype=float).reshape(-1, 3))
         if a.shape != b.shape:
             raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
-        free = self.points_free(a) & self.points_free(b)
+        # polylines share their inner points: query each distinct point once
+        points, inverse = np.unique(np.vstack([a, b]), axis=0, return_inverse=True)
+        point_free = self.points_free(points)[inverse.reshape(-1)]
+        free = point_free[: len(a)] & point_free[len(a):]
         moving = np.flatnonzero(free & np.any(a != b, axis=1))
         if len(moving) and self.box_ids:
             hit = self.rays_hit(a[moving], b[moving]) | self.rays_hit(b[moving], a[moving])
