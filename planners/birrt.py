@@ -327,7 +327,8 @@ class BiRRT:
                 if p.explore_factor > 0:
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
-                path = self._roadmap_path(trees, path, checker)
+                if not deadline.expired():
+                    path = self._roadmap_path(trees, path, checker)
         stats["nodes"] = int(trees.N.sum())
         checker.checks += int(state[4])
         stats["collision_checks"] = checker.checks - checks0

@@ -188,7 +188,10 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
             if not opts.execute:
                 return _finish_report(report, opts, out, ok)
             progress("timing the path with ruckig and executing it ...")
-            trajectory = time_polyline(result.path, limits)
+            try:
+                trajectory = time_polyline(result.path, limits)
+            except TrajectoryError as exc:  # limits ruckig refuses for this path
+                raise BadInput(str(exc)) from None
             rollout = execute(world, trajectory, opts.period)
             report["execution"] = rollout.report()
             ok = ok and rollout.collisions == 0
