@@ -104,7 +104,8 @@ def prepare(opts: RunOptions):
     return world_map, problem, planner, limits
 
 
-def plan(problem: Problem, planner, seed: int, progress=None, every_s: float = 5.0) -> Result:
+def plan(problem: Problem, planner, seed: int, progress=None, label: str = "planning ...",
+         every_s: float = 5.0) -> Result:
     """Plan after warming up the compiled kernels, so ``plan_time_s`` is planning alone.
 
     ``progress`` hears "still planning" every ``every_s`` seconds of a long plan (the compiled
@@ -115,7 +116,11 @@ def plan(problem: Problem, planner, seed: int, progress=None, every_s: float = 5
 
     from planners.warmup import warm_up
 
+    if progress is not None and warm_up.cache_info().currsize == 0:
+        progress("loading the compiled kernels (the very first run compiles them, about 10 s) ...")
     warm_up()
+    if progress is not None:
+        progress(label)
     done = threading.Event()
     t0 = time.perf_counter()
 
@@ -167,8 +172,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     params["time_limit_s"] = problem.time_limit_s
     report = {"map": world_map.name, "planner": planner.name, "params": params,
               "start": problem.start.tolist(), "goal": problem.goal.tolist()}
-    progress(f"planning with {planner.name} on {world_map.name} ...")
-    result = plan(problem, planner, opts.seed, heartbeat)
+    result = plan(problem, planner, opts.seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
     report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
                    "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
     ok = result.ok
