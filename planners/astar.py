@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from planners.collision import ROUNDING_GUARD_M, segment_hits_box
+from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, ResourceLimit, Result, Status
 from planners.smoothing import SmoothingParams
 
@@ -266,7 +267,7 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
 # planner
 
 
-class AStar:
+class AStar(Planner):
     """Weighted A* planner; ``solve(problem, checker=None)`` returns a ``Result``.
 
     ``checker`` (default: the problem's boxes inflated by its clearance) must expose
@@ -276,18 +277,10 @@ class AStar:
     name = "astar"
 
     def __init__(self, params: AStarParams = AStarParams()):
-        self.params = params
+        super().__init__(params)
 
     def describe(self) -> dict:
         return {"weight": self.params.weight, "resolution": self.params.resolution_m}
-
-    def solve(self, problem: Problem, checker=None, rng=None) -> Result:
-        from planners.pipeline import finish
-
-        checker = checker if checker is not None else problem.checker()
-        deadline = Deadline(problem.time_limit_s)
-        raw = self.search(problem, checker, deadline)
-        return finish(problem, checker, raw, deadline, self.params.smoothing)
 
     def preflight(self, problem: Problem) -> None:
         """Raise ResourceLimit if the grid for ``problem`` would not fit, before anything is allocated."""
@@ -299,8 +292,8 @@ class AStar:
                 f"a {p.resolution_m:g} m grid over this map has {cells:.3g} cells and needs about "
                 f"{need / 1e9:.1f} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
 
-    def search(self, problem: Problem, checker, deadline: Deadline) -> Result:
-        """The grid search alone: returns the raw (unsmoothed) path."""
+    def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
+        """The grid search alone: returns the raw (unsmoothed) path. ``rng`` is unused."""
         p = self.params
         start, goal = problem.start, problem.goal
         stats = {"expansions": 0, "nodes": 0, "collision_checks": 0}

@@ -33,6 +33,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from planners.collision import segment_free_kernel
+from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, Result, Status
 from planners.smoothing import SmoothingParams
 
@@ -253,7 +254,7 @@ class _Trees:
         return np.array(out)
 
 
-class BiRRT:
+class BiRRT(Planner):
     """RRT-Connect planner; ``solve(problem, checker=None, rng=...)`` returns a ``Result``.
 
     ``checker`` (default: the problem's boxes inflated by its clearance) must expose
@@ -263,22 +264,10 @@ class BiRRT:
     name = "birrt"
 
     def __init__(self, params: BiRRTParams = BiRRTParams()):
-        self.params = params
+        super().__init__(params)
 
     def describe(self) -> dict:
         return {"step": self.params.step_m, "goal_bias": self.params.goal_bias}
-
-    def preflight(self, problem: Problem) -> None:
-        """Nothing to refuse up front: memory grows with the trees, bounded by max_iterations."""
-
-    def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
-        from planners.pipeline import finish
-
-        checker = checker if checker is not None else problem.checker()
-        rng = rng if rng is not None else np.random.default_rng()
-        deadline = Deadline(problem.time_limit_s)
-        raw = self.search(problem, checker, rng, deadline)
-        return finish(problem, checker, raw, deadline, self.params.smoothing)
 
     def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
         p = self.params

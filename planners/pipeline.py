@@ -12,6 +12,33 @@ from planners.smoothing import SmoothingParams, smooth_path
 log = logging.getLogger(__name__)
 
 
+class Planner:
+    """What every planner shares: ``solve`` = its own ``search``, then ``finish``.
+
+    Subclasses set ``name`` and ``params`` (with a ``smoothing`` field) and implement
+    ``search(problem, checker, rng, deadline) -> Result`` returning the raw path.
+    """
+
+    name = "planner"
+
+    def __init__(self, params):
+        self.params = params
+
+    def preflight(self, problem: Problem) -> None:
+        """Refuse, before anything is allocated, work that would not fit (default: nothing to refuse)."""
+
+    def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
+        """Plan ``problem``; ``checker`` defaults to its boxes inflated by its clearance."""
+        checker = checker if checker is not None else problem.checker()
+        rng = rng if rng is not None else np.random.default_rng()
+        deadline = Deadline(problem.time_limit_s)
+        raw = self.search(problem, checker, rng, deadline)
+        return finish(problem, checker, raw, deadline, self.params.smoothing)
+
+    def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
+        raise NotImplementedError
+
+
 def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing: SmoothingParams) -> Result:
     """Smooth a raw result's path and re-check it exactly before anyone sees it.
 
