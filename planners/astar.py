@@ -29,7 +29,7 @@ from planners.smoothing import SmoothingParams
 
 log = logging.getLogger(__name__)
 
-BYTES_PER_CELL = 24
+BYTES_PER_CELL = 31  # g 8, heap key 8, heap node 4, heap position 4, parent, blocked, dirty, goal flag
 BIN = 8
 START_PARENT = 26
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
@@ -138,35 +138,39 @@ def _directions(shape):
 # compiled search
 
 
+# The heap's position array doubles as the node state, so that no array needs an O(cells)
+# initial fill (large arrays from np.zeros/np.empty are mapped lazily; only cells the search
+# touches ever cost memory or time): heap_pos[v] == 0 never reached (g[v] is garbage),
+# > 0 in the heap at index heap_pos[v] - 1, == CLOSED expanded.
+CLOSED = -1
+
+
 @numba.njit(cache=True, nogil=True)
 def _heap_push(heap_node, heap_key, heap_pos, size, node, key):
     """Insert ``node`` or decrease its key; returns the new heap size."""
-    i = heap_pos[node]
+    i = heap_pos[node] - 1
     if i < 0:
         i = size
         size += 1
-    heap_node[i] = node
-    heap_key[i] = key
-    heap_pos[node] = i
     while i > 0:
         parent = (i - 1) >> 1
         if heap_key[parent] <= key:
             break
         heap_node[i] = heap_node[parent]
         heap_key[i] = heap_key[parent]
-        heap_pos[heap_node[i]] = i
+        heap_pos[heap_node[i]] = i + 1
         i = parent
     heap_node[i] = node
     heap_key[i] = key
-    heap_pos[node] = i
+    heap_pos[node] = i + 1
     return size
 
 
 @numba.njit(cache=True, nogil=True)
 def _heap_pop(heap_node, heap_key, heap_pos, size):
-    """Remove the minimum; returns (node, new size)."""
+    """Remove the minimum and mark it CLOSED; returns (node, new size)."""
     top = heap_node[0]
-    heap_pos[top] = -2  # popped
+    heap_pos[top] = CLOSED
     size -= 1
     if size > 0:
         node = heap_node[size]
@@ -182,11 +186,11 @@ def _heap_pop(heap_node, heap_key, heap_pos, size):
                 break
             heap_node[i] = heap_node[c]
             heap_key[i] = heap_key[c]
-            heap_pos[heap_node[i]] = i
+            heap_pos[heap_node[i]] = i + 1
             i = c
         heap_node[i] = node
         heap_key[i] = key
-        heap_pos[node] = i
+        heap_pos[node] = i + 1
     return top, size
 
 
@@ -235,16 +239,16 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
             for q in range(goal_nodes.shape[0]):
                 if goal_nodes[q] == u:
                     cand = gu + goal_costs[q]
-                    if cand < g[goal_node]:
+                    if heap_pos[goal_node] == 0 or cand < g[goal_node]:
                         g[goal_node] = cand
                         state[3] = u
                         size = _heap_push(heap_node, heap_key, heap_pos, size, goal_node, cand)
         for d in range(26):
             v = u + offset[d]
-            if blocked[v] or heap_pos[v] == -2:
+            if blocked[v] or heap_pos[v] == CLOSED:
                 continue
             ng = gu + step_len[d]
-            if ng >= g[v]:
+            if heap_pos[v] != 0 and ng >= g[v]:
                 continue
             if dirty[u + cell_offset[d]]:
                 checks += 1
@@ -287,7 +291,7 @@ class AStar(Planner):
         p = self.params
         cells = grid_cells(np.asarray(problem.map.boundary, float), p.resolution_m)
         need = cells * BYTES_PER_CELL
-        if need > p.max_grid_bytes:
+        if need > p.max_grid_bytes or cells >= 2**31 - 2:  # node indices are int32
             raise ResourceLimit(
                 f"a {p.resolution_m:g} m grid over this map has {cells:.3g} cells and needs about "
                 f"{need / 1e9:.1f} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
@@ -308,11 +312,11 @@ class AStar(Planner):
         stats["nodes"] = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)
         step_len = np.linalg.norm(_dirs, axis=1) * p.resolution_m
-        g = np.full(n + 1, np.inf)
-        parent = np.full(n, -1, dtype=np.int8)
-        heap_node = np.empty(n + 1, dtype=np.int64)
+        g = np.empty(n + 1)                            # valid where heap_pos != 0
+        parent = np.empty(n, dtype=np.int8)            # valid where heap_pos != 0
+        heap_node = np.empty(n + 1, dtype=np.int32)
         heap_key = np.empty(n + 1, dtype=np.float64)
-        heap_pos = np.full(n + 1, -1, dtype=np.int64)
+        heap_pos = np.zeros(n + 1, dtype=np.int32)
         state = np.array([0, 0, 0, -1], dtype=np.int64)
         size = 0
         start_nodes, start_costs = self._connect(lat, start, checker, stats)
