@@ -16,9 +16,10 @@ no amount of smoothing can undo.
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
 compiled loop in order, so a seed gives the same path every time. Nearest neighbours use a
-uniform spatial hash per tree (cells of about ``step_m``, searched in growing shells), which
-measured faster here than a batched ``scipy.spatial.cKDTree`` with a linear buffer once the
-loop itself is compiled (see docs/RESULTS.md).
+uniform spatial hash per tree (cells of half a step, searched in growing shells, with a
+linear scan for sparse trees). Measured with ``scripts/bench_nn.py`` on 30,000 RRT steps:
+0.055 s in monza and 0.016 s in the maze, against 1.1 s for a batched ``scipy.spatial.cKDTree``
+plus a linear buffer driven from Python and 0.65-0.70 s for a compiled linear scan.
 """
 from __future__ import annotations
 
