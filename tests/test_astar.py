@@ -172,3 +172,37 @@ def test_injected_checker_is_the_one_used():
     problem = Problem(free, [0.5, 0.5, 0.5], [3, 3, 0.5])
     res = AStar().solve(problem, checker=BoxChecker(walled, 0.0))
     assert res.status is Status.NO_PATH
+
+
+def cluttered_map(tmp_path):
+    """300 random boxes, plus a 3 cm wall off the lattice with a 15 cm opening."""
+    rng = np.random.default_rng(7)
+    lines = ["boundary 0 0 0 10 4 3"]
+    for _ in range(300):
+        c = rng.uniform([0, 0, 0], [10, 4, 3])
+        if abs(c[0] - 5) < 0.6 or np.linalg.norm(c[:2] - [0.5, 2]) < 0.6 or np.linalg.norm(c[:2] - [9.5, 2]) < 0.6:
+            continue
+        d = rng.uniform(0.05, 0.3, 3)
+        lines.append("block " + " ".join(f"{v:.4f}" for v in (*c, *(c + d))))
+    lines.append("block 4.97 0 0 5.0 2.02 3")
+    lines.append("block 4.97 2.17 0 5.0 4 3")
+    path = tmp_path / "cluttered.txt"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_hundreds_of_boxes_thin_wall_narrow_opening(tmp_path):
+    from planners.birrt import BiRRT
+    m = maps.load_map(cluttered_map(tmp_path))
+    assert len(m.blocks) > 200
+    problem = Problem(m, [0.5, 2.0, 1.5], [9.5, 2.0, 1.5])
+    for planner, kw in ((AStar(), {}), (BiRRT(), {"rng": np.random.default_rng(0)})):
+        res = planner.solve(problem, **kw)
+        assert res.ok, (planner.name, res.status)
+        assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+        crossing = np.flatnonzero(np.diff(np.sign(res.path[:, 0] - 4.985)) != 0)
+        assert len(crossing) >= 1
+        for i in crossing:  # the wall is crossed through the opening
+            a, b = res.path[i], res.path[i + 1]
+            t = (4.985 - a[0]) / (b[0] - a[0])
+            assert 2.02 < a[1] + t * (b[1] - a[1]) < 2.17
