@@ -62,16 +62,6 @@ class Map:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
-    @property
-    def lower(self) -> np.ndarray:
-        """Boundary minimum corner (3,), metres."""
-        return self.boundary[:3]
-
-    @property
-    def upper(self) -> np.ndarray:
-        """Boundary maximum corner (3,), metres."""
-        return self.boundary[3:]
-
     def __repr__(self) -> str:
         return f"Map({self.name!r}, boundary={self.boundary.tolist()}, blocks={len(self.blocks)})"
 

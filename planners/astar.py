@@ -362,24 +362,23 @@ class AStar(Planner):
         return np.array([lat.axes[0][node // (ny * nz)], lat.axes[1][(node // nz) % ny], lat.axes[2][node % nz]])
 
     def _connect(self, lat: Lattice, point: np.ndarray, checker, stats) -> tuple[np.ndarray, np.ndarray]:
-        """Free lattice points joined to ``point`` by checked segments, nearest rings first."""
+        """Free lattice points joined to ``point`` by checked segments: the 3x3x3 block around it
+        first, then blocks twice as wide (up to 65 points across) until some are visible."""
         idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(lat.axes, point)]
         ny, nz = lat.shape[1], lat.shape[2]
         radius = 1
-        biggest = max(lat.shape)
         while True:
-            rng_ = [np.arange(max(i - radius, 1), min(i + radius, s - 2) + 1) for i, s in zip(idx, lat.shape)]
-            I, J, K = np.meshgrid(*rng_, indexing="ij")
-            nodes = ((I * ny + J) * nz + K).reshape(-1)
-            nodes = nodes[lat.blocked[nodes] == 0]
+            ranges = [np.arange(max(i - radius, 1), min(i + radius, s - 2) + 1) for i, s in zip(idx, lat.shape)]
+            I, J, K = (a.reshape(-1) for a in np.meshgrid(*ranges, indexing="ij"))
+            nodes = (I * ny + J) * nz + K
+            open_ = lat.blocked[nodes] == 0
+            nodes = nodes[open_]
+            pts = np.stack([lat.axes[0][I], lat.axes[1][J], lat.axes[2][K]], axis=1)[open_]
             if len(nodes):
-                pts = np.stack([lat.axes[0][I.reshape(-1)], lat.axes[1][J.reshape(-1)],
-                                lat.axes[2][K.reshape(-1)]], axis=1)[lat.blocked[((I * ny + J) * nz + K).reshape(-1)] == 0]
                 free = checker.segments_free(np.broadcast_to(point, pts.shape), pts)
                 stats["collision_checks"] += len(pts)
                 if free.any():
-                    nodes, pts = nodes[free], pts[free]
-                    return nodes.astype(np.int64), np.linalg.norm(pts - point, axis=1)
-            if radius >= biggest or radius >= 32:
+                    return nodes[free].astype(np.int64), np.linalg.norm(pts[free] - point, axis=1)
+            if radius >= 32 or radius >= max(lat.shape):
                 return np.zeros(0, dtype=np.int64), np.zeros(0)
             radius *= 2

@@ -110,8 +110,5 @@ class Deadline:
     def expired(self) -> bool:
         return time.perf_counter() >= self.end
 
-    def remaining(self) -> float:
-        return self.end - time.perf_counter()
-
     def elapsed(self) -> float:
         return time.perf_counter() - self.start

@@ -13,7 +13,7 @@ import math
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -352,6 +352,3 @@ def machine_description() -> str:
     return (f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} cores, "
             f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M %Z')}")
 
-
-def job_dicts(jobs: list[Job]) -> list[dict]:
-    return [asdict(j) for j in jobs]
