@@ -10,6 +10,7 @@ import logging
 import math
 import os
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -113,12 +114,17 @@ def make_executor(args):
         return client.get_executor(), client
     from concurrent.futures import ProcessPoolExecutor
 
-    from planners.warmup import warm_up
-    return ProcessPoolExecutor(max_workers=args.jobs, initializer=warm_up), None
+    from sim.bench import worker_init
+    return ProcessPoolExecutor(max_workers=args.jobs, initializer=worker_init), None
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     validate(args)
     from tqdm import tqdm

@@ -50,11 +50,16 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
+def _interrupt(signum, frame):
+    """SIGTERM ends the run like Ctrl-C: nothing half-written, exit 130."""
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    signal.signal(signal.SIGTERM, _interrupt)
     t0 = time.perf_counter()
 
     def progress(msg: str) -> None:

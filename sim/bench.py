@@ -58,6 +58,16 @@ def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], reso
     return jobs
 
 
+def worker_init() -> None:
+    """Pool workers leave Ctrl-C to the parent (which cancels the sweep) and warm up the kernels."""
+    import signal
+
+    from planners.warmup import warm_up
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_up()
+
+
 def run_job(job: Job) -> dict:
     """One benchmark row (a dict keyed by COLUMNS). Runs in a worker process."""
     from planners.warmup import warm_up

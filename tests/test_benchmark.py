@@ -58,3 +58,26 @@ def test_dask_cluster_rows_match_local_run(tmp_path):
     from_csv = _key(bench.read_rows(tmp_path / "dask.csv"))
     for a, b in zip(from_csv, _key(remote)):
         assert a[:5] == b[:5] and a[5] == pytest.approx(b[5], rel=1e-5)  # the CSV keeps 6 digits
+
+
+def test_interrupted_sweep_keeps_whole_rows(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "b"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--maps", "room,single_cube",
+                             "--planners", "astar,birrt", "--weights", "1,2,5", "--runs", "20", "--peers", "none",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv_path = out / "results.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.3)
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 4:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) >= 3
+    assert all(len(r) == len(bench.COLUMNS) and r["status"] and r["verified"] in ("True", "False") for r in rows)
