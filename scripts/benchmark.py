@@ -55,6 +55,8 @@ def parse_args(argv=None):
     p.add_argument("--time-limit", type=float, default=60.0)
     p.add_argument("--clearance", type=float, default=0.01)
     p.add_argument("--bitstar-time", type=float, default=2.0, help="BIT* time budget in s")
+    p.add_argument("--raw", action="store_true",
+                   help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
     return p.parse_args(argv)
@@ -134,7 +136,7 @@ def main(argv=None) -> int:
 
     out = Path(args.out)
     jobs = bench.make_jobs(args.maps, args.planners, args.weights, args.resolutions, args.runs, args.peers,
-                           args.time_limit, args.clearance, args.bitstar_time)
+                           args.time_limit, args.clearance, args.bitstar_time, raw=args.raw)
     sink = bench.CsvSink(out / "results.csv")
     executor, client = make_executor(args)
     bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True)

@@ -23,6 +23,9 @@ log = logging.getLogger(__name__)
 COLUMNS = ["map", "planner", "weight", "resolution", "seed", "status", "length", "plan_time_s",
            "expansions", "nodes", "collision_checks", "verified", "search_time_s", "raw_length"]
 OURS = ("astar", "birrt")
+# Our planners with their post-processing off (A* without smoothing, plain RRT-Connect), for
+# like-for-like comparisons with peers that do no post-processing.
+RAW = {"astar_raw": "astar", "birrt_raw": "birrt"}
 PEERS = {"ompl": ("ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar"), "skimage": ("skimage_mcp",)}
 
 
@@ -39,15 +42,18 @@ class Job:
 
 
 def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], resolutions: list[float],
-              runs: int, peers: list[str], time_limit: float, clearance: float, bitstar_time: float) -> list[Job]:
+              runs: int, peers: list[str], time_limit: float, clearance: float, bitstar_time: float,
+              raw: bool = False) -> list[Job]:
     jobs = []
+    if raw:
+        planners_ = list(planners_) + [name for name, base in RAW.items() if base in planners_]
     for m in maps_:
         for seed in range(runs):
             for planner in planners_:
-                if planner == "astar":
+                if RAW.get(planner, planner) == "astar":
                     for w in weights:
                         for r in resolutions:
-                            jobs.append(Job(m, "astar", w, r, seed, time_limit, clearance))
+                            jobs.append(Job(m, planner, w, r, seed, time_limit, clearance))
                 else:
                     jobs.append(Job(m, planner, None, None, seed, time_limit, clearance))
             for peer in peers:
@@ -78,10 +84,14 @@ def run_job(job: Job) -> dict:
     row.update(map=job.map, planner=job.planner, seed=job.seed,
                weight="" if job.weight is None else job.weight,
                resolution="" if job.resolution is None else job.resolution)
-    if job.planner in OURS:
-        opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight or 1.0,
+    if job.planner in OURS or job.planner in RAW:
+        extra = {}
+        if job.planner in RAW:
+            from planners.smoothing import SmoothingParams
+            extra = {"smoothing": SmoothingParams(enabled=False), "roadmap_radius_m": 0.0}
+        opts = RunOptions(map=job.map, planner=RAW.get(job.planner, job.planner), weight=job.weight or 1.0,
                           resolution=job.resolution or 0.1, seed=job.seed, time_limit=job.time_limit,
-                          clearance=job.clearance, render=False, execute=False, write_report=False)
+                          clearance=job.clearance, render=False, execute=False, write_report=False, extra=extra)
         report, status = run(opts)
         st = report["stats"]
         row.update(status=report["status"], length=report["length"], plan_time_s=report["plan_time_s"],
@@ -202,7 +212,8 @@ def summarize(rows: list[dict]) -> list[dict]:
 
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     out = []
-    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in OURS, k[1], k[2], k[3])):
+    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in OURS and k[1] not in RAW,
+                                             k[1], k[2], k[3])):
         group = by_key[key]
         solved = [r for r in group if r["status"] == "solved"]
         times = np.array([_num(r["plan_time_s"]) for r in group])
@@ -217,7 +228,8 @@ def summarize(rows: list[dict]) -> list[dict]:
         for peer in ("ompl_rrtconnect", "skimage_mcp"):
             res = key[3] if peer == "skimage_mcp" else ""
             pk = (key[0], peer, "", res)
-            row[f"time_vs_{peer}"] = (row["time_med"] / med_time[pk]) if pk in med_time and key[1] in OURS else math.nan
+            ours = key[1] in OURS or key[1] in RAW
+            row[f"time_vs_{peer}"] = (row["time_med"] / med_time[pk]) if pk in med_time and ours else math.nan
         out.append(row)
     return out
 
@@ -237,7 +249,7 @@ def summary_markdown(summary: list[dict]) -> str:
                      f"| {f(s['time_vs_skimage_mcp'], '.2f')} |")
     notes = ("\nlength / best: median length over the shortest verified length any planner found on that map. "
              "time / peer: our median plan time (search and smoothing) over the peer's median in the same sweep "
-             "(below 1 is faster). ompl_rrtconnect is OMPL's RRT-Connect alone, _simplify adds its path "
+             "(below 1 is faster). astar_raw and birrt_raw are ours with smoothing (and the Bi-RRT re-route) off, the like-for-like rows for peers without post-processing. ompl_rrtconnect is OMPL's RRT-Connect alone, _simplify adds its path "
              "simplifier, ompl_bitstar runs a fixed time budget; skimage_mcp times MCP_Geometric's search on "
              "our lattice's voxel grid (it checks cells, not edges, so its paths can clip corners: see verified).\n")
     return head + "\n".join(lines) + "\n" + notes
@@ -290,7 +302,7 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
         plt.close(fig)
         made.append(p)
     # 2. planners side by side per map
-    planners_ = [p for p in ["astar", "birrt", "ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar", "skimage_mcp"]
+    planners_ = [p for p in ["astar", "birrt", "birrt_raw", "ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar", "skimage_mcp"]
                  if any(r["planner"] == p for r in rows)]
     if planners_:
         fig, (ax_t, ax_l) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
