@@ -5,6 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need_apt=()
+command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
 python3 -c "import venv, ensurepip" 2>/dev/null || need_apt+=(python3-venv)
 # libOSMesa renders the rollout frames offscreen (without it we fall back to PyBullet's tiny renderer).
 ldconfig -p 2>/dev/null | grep -q libOSMesa.so || need_apt+=(libosmesa6)
@@ -16,7 +17,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
         apt-get install -y -qq "${need_apt[@]}" >/dev/null
     else
         echo "setup: missing ${need_apt[*]}; run: sudo apt-get install -y ${need_apt[*]}" >&2
-        python3 -c "import venv, ensurepip" 2>/dev/null || exit 1
+        python3 -c "import venv, ensurepip" 2>/dev/null || exit 1  # cannot continue without them
     fi
 fi
 
@@ -26,7 +27,13 @@ fi
 extras="${BOXPLAN_EXTRAS:-dev,peers,cluster}"
 stamp=".venv/.installed-$(sha1sum pyproject.toml | cut -c1-12)-${extras//,/_}"
 if [ ! -f "$stamp" ]; then
-    .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
-    .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[${extras}]"
+    echo "setup: installing the project and its dependencies into .venv (extras: ${extras}) ..." >&2
+    log=.venv/install.log
+    if ! { .venv/bin/python -m pip install --disable-pip-version-check --upgrade pip \
+           && .venv/bin/python -m pip install --disable-pip-version-check -e ".[${extras}]"; } >"$log" 2>&1; then
+        tail -n 30 "$log" >&2
+        echo "setup: pip install failed; the full log is in $log" >&2
+        exit 1
+    fi
     touch "$stamp"
 fi
