@@ -43,6 +43,7 @@ def parse_args(argv=None):
     p.add_argument("--v-max", type=_number, default=2.0, help="trajectory speed limit, m/s")
     p.add_argument("--a-max", type=_number, default=2.0, help="trajectory acceleration limit, m/s^2")
     p.add_argument("--j-max", type=_number, default=10.0, help="trajectory jerk limit, m/s^3")
+    p.add_argument("--control-period", type=_number, default=0.01, help="rollout sampling period in s (default 0.01)")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
                           weight=args.weight, resolution=args.resolution, seed=args.seed,
                           time_limit=args.time_limit, clearance=args.clearance, out=args.out,
                           report=args.report, render=not args.no_render,
-                          v_max=args.v_max, a_max=args.a_max, j_max=args.j_max)
+                          v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period=args.control_period)
         report, status = run(opts, progress)
     except KeyboardInterrupt:
         sys.stderr.write("run_sim: interrupted; no partial report was written\n")

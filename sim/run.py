@@ -20,6 +20,7 @@ from sim.trajectory import Limits, TrajectoryError
 log = logging.getLogger(__name__)
 
 N_FRAMES = 40
+MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
 
 
 class BadInput(ValueError):
@@ -100,7 +101,7 @@ def prepare(opts: RunOptions):
     if not (isinstance(opts.seed, int) and 0 <= opts.seed < 2**63):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period) and opts.period > 0):
-        raise BadInput(f"control period must be > 0 s, got {opts.period}")
+        raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
     return world_map, problem, planner, limits
 
 
@@ -196,6 +197,10 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
                 trajectory = time_polyline(result.path, limits)
             except TrajectoryError as exc:  # limits ruckig refuses for this path
                 raise BadInput(str(exc)) from None
+            samples = trajectory.duration / opts.period
+            if samples > MAX_SAMPLES:
+                raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period:g} s "
+                               f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
             rollout = execute(world, trajectory, opts.period)
             report["execution"] = rollout.report()
             ok = ok and rollout.collisions == 0

@@ -78,6 +78,7 @@ def test_no_path_exits_1_with_report(tmp_path):
     (["--map", "room", "--a-max", "-2"], "a-max"),
     (["--map", "room", "--j-max", "nan"], "j-max"),
     (["--map", "room", "--time-limit", "0"], "time-limit"),
+    (["--map", "room", "--control-period", "0"], "control-period"),
     (["--map", "maze", "--resolution", "0.001"], "GB"),
     (["--map", "room", "--start", "1", "5", "1"], "both --start and --goal"),
 ])
