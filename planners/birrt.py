@@ -318,7 +318,7 @@ class BiRRT(Planner):
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
                 if not deadline.expired():
-                    path = self._roadmap_path(trees, path, checker)
+                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker)
         stats["nodes"] = int(trees.N.sum())
         checker.checks += int(state[4])
         stats["collision_checks"] = checker.checks - checks0
@@ -327,8 +327,11 @@ class BiRRT(Planner):
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
 
-    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, checker) -> np.ndarray:
-        """Shortest start-goal route through both trees plus free short links between vertices."""
+    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker) -> np.ndarray:
+        """Shortest start-goal route through both trees plus free short links between vertices.
+
+        ``join``: the vertices of tree 0 and tree 1 where the trees met (the same point).
+        """
         n0, n1 = int(trees.N[0]), int(trees.N[1])
         pts = np.vstack([trees.P[0, :n0], trees.P[1, :n1]])
         par = np.concatenate([trees.PAR[0, :n0], np.where(trees.PAR[1, :n1] >= 0, trees.PAR[1, :n1] + n0, -1)])
@@ -341,8 +344,7 @@ class BiRRT(Planner):
         links = np.stack([rows[keep], cols[keep]], axis=1)
         if len(links):
             links = links[checker.segments_free(pts[links[:, 0]], pts[links[:, 1]])]
-        # tree edges, and the join: the trees share the meeting point, so coincident vertices link
-        edges = np.vstack([links.reshape(-1, 2), np.stack([child, par[child]], axis=1), self._coincident(pts, n0)])
+        edges = np.vstack([links.reshape(-1, 2), np.stack([child, par[child]], axis=1), [[join[0], n0 + join[1]]]])
         w = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1) + 1e-12
         graph = coo_matrix((np.r_[w, w], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
                            shape=(len(pts), len(pts))).tocsr()
@@ -353,10 +355,3 @@ class BiRRT(Planner):
         while route[-1] != 0:
             route.append(int(pred[route[-1]]))
         return pts[route[::-1]].copy()
-
-    @staticmethod
-    def _coincident(pts: np.ndarray, n0: int) -> np.ndarray:
-        """Links between vertices of tree 0 and tree 1 at exactly the same point (the join)."""
-        index = {tuple(p): i for i, p in enumerate(pts[:n0])}
-        out = [(index[tuple(p)], n0 + j) for j, p in enumerate(pts[n0:]) if tuple(p) in index]
-        return np.array(out, dtype=np.int64).reshape(-1, 2)
