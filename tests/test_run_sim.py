@@ -132,3 +132,10 @@ def test_ctrl_c_exits_130_and_leaves_no_report(tmp_path):
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert not (out / "report.json").exists()
     assert not list(out.glob(".*tmp")) if out.exists() else True
+
+
+def test_readme_python_example_runs():
+    import re
+    src = (ROOT / "README.md").read_text()
+    code = re.search(r"## From Python\n\n```python\n(.*?)```", src, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
