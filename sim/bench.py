@@ -98,6 +98,7 @@ def run_job(job: Job) -> dict:
                    expansions=st.get("expansions", 0), nodes=st.get("nodes", 0),
                    collision_checks=st.get("collision_checks", 0), verified=status == 0,
                    search_time_s=st.get("search_time_s", ""), raw_length=st.get("raw_length", ""))
+        row["_path"] = report["path"]  # for the figures; not a CSV column
         return row
     from planners import peers
 
@@ -336,9 +337,10 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
         paths = {}
         for pl in OURS:
             rs = [r for r in solved if r["map"] == m and r["planner"] == pl]
+            rs = [r for r in rs if r.get("_path")]
             if rs:
                 r = min(rs, key=lambda r: (_num(r["weight"]) if r["weight"] != "" else 0, int(r["seed"])))
-                paths[pl] = _replan_path(r)
+                paths[pl] = np.array(r["_path"])
         if paths:
             world_map = maps_pkg.load_map(m)
             start, goal = (maps_pkg.scenario(m) if m in maps_pkg.names() else (None, None))
@@ -348,17 +350,6 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
                 start=start, goal=goal)
             made.append(p)
     return made
-
-
-def _replan_path(row: dict) -> np.ndarray:
-    """Plans the row's configuration again (deterministic) to get its path for a figure."""
-    from sim.run import RunOptions, run
-
-    opts = RunOptions(map=row["map"], planner=row["planner"], weight=_num(row["weight"]) if row["weight"] != "" else 1.0,
-                      resolution=_num(row["resolution"]) if row["resolution"] != "" else 0.1,
-                      seed=int(row["seed"]), render=False, execute=False, write_report=False)
-    report, _ = run(opts)
-    return np.array(report["path"])
 
 
 def machine_description() -> str:
