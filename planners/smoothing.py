@@ -91,10 +91,9 @@ def _best_moves(a: np.ndarray, p: np.ndarray, b: np.ndarray, factors: np.ndarray
     ua = _unit(p - a)
     ub = _unit(p - b)
     grad = -(ua + ub)                                 # descent direction of |p-a| + |p-b|
-    dirs = [to_chord[:, None, :] * np.ones((1, 1, 3))]
-    for mask in _MASKS:
-        dirs.append((_unit(grad * mask) * reach[:, None])[:, None, :])
-    dirs = np.concatenate(dirs, axis=1)               # (n, D, 3), each scaled to the chord distance
+    # (n, D, 3): toward the chord, and down the gradient in each sub-space, scaled to the chord distance
+    dirs = np.concatenate([to_chord[:, None, :]] + [(_unit(grad * mask) * reach[:, None])[:, None, :]
+                                                     for mask in _MASKS], axis=1)
     cand = p[:, None, None, :] + dirs[:, :, None, :] * factors[None, None, :, None]  # (n, D, S, 3)
     cand = cand.reshape(n, -1, 3)
     if len(checker.boxes):
