@@ -6,7 +6,7 @@ import logging
 import numpy as np
 
 from planners.collision import segments_free
-from planners.problem import Deadline, Problem, Result, Status, path_length
+from planners.problem import Deadline, Problem, Result, Status
 from planners.smoothing import SmoothingParams, smooth_path
 
 log = logging.getLogger(__name__)
@@ -51,7 +51,6 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     if not raw.ok:
         stats.setdefault("raw_length", 0.0)
         return Result(raw.status, plan_time_s=deadline.elapsed(), stats=stats)
-    stats["raw_length"] = path_length(raw.path)
     before = checker.checks
     path, smooth_stats = smooth_path(raw.path, checker, smoothing, deadline)
     stats.update(smooth_stats)

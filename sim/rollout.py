@@ -24,19 +24,17 @@ class Rollout:
                 "min_clearance": float(self.min_clearance), "max_deviation": float(self.max_deviation)}
 
 
-def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01, robot_radius: float = 0.05,
-            on_step=None) -> Rollout:
+def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01,
+            robot_radius: float = 0.05) -> Rollout:
     """Drive a visual-only robot marker along ``trajectory`` every ``period_s`` seconds.
 
     Continuous check: every step between consecutive samples is a PyBullet ray test plus point
-    queries, so a wall thinner than one step is still caught. ``on_step(i, n)`` reports progress.
+    queries, so a wall thinner than one step is still caught.
     """
     times, positions = trajectory.sample(period_s)
     marker = world.add_marker(positions[0], radius=robot_radius)
-    for i, p in enumerate(positions):
+    for p in positions:
         world.move_marker(marker, p)
-        if on_step is not None and i % 500 == 0:
-            on_step(i, len(positions))
     world.client.stepSimulation()
     if len(positions) > 1:
         free = world.segments_free(positions[:-1], positions[1:])

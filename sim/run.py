@@ -1,6 +1,7 @@
 """The plan -> verify -> execute -> render pipeline behind ``scripts/run_sim.py`` and the benchmark."""
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -50,16 +51,18 @@ class RunOptions:
     extra: dict = field(default_factory=dict)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename: never half-written."""
+@contextlib.contextmanager
+def atomic_output(path: Path):
+    """Yield a temporary path beside ``path``; renamed onto it only when the block succeeds.
+
+    Whatever writes the file (json, Pillow, matplotlib), ``path`` is never left half-written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield Path(tmp)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -67,6 +70,15 @@ def write_atomic(path: Path, text: str) -> None:
         except OSError:
             pass
         raise
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half-written."""
+    with atomic_output(path) as tmp:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
 
 
 def prepare(opts: RunOptions):
@@ -234,22 +246,20 @@ def render_outputs(world, world_map, problem, result, rollout, out: Path, progre
     names, images = [], []
     try:
         for k, i in enumerate(picks):
-            img = renderer.frame(rollout.positions[i], rollout.positions[: i + 1])
+            img = Image.fromarray(renderer.frame(rollout.positions[i], rollout.positions[: i + 1]))
             name = f"frames/{k:04d}.png"
-            Image.fromarray(img).save(out / name)
+            img.save(out / name)
             names.append(name)
-            images.append(Image.fromarray(img).convert("P", palette=Image.Palette.ADAPTIVE))
+            images.append(img.convert("P", palette=Image.Palette.ADAPTIVE))
             if k % 10 == 0:
                 progress(f"rendering frame {k + 1}/{len(picks)} ({renderer.name})")
     finally:
         renderer.close()
-    gif_tmp = out / ".rollout.gif.tmp"
-    images[0].save(gif_tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
-    os.replace(gif_tmp, out / "rollout.gif")
-    plot_tmp = out / ".plot.png.tmp"
-    plot_map(world_map, {"path": result.path, "executed": rollout.positions}, plot_tmp,
-             title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
-    os.replace(plot_tmp, out / "plot.png")
+    with atomic_output(out / "rollout.gif") as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
+    with atomic_output(out / "plot.png") as tmp:
+        plot_map(world_map, {"path": result.path, "executed": rollout.positions}, tmp,
+                 title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
     return renderer.name, names
 
 
