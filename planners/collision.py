@@ -17,32 +17,48 @@ import numpy as np
 ROUNDING_GUARD_M = 1e-9
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _clip_slab(a, d, lo, hi, tmin, tmax):
+    """Clip the parameter interval [tmin, tmax] of a + t*d to the slab lo <= x <= hi.
+
+    Returns the new interval; an empty one (tmin > tmax) when the segment misses the slab.
+    """
+    if d == 0.0:
+        # parallel to this slab: the segment is inside it everywhere or nowhere
+        if a < lo or a > hi:
+            return 1.0, 0.0
+        return tmin, tmax
+    t0 = (lo - a) / d
+    t1 = (hi - a) / d
+    if t0 > t1:
+        t0, t1 = t1, t0
+    return max(tmin, t0), min(tmax, t1)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _hits(ax, ay, az, bx, by, bz, x0, y0, z0, x1, y1, z1) -> bool:
+    """True when the closed segment a-b touches the closed box x0..x1, y0..y1, z0..z1
+    grown by the rounding guard. Scalar arguments only: numba keeps them in registers."""
+    x0, y0, z0 = x0 - ROUNDING_GUARD_M, y0 - ROUNDING_GUARD_M, z0 - ROUNDING_GUARD_M
+    x1, y1, z1 = x1 + ROUNDING_GUARD_M, y1 + ROUNDING_GUARD_M, z1 + ROUNDING_GUARD_M
+    # bounding-box rejection first: exact comparisons, and most boxes fail it
+    if (max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1
+            or max(az, bz) < z0 or min(az, bz) > z1):
+        return False
+    tmin, tmax = _clip_slab(ax, bx - ax, x0, x1, 0.0, 1.0)
+    if tmin > tmax:
+        return False
+    tmin, tmax = _clip_slab(ay, by - ay, y0, y1, tmin, tmax)
+    if tmin > tmax:
+        return False
+    tmin, tmax = _clip_slab(az, bz - az, z0, z1, tmin, tmax)
+    return tmin <= tmax
+
+
 @numba.njit(cache=True, nogil=True)
 def segment_hits_box(ax, ay, az, bx, by, bz, box) -> bool:
     """True when the closed segment a-b touches the closed box ``box`` (xmin..zmax)."""
-    tmin = 0.0
-    tmax = 1.0
-    a = (ax, ay, az)
-    d = (bx - ax, by - ay, bz - az)
-    for axis in range(3):
-        lo = box[axis] - ROUNDING_GUARD_M
-        hi = box[axis + 3] + ROUNDING_GUARD_M
-        if d[axis] == 0.0:
-            # Parallel to this slab: the segment is inside it everywhere or nowhere.
-            if a[axis] < lo or a[axis] > hi:
-                return False
-        else:
-            t0 = (lo - a[axis]) / d[axis]
-            t1 = (hi - a[axis]) / d[axis]
-            if t0 > t1:
-                t0, t1 = t1, t0
-            if t0 > tmin:
-                tmin = t0
-            if t1 < tmax:
-                tmax = t1
-            if tmin > tmax:
-                return False
-    return True
+    return _hits(ax, ay, az, bx, by, bz, box[0], box[1], box[2], box[3], box[4], box[5])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -55,7 +71,8 @@ def segment_free_kernel(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
             and boundary[2] <= bz <= boundary[5]):
         return False
     for i in range(boxes.shape[0]):
-        if segment_hits_box(ax, ay, az, bx, by, bz, boxes[i]):
+        if _hits(ax, ay, az, bx, by, bz, boxes[i, 0], boxes[i, 1], boxes[i, 2],
+                 boxes[i, 3], boxes[i, 4], boxes[i, 5]):
             return False
     return True
 
