@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from planners.collision import ROUNDING_GUARD_M, segment_hits_box
+from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, ResourceLimit, Result, Status
 from planners.smoothing import SmoothingParams
@@ -138,62 +139,6 @@ def _directions(shape):
 # compiled search
 
 
-# The heap's position array doubles as the node state, so that no array needs an O(cells)
-# initial fill (large arrays from np.zeros/np.empty are mapped lazily; only cells the search
-# touches ever cost memory or time): heap_pos[v] == 0 never reached (g[v] is garbage),
-# > 0 in the heap at index heap_pos[v] - 1, == CLOSED expanded.
-CLOSED = -1
-
-
-@numba.njit(cache=True, nogil=True)
-def _heap_push(heap_node, heap_key, heap_pos, size, node, key):
-    """Insert ``node`` or decrease its key; returns the new heap size."""
-    i = heap_pos[node] - 1
-    if i < 0:
-        i = size
-        size += 1
-    while i > 0:
-        parent = (i - 1) >> 1
-        if heap_key[parent] <= key:
-            break
-        heap_node[i] = heap_node[parent]
-        heap_key[i] = heap_key[parent]
-        heap_pos[heap_node[i]] = i + 1
-        i = parent
-    heap_node[i] = node
-    heap_key[i] = key
-    heap_pos[node] = i + 1
-    return size
-
-
-@numba.njit(cache=True, nogil=True)
-def _heap_pop(heap_node, heap_key, heap_pos, size):
-    """Remove the minimum and mark it CLOSED; returns (node, new size)."""
-    top = heap_node[0]
-    heap_pos[top] = CLOSED
-    size -= 1
-    if size > 0:
-        node = heap_node[size]
-        key = heap_key[size]
-        i = 0
-        while True:
-            c = 2 * i + 1
-            if c >= size:
-                break
-            if c + 1 < size and heap_key[c + 1] < heap_key[c]:
-                c += 1
-            if heap_key[c] >= key:
-                break
-            heap_node[i] = heap_node[c]
-            heap_key[i] = heap_key[c]
-            heap_pos[heap_node[i]] = i + 1
-            i = c
-        heap_node[i] = node
-        heap_key[i] = key
-        heap_pos[node] = i + 1
-    return top, size
-
-
 @numba.njit(cache=True, nogil=True)
 def _edge_free(u, v, d_cell, xs, ys, zs, ny, nz, boxes, bin_start, bin_boxes, bny, bnz):
     sx = ny * nz
@@ -229,7 +174,7 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
         if size == 0:
             result = 2
             break
-        u, size = _heap_pop(heap_node, heap_key, heap_pos, size)
+        u, size = heap_pop(heap_node, heap_key, heap_pos, size)
         if u == goal_node:
             result = 1
             break
@@ -242,7 +187,7 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
                     if heap_pos[goal_node] == 0 or cand < g[goal_node]:
                         g[goal_node] = cand
                         state[3] = u
-                        size = _heap_push(heap_node, heap_key, heap_pos, size, goal_node, cand)
+                        size = heap_push(heap_node, heap_key, heap_pos, size, goal_node, cand)
         for d in range(26):
             v = u + offset[d]
             if blocked[v] or heap_pos[v] == CLOSED:
@@ -260,7 +205,7 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
             vi, vj, vk = v // sx, (v // nz) % ny, v % nz
             dx, dy, dz = xs[vi] - gx, ys[vj] - gy, zs[vk] - gz
             h = math.sqrt(dx * dx + dy * dy + dz * dz)
-            size = _heap_push(heap_node, heap_key, heap_pos, size, v, ng + weight * h)
+            size = heap_push(heap_node, heap_key, heap_pos, size, v, ng + weight * h)
     state[0] = size
     state[1] = expansions
     state[2] = checks
@@ -329,7 +274,7 @@ class AStar(Planner):
             g[node] = cost
             parent[node] = START_PARENT
             h = np.linalg.norm(self._coord(lat, node) - goal)
-            size = _heap_push(heap_node, heap_key, heap_pos, size, node, cost + p.weight * h)
+            size = heap_push(heap_node, heap_key, heap_pos, size, node, cost + p.weight * h)
         state[0] = size
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1
