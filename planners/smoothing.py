@@ -1,18 +1,25 @@
 """Path post-processing shared by every planner: shortcutting, then continuous refinement.
 
-Every segment a step proposes is checked with the planner's collision check before it is kept,
-so a smoothed path is exactly as valid as the path it came from.
+Every segment a step proposes is checked exactly (``planners.collision``, the checker's
+``boundary`` and ``boxes``) before it is kept, so a smoothed path is exactly as valid as the
+path it came from. The loops are compiled with numba: smoothing a Bi-RRT path takes well under
+a millisecond on the seed maps, so it does not decide which planner is faster.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from planners.problem import Deadline, path_length
+from planners.collision import segment_free_kernel
+from planners.problem import Deadline
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
 _MASKS = np.array([[1, 1, 1], [0, 1, 1], [1, 0, 1], [1, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+EDGE_OFFSET_M = 1e-7   # how far outside a box edge a bend point is put (the boxes are closed)
+EDGE_BOXES = 2         # nearest boxes whose edges are tried for each bend point
 
 
 @dataclass(frozen=True)
@@ -21,7 +28,7 @@ class SmoothingParams:
     ``tolerance``: a refinement stops when a sweep shortens the path by less than this fraction;
     ``steps``: step sizes tried per move (halving from the distance to the chord);
     ``max_rounds`` / ``round_tolerance``: subdivide-refine-shortcut rounds, stopped when a round
-    gains less than this fraction of the length."""
+    gains less than this fraction of the length (the time limit is checked between rounds)."""
 
     enabled: bool = True
     max_sweeps: int = 50
@@ -30,171 +37,287 @@ class SmoothingParams:
     max_rounds: int = 10
     round_tolerance: float = 1e-4
 
+    def __post_init__(self) -> None:
+        for name in ("max_sweeps", "steps", "max_rounds"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"smoothing {name} must be >= 1, got {getattr(self, name)}")
 
-def shortcut(path: np.ndarray, checker, deadline: Deadline | None = None) -> np.ndarray:
+
+# The Bi-RRT default: 5 sweeps, 3 step sizes, up to two rounds. On Bi-RRT paths in the seed
+# maps it costs 0.1-0.3 ms against 3-15 ms for the thorough default, for paths 0-3 % longer.
+QUICK_SMOOTHING = SmoothingParams(max_sweeps=5, steps=3, max_rounds=2)
+
+
+# ----------------------------------------------------------------------------------------
+# compiled kernels; each returns the number of segments it checked
+
+
+@numba.njit(cache=True, nogil=True)
+def _free(boundary, boxes, a, b) -> bool:
+    return segment_free_kernel(boundary, boxes, a[0], a[1], a[2], b[0], b[1], b[2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _shortcut_kernel(path, boundary, boxes):
     """Greedy string pulling: from each kept point jump to the farthest point visible from it."""
-    path = np.asarray(path, dtype=float)
+    n = path.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    kept = 1
+    checks = 0
+    i = 0
+    while i < n - 1:
+        j = n - 1
+        while j > i + 1:
+            checks += 1
+            if _free(boundary, boxes, path[i], path[j]):
+                break
+            j -= 1
+        # the next point is always reachable: it was a valid segment of the input path
+        keep[kept] = j
+        kept += 1
+        i = j
+    return path[keep[:kept]].copy(), checks
+
+
+@numba.njit(cache=True, nogil=True)
+def _subdivide_kernel(path, boundary, boxes):
+    """Insert every segment's midpoint where both halves are free (a rounded midpoint is not
+    exactly on its segment, so a half of a segment that grazed a box may touch it)."""
+    n = path.shape[0]
+    out = np.empty((2 * n - 1, 3))
+    out[0] = path[0]
+    m = 1
+    mid = np.empty(3)
+    for i in range(n - 1):
+        for d in range(3):
+            mid[d] = 0.5 * (path[i, d] + path[i + 1, d])
+        if _free(boundary, boxes, path[i], mid) and _free(boundary, boxes, mid, path[i + 1]):
+            out[m] = mid
+            m += 1
+        out[m] = path[i + 1]
+        m += 1
+    return out[:m].copy(), 2 * (n - 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _dist(p, q) -> float:
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _length(path) -> float:
+    total = 0.0
+    for i in range(path.shape[0] - 1):
+        total += _dist(path[i], path[i + 1])
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def _candidates(a, p, b, boxes, masks, steps, out):
+    """Fill ``out`` with moves of bend point p between neighbours a and b; returns how many.
+
+    Toward the chord a-b, and down the gradient of |p-a| + |p-b| restricted to each sub-space of
+    ``masks``, each at ``steps`` halving step sizes from the distance to the chord; then the
+    exact optima on the axis-parallel edges of the ``EDGE_BOXES`` boxes nearest to p.
+    """
+    ab0, ab1, ab2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    denom = max(ab0 * ab0 + ab1 * ab1 + ab2 * ab2, 1e-300)
+    t = min(max(((p[0] - a[0]) * ab0 + (p[1] - a[1]) * ab1 + (p[2] - a[2]) * ab2) / denom, 0.0), 1.0)
+    c0, c1, c2 = a[0] + t * ab0 - p[0], a[1] + t * ab1 - p[1], a[2] + t * ab2 - p[2]
+    reach = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    da, db = _dist(p, a), _dist(p, b)
+    g0 = g1 = g2 = 0.0
+    if da > 0:
+        g0 -= (p[0] - a[0]) / da
+        g1 -= (p[1] - a[1]) / da
+        g2 -= (p[2] - a[2]) / da
+    if db > 0:
+        g0 -= (p[0] - b[0]) / db
+        g1 -= (p[1] - b[1]) / db
+        g2 -= (p[2] - b[2]) / db
+    k = 0
+    for m in range(masks.shape[0] + 1):
+        if m == 0:
+            d0, d1, d2 = c0, c1, c2
+        else:
+            d0, d1, d2 = g0 * masks[m - 1, 0], g1 * masks[m - 1, 1], g2 * masks[m - 1, 2]
+            norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if norm == 0:
+                continue
+            s = reach / norm
+            d0, d1, d2 = d0 * s, d1 * s, d2 * s
+        f = 1.0
+        for _s in range(steps):
+            out[k, 0] = p[0] + f * d0
+            out[k, 1] = p[1] + f * d1
+            out[k, 2] = p[2] + f * d2
+            k += 1
+            f *= 0.5
+    # the EDGE_BOXES boxes nearest to p (insertion into a short sorted list)
+    near = np.full(EDGE_BOXES, -1, dtype=np.int64)
+    near_d = np.full(EDGE_BOXES, np.inf)
+    for i in range(boxes.shape[0]):
+        g = 0.0
+        for d in range(3):
+            e = max(boxes[i, d] - p[d], p[d] - boxes[i, d + 3], 0.0)
+            g += e * e
+        j = EDGE_BOXES
+        while j > 0 and g < near_d[j - 1]:
+            j -= 1
+        if j < EDGE_BOXES:
+            for q in range(EDGE_BOXES - 1, j, -1):
+                near[q], near_d[q] = near[q - 1], near_d[q - 1]
+            near[j], near_d[j] = i, g
+    side = np.empty(3)
+    sign = np.empty(3)
+    for r in range(EDGE_BOXES):
+        if near[r] < 0:
+            break
+        box = boxes[near[r]]
+        for d in range(3):
+            use_hi = abs(p[d] - box[d + 3]) < abs(p[d] - box[d])
+            side[d] = box[d + 3] if use_hi else box[d]
+            sign[d] = 1.0 if use_hi else -1.0
+        for axis in range(3):
+            # the edge along ``axis``: unfold b into a's half-plane about it
+            ra2 = 0.0
+            rb2 = 0.0
+            for d in range(3):
+                if d != axis:
+                    ra2 += (a[d] - side[d]) ** 2
+                    rb2 += (b[d] - side[d]) ** 2
+            ra, rb = math.sqrt(ra2), math.sqrt(rb2)
+            tt = (a[axis] * rb + b[axis] * ra) / (ra + rb) if ra + rb > 0 else p[axis]
+            for d in range(3):
+                if d == axis:
+                    out[k, d] = min(max(tt, box[d]), box[d + 3])
+                else:
+                    out[k, d] = side[d] + sign[d] * EDGE_OFFSET_M
+            k += 1
+    return k
+
+
+@numba.njit(cache=True, nogil=True)
+def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
+    """Slide bend points (in order, Gauss-Seidel) to shorten the path.
+
+    Each point takes the shortest of its candidate positions whose two adjacent segments are
+    free; candidates are checked cheapest first, so most points need only a few checks.
+    Stops after ``max_sweeps`` or when a sweep gains less than ``tolerance`` of the length.
+    """
+    path = path.copy()
+    n = path.shape[0]
+    kmax = (masks.shape[0] + 1) * steps + 3 * EDGE_BOXES
+    cand = np.empty((kmax, 3))
+    cost = np.empty(kmax)
+    checks = 0
+    # A point whose neighbours and itself did not move since its last visit would make the
+    # same choice again: skip it (same result, fewer checks).
+    dirty = np.ones(n, dtype=np.bool_)
+    for _sweep in range(max_sweeps):
+        before = _length(path)
+        for i in range(1, n - 1):
+            if not dirty[i]:
+                continue
+            dirty[i] = False
+            a, p, b = path[i - 1], path[i], path[i + 1]
+            current = _dist(p, a) + _dist(p, b)
+            k = _candidates(a, p, b, boxes, masks, steps, cand)
+            for c in range(k):
+                cost[c] = _dist(cand[c], a) + _dist(cand[c], b)
+            while True:
+                # cheapest candidate not tried yet (usually found within a few picks)
+                c = 0
+                for q in range(1, k):
+                    if cost[q] < cost[c]:
+                        c = q
+                if not cost[c] < current:
+                    break
+                cost[c] = np.inf
+                checks += 1
+                if not _free(boundary, boxes, a, cand[c]):
+                    continue
+                checks += 1
+                if _free(boundary, boxes, cand[c], b):
+                    path[i] = cand[c]
+                    dirty[i - 1] = dirty[i] = dirty[i + 1] = True
+                    break
+        after = _length(path)
+        if before - after <= tolerance * max(after, 1e-12):
+            break
+    return path, checks
+
+
+# ----------------------------------------------------------------------------------------
+# public functions: (K, 3) paths in metres, ``checker`` with ``boundary``, ``boxes``, ``checks``
+
+
+def _geometry(checker) -> tuple[np.ndarray, np.ndarray]:
+    return (np.ascontiguousarray(checker.boundary, dtype=float),
+            np.ascontiguousarray(checker.boxes, dtype=float).reshape(-1, 6))
+
+
+def _run(kernel, path, checker, *args) -> np.ndarray:
+    path = np.ascontiguousarray(path, dtype=float).reshape(-1, 3)
     if len(path) <= 2:
         return path.copy()
-    keep = [0]
-    i = 0
-    while i < len(path) - 1:
-        if deadline is not None and deadline.expired():
-            keep.extend(range(i + 1, len(path)))
-            break
-        later = path[i + 1:]
-        free = checker.segments_free(np.broadcast_to(path[i], later.shape), later)
-        # the next point is always reachable: it was a valid segment of the input path
-        visible = np.flatnonzero(free)
-        j = i + 1 + (int(visible[-1]) if len(visible) else 0)
-        keep.append(j)
-        i = j
-    return path[keep]
-
-
-def refine(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams(),
-           deadline: Deadline | None = None) -> np.ndarray:
-    """Slide bend points to shorten the path, each move keeping both adjacent segments free.
-
-    Alternates even and odd interior points (their neighbours stay fixed, so all of one parity
-    are moved in one vectorised check). A point moves toward the chord of its neighbours, or
-    down the length gradient restricted to a face plane or an edge line, which lets it slide
-    along the (axis-aligned) box edges it wraps around.
-    """
-    path = np.array(path, dtype=float)
-    if len(path) <= 2:
-        return path
-    factors = 0.5 ** np.arange(params.steps)
-    for _sweep in range(params.max_sweeps):
-        before = path_length(path)
-        for parity in (1, 2):
-            if deadline is not None and deadline.expired():
-                return path
-            idx = np.arange(parity, len(path) - 1, 2)
-            if not len(idx):
-                continue
-            path[idx] = _best_moves(path[idx - 1], path[idx], path[idx + 1], factors, checker)
-        after = path_length(path)
-        if before - after <= params.tolerance * max(after, 1e-12):
-            break
-    return path
-
-
-def _best_moves(a: np.ndarray, p: np.ndarray, b: np.ndarray, factors: np.ndarray, checker) -> np.ndarray:
-    n = len(p)
-    ab = b - a
-    denom = np.maximum((ab ** 2).sum(axis=1), 1e-300)
-    t = np.clip(((p - a) * ab).sum(axis=1) / denom, 0.0, 1.0)
-    chord = a + t[:, None] * ab
-    to_chord = chord - p
-    reach = np.linalg.norm(to_chord, axis=1)
-    ua = _unit(p - a)
-    ub = _unit(p - b)
-    grad = -(ua + ub)                                 # descent direction of |p-a| + |p-b|
-    # (n, D, 3): toward the chord, and down the gradient in each sub-space, scaled to the chord distance
-    dirs = np.concatenate([to_chord[:, None, :]] + [(_unit(grad * mask) * reach[:, None])[:, None, :]
-                                                     for mask in _MASKS], axis=1)
-    cand = p[:, None, None, :] + dirs[:, :, None, :] * factors[None, None, :, None]  # (n, D, S, 3)
-    cand = cand.reshape(n, -1, 3)
-    if len(checker.boxes):
-        cand = np.concatenate([cand, _edge_candidates(a, p, b, checker.boxes)], axis=1)
-    k = cand.shape[1]
-    aa = np.repeat(a, k, axis=0)
-    bb = np.repeat(b, k, axis=0)
-    flat = cand.reshape(-1, 3)
-    free = checker.segments_free(aa, flat) & checker.segments_free(flat, bb)
-    free = free.reshape(n, k)
-    cost = np.linalg.norm(cand - a[:, None], axis=2) + np.linalg.norm(cand - b[:, None], axis=2)
-    cost = np.where(free, cost, np.inf)
-    best = np.argmin(cost, axis=1)
-    current = np.linalg.norm(p - a, axis=1) + np.linalg.norm(p - b, axis=1)
-    best_cost = cost[np.arange(n), best]
-    better = best_cost < current
-    out = p.copy()
-    out[better] = cand[np.arange(n), best][better]
+    out, checks = kernel(path, *_geometry(checker), *args)
+    checker.checks += int(checks)
     return out
 
 
-EDGE_OFFSET_M = 1e-7   # how far outside a box edge a bend point is put (the boxes are closed)
-EDGE_BOXES = 2         # nearest boxes whose edges are tried for each bend point
-
-
-def _edge_candidates(a: np.ndarray, p: np.ndarray, b: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """Exact optima of |q-a| + |q-b| for q on the nearest axis-parallel edges of the nearest boxes.
-
-    A taut path among boxes bends on box edges. For q = o + t*u on a line, with a and b at
-    line parameters t_a, t_b and distances r_a, r_b from it, the optimum is
-    t* = (t_a r_b + t_b r_a) / (r_a + r_b) (unfold b into a's half-plane), clamped to the edge.
-    Returns (n, 3 * EDGE_BOXES, 3) candidates, offset EDGE_OFFSET_M outside the edge.
-    """
-    n = len(p)
-    lo, hi = boxes[:, :3], boxes[:, 3:]
-    gap = np.maximum(np.maximum(lo[None] - p[:, None], p[:, None] - hi[None]), 0.0)
-    near = np.argsort((gap ** 2).sum(axis=2), axis=1)[:, :EDGE_BOXES]          # (n, K)
-    blo, bhi = lo[near], hi[near]                                              # (n, K, 3)
-    pp = p[:, None, :]
-    # for the two axes across an edge, the nearer box side; outward sign for the offset
-    use_hi = np.abs(pp - bhi) < np.abs(pp - blo)
-    side = np.where(use_hi, bhi, blo)
-    sign = np.where(use_hi, 1.0, -1.0)
-    out = []
-    for axis in range(3):
-        others = [i for i in range(3) if i != axis]
-        ta, tb = a[:, None, axis], b[:, None, axis]
-        ra = np.sqrt(sum((a[:, None, i] - side[:, :, i]) ** 2 for i in others))
-        rb = np.sqrt(sum((b[:, None, i] - side[:, :, i]) ** 2 for i in others))
-        denom = ra + rb
-        t = np.where(denom > 0, (ta * rb + tb * ra) / np.where(denom > 0, denom, 1.0), pp[:, :, axis])
-        t = np.clip(t, blo[:, :, axis], bhi[:, :, axis])
-        q = np.empty_like(side)
-        q[:, :, axis] = t
-        for i in others:
-            q[:, :, i] = side[:, :, i] + sign[:, :, i] * EDGE_OFFSET_M
-        out.append(q)
-    return np.concatenate(out, axis=1).reshape(n, -1, 3)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
+def shortcut(path: np.ndarray, checker) -> np.ndarray:
+    """Greedy string pulling: from each kept point jump to the farthest point visible from it."""
+    return _run(_shortcut_kernel, path, checker)
 
 
 def subdivide(path: np.ndarray, checker) -> np.ndarray:
-    """Insert the midpoint of every segment (more freedom for refinement).
+    """Insert the midpoint of every segment where both halves are free (room for refinement)."""
+    return _run(_subdivide_kernel, path, checker)
 
-    A rounded midpoint is not exactly on its segment; where that makes a half touch a box (the
-    segment grazed it within the rounding guard), the midpoint is left out.
-    """
-    path = np.asarray(path, dtype=float)
-    if len(path) < 2:
-        return path.copy()
-    mids = (path[:-1] + path[1:]) / 2
-    ok = checker.segments_free(path[:-1], mids) & checker.segments_free(mids, path[1:])
-    out = [path[0]]
-    for i in range(len(mids)):
-        if ok[i]:
-            out.append(mids[i])
-        out.append(path[i + 1])
-    return np.array(out)
+
+def refine(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams()) -> np.ndarray:
+    """Slide bend points toward their chords, along face planes and edge lines, and onto the
+    nearest box edges (a taut path among boxes bends on box edges), keeping both adjacent
+    segments of every moved point free."""
+    return _run(_refine_kernel, path, checker, _MASKS, params.max_sweeps, params.tolerance, params.steps)
+
+
+@numba.njit(cache=True, nogil=True)
+def _round_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
+    """One smoothing round: subdivide, refine, shortcut."""
+    path, c1 = _subdivide_kernel(path, boundary, boxes)
+    path, c2 = _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps)
+    path, c3 = _shortcut_kernel(path, boundary, boxes)
+    return path, c1 + c2 + c3
 
 
 def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams(),
                 deadline: Deadline | None = None) -> tuple[np.ndarray, dict]:
-    """Shortcut, subdivide, refine, shortcut again. Returns the path and its statistics."""
-    raw_length = path_length(path)
+    """Shortcut, then rounds of subdivide-refine-shortcut. Returns the path and its statistics.
+
+    The deadline is checked between rounds; a round on a seed-map path takes milliseconds.
+    """
+    path = np.ascontiguousarray(path, dtype=float).reshape(-1, 3)
+    raw_length = _length(path)
     stats = {"raw_length": raw_length, "raw_vertices": int(len(path))}
     rounds = 0
     if params.enabled and len(path) > 2:
-        path = shortcut(path, checker, deadline)
-        stats["shortcut_length"] = path_length(path)
+        boundary, boxes = _geometry(checker)
+        path, checks = _shortcut_kernel(path, boundary, boxes)
+        length = stats["shortcut_length"] = _length(path)
         for rounds in range(1, params.max_rounds + 1):
-            before = path_length(path)
-            path = shortcut(refine(subdivide(path, checker), checker, params, deadline), checker, deadline)
-            if before - path_length(path) <= params.round_tolerance * before:
-                break
             if deadline is not None and deadline.expired():
                 break
+            path, more = _round_kernel(path, boundary, boxes, _MASKS, params.max_sweeps, params.tolerance,
+                                       params.steps)
+            checks += more
+            before, length = length, _length(path)
+            if before - length <= params.round_tolerance * before:
+                break
+        checker.checks += int(checks)
     stats["smoothing_rounds"] = rounds
-    stats["final_length"] = path_length(path)
+    stats["final_length"] = _length(path)
     stats["final_vertices"] = int(len(path))
-    return np.asarray(path, dtype=float), stats
+    return path, stats
