@@ -7,11 +7,20 @@ toward the new vertex, step by step, until it reaches it exactly (a checked fina
 the trees truly join) or is blocked. Then the trees swap roles.
 
 Once the trees join, the path is by default re-routed through both trees used as a roadmap:
-the trees keep growing for ``explore_factor`` times the iterations the join took, then every
-vertex is linked to its nearest neighbours within ``roadmap_radius_m`` where that segment is
-free, and Dijkstra picks the shortest start-goal route among everything the trees explored.
-RRT-Connect's first path often takes a long way round (in a maze, a different corridor), which
-no amount of smoothing can undo.
+the trees keep growing for ``explore_factor`` times the iterations the join took, then A*
+searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
+vertices within ``roadmap_radius_m`` (a link is checked only when it would shorten a route),
+so the path takes the shortest way among everything the trees explored. RRT-Connect's first
+path often takes a long way round (in a maze, a different corridor; measured: 1.26x the best
+length on some seeds), which no amount of smoothing can undo.
+
+Defaults, measured on the seven seed maps over seeds 0-4 and 0-10 (``scripts/benchmark.py``,
+see docs/RESULTS.md): ``step_m`` 2 m reached the first join fastest (1.5 m and 3 m were
+10-50 % slower on maze or monza); a quarter more iterations of exploration (at least 100) and
+links to 24 neighbours within 3 m keep the median length within 4 % of the best known on every
+map (room, whose trees join after a hundred iterations, needs the minimum); the quick smoothing
+preset ``QUICK_SMOOTHING`` costs 0.1-0.3 ms where the thorough default costs 3-15 ms, for
+paths 0-3 % longer.
 
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
@@ -25,18 +34,15 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
-
 from planners.collision import segment_free_kernel
+from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, Result, Status
-from planners.smoothing import SmoothingParams
+from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 
 log = logging.getLogger(__name__)
 
@@ -57,15 +63,15 @@ class BiRRTParams:
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
     free space for the re-route to choose from)."""
 
-    step_m: float = 1.5
+    step_m: float = 2.0
     goal_bias: float = 0.05
     max_iterations: int = 1_000_000
-    batch: int = 4096
-    roadmap_radius_m: float = 1.5
-    roadmap_neighbors: int = 12
-    explore_factor: float = 1.0
-    explore_min: int = 5000
-    smoothing: SmoothingParams = field(default_factory=SmoothingParams)
+    batch: int = 512
+    roadmap_radius_m: float = 3.0
+    roadmap_neighbors: int = 24
+    explore_factor: float = 0.25
+    explore_min: int = 100
+    smoothing: SmoothingParams = QUICK_SMOOTHING
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_m) and self.step_m > 0):
@@ -76,6 +82,12 @@ class BiRRTParams:
             raise ValueError(f"max iterations must be >= 1, got {self.max_iterations}")
         if self.batch < 1:
             raise ValueError(f"batch must be >= 1, got {self.batch}")
+        if not (math.isfinite(self.roadmap_radius_m) and self.roadmap_radius_m >= 0):
+            raise ValueError(f"roadmap radius must be >= 0 m, got {self.roadmap_radius_m}")
+        if self.roadmap_neighbors < 1:
+            raise ValueError(f"roadmap neighbours must be >= 1, got {self.roadmap_neighbors}")
+        if not (math.isfinite(self.explore_factor) and self.explore_factor >= 0) or self.explore_min < 0:
+            raise ValueError(f"exploration must be >= 0, got factor {self.explore_factor}, minimum {self.explore_min}")
 
 
 # ----------------------------------------------------------------------------------------
@@ -147,6 +159,11 @@ def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims):
 
 
 @numba.njit(cache=True, nogil=True)
+def _dist(p, q) -> float:
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+
+
+@numba.njit(cache=True, nogil=True)
 def _steer(a, q, step, out):
     dx, dy, dz = q[0] - a[0], q[1] - a[1], q[2] - a[2]
     dist = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -159,8 +176,9 @@ def _steer(a, q, step, out):
 
 @numba.njit(cache=True, nogil=True)
 def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, step, goal_bias,
-          samples, coins, state, explore, margin):
-    """Consume ``samples`` from ``state[1]``; ``state``: [active tree, cursor, join a, join b, checks].
+          uniforms, state, explore, margin):
+    """Consume ``uniforms`` (count, 4) from ``state[1]``: columns 0-2 become a sample in the
+    boundary, column 3 decides the goal bias. ``state``: [active tree, cursor, join a, join b, checks].
 
     Returns _FOUND when the trees join (state[2], state[3] are the joined vertices of trees
     0 and 1), _OUT_OF_SAMPLES, or _FULL when a tree is within ``margin`` of its capacity.
@@ -168,18 +186,21 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, s
     cap = P.shape[1]
     q_new = np.empty(3)
     target = np.empty(3)
+    sample = np.empty(3)
     checks = state[4]
-    for s in range(state[1], samples.shape[0]):
+    for s in range(state[1], uniforms.shape[0]):
         if N[0] > cap - margin or N[1] > cap - margin:
             state[1] = s
             state[4] = checks
             return _FULL
         a = state[0]
         b = 1 - a
-        if not explore and coins[s] < goal_bias:
+        if not explore and uniforms[s, 3] < goal_bias:
             q = P[b, 0]
         else:
-            q = samples[s]
+            for d in range(3):
+                sample[d] = boundary[d] + uniforms[s, d] * (boundary[d + 3] - boundary[d])
+            q = sample
         near = _nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims)
         _steer(P[a, near], q, step, q_new)
         state[0] = b
@@ -207,9 +228,191 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, s
             if not segment_free_kernel(boundary, boxes, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
                 break
             cur = _insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
-    state[1] = samples.shape[0]
+    state[1] = uniforms.shape[0]
     state[4] = checks
     return _OUT_OF_SAMPLES
+
+
+@numba.njit(cache=True, nogil=True)
+def _k_nearest(u, pts, k, radius, lo, inv, cell, dims, cell_start, members, best_v, best_d):
+    """The up to ``k`` vertices nearest to vertex u within ``radius`` (into best_v / best_d,
+    squared distances, nearest first); returns how many. Searches shells of hash cells around
+    u's cell until every vertex not yet seen is farther than the k-th found or the radius."""
+    pu = pts[u]
+    r2 = radius * radius
+    found = 0
+    ci, cj, cq = _cell(pu, lo, inv, dims)
+    for r in range(max(dims[0], dims[1], dims[2]) + 1):
+        for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
+            for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
+                edge_ij = abs(i - ci) == r or abs(j - cj) == r
+                for q in range(max(cq - r, 0), min(cq + r, dims[2] - 1) + 1):
+                    if not edge_ij and abs(q - cq) != r:
+                        continue  # inside the shell: seen in an earlier one
+                    c = (i * dims[1] + j) * dims[2] + q
+                    for m in range(cell_start[c], cell_start[c + 1]):
+                        v = members[m]
+                        d2 = (pts[v, 0] - pu[0]) ** 2 + (pts[v, 1] - pu[1]) ** 2 + (pts[v, 2] - pu[2]) ** 2
+                        if v == u or d2 > r2 or (found == k and d2 >= best_d[k - 1]):
+                            continue
+                        slot = found
+                        while slot > 0 and best_d[slot - 1] > d2:
+                            slot -= 1
+                        for s in range(min(found, k - 1), slot, -1):
+                            best_v[s], best_d[s] = best_v[s - 1], best_d[s - 1]
+                        best_v[slot], best_d[slot] = v, d2
+                        found = min(found + 1, k)
+        reach = r * cell
+        if reach >= radius or (found == k and best_d[k - 1] <= reach * reach):
+            break
+    return found
+
+
+@numba.njit(cache=True, nogil=True)
+def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radius, k, max_cells):
+    """Shortest start-goal route through both trees plus free short links between vertices.
+
+    ``pts`` (n, 3): both trees' vertices; ``par``: tree parents (-1 at the roots);
+    ``join_a`` / ``join_b``: the two vertices (one per tree, the same point) where the trees met.
+    The roadmap: tree edges, the join, and links from each vertex to its ``k`` nearest vertices
+    within ``radius`` metres, searched with A*; a link is checked only when it would improve
+    its end's cost, so only a small part of the roadmap is ever checked. Returns (vertex indices start..goal, checks); empty when the
+    goal is unreachable.
+    """
+    n = pts.shape[0]
+    # tree children in CSR form
+    child_start = np.zeros(n + 1, dtype=np.int64)
+    for v in range(n):
+        if par[v] >= 0:
+            child_start[par[v] + 1] += 1
+    for v in range(n):
+        child_start[v + 1] += child_start[v]
+    fill = child_start[:-1].copy()
+    children = np.empty(max(child_start[n], 1), dtype=np.int64)
+    for v in range(n):
+        if par[v] >= 0:
+            children[fill[par[v]]] = v
+            fill[par[v]] += 1
+    # vertices hashed into cells, in CSR form
+    lo = boundary[:3].copy()
+    dims = np.empty(3, dtype=np.int64)
+    volume = 1.0
+    for d in range(3):
+        volume *= max(boundary[d + 3] - boundary[d], 1e-9)
+    # about k/8 vertices per cell if they filled the boundary evenly; never above the radius
+    cell = min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius)
+    while True:
+        total = 1
+        for d in range(3):
+            dims[d] = max(int(math.ceil((boundary[d + 3] - boundary[d]) / cell)), 1)
+            total *= dims[d]
+        if total <= max_cells:
+            break
+        cell *= 2.0
+    inv = 1.0 / cell
+    cell_of = np.empty(n, dtype=np.int64)
+    cell_start = np.zeros(total + 1, dtype=np.int64)
+    for v in range(n):
+        i, j, q = _cell(pts[v], lo, inv, dims)
+        cell_of[v] = (i * dims[1] + j) * dims[2] + q
+        cell_start[cell_of[v] + 1] += 1
+    for c in range(total):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:-1].copy()
+    members = np.empty(n, dtype=np.int64)
+    for v in range(n):
+        members[fill[cell_of[v]]] = v
+        fill[cell_of[v]] += 1
+    # A* with the Euclidean distance to the goal (consistent, so no vertex is reopened)
+    g = np.empty(n)
+    pred = np.full(n, -1, dtype=np.int64)
+    heap_node = np.empty(n, dtype=np.int64)
+    heap_key = np.empty(n)
+    heap_pos = np.zeros(n, dtype=np.int64)
+    best_v = np.empty(k, dtype=np.int64)
+    best_d = np.empty(k)
+    checks = 0
+    gp = pts[goal]
+    g[start] = 0.0
+    size = heap_push(heap_node, heap_key, heap_pos, 0, start, _dist(pts[start], gp))
+    found = False
+    while size > 0:
+        u, size = heap_pop(heap_node, heap_key, heap_pos, size)
+        if u == goal:
+            found = True
+            break
+        pu = pts[u]
+        # tree edges (free by construction) and the join
+        for e in range(child_start[u], child_start[u + 1] + 2):
+            if e < child_start[u + 1]:
+                v = children[e]
+            elif e == child_start[u + 1]:
+                v = par[u]
+            else:
+                v = join_b if u == join_a else (join_a if u == join_b else -1)
+            if v < 0 or heap_pos[v] == CLOSED:
+                continue
+            gv = g[u] + _dist(pu, pts[v])
+            if heap_pos[v] == 0 or gv < g[v]:
+                g[v] = gv
+                pred[v] = u
+                size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + _dist(pts[v], gp))
+        # links, checked only when they would improve a vertex's cost
+        for s in range(_k_nearest(u, pts, k, radius, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
+            v = best_v[s]
+            if heap_pos[v] == CLOSED:
+                continue
+            gv = g[u] + math.sqrt(best_d[s])
+            if heap_pos[v] != 0 and gv >= g[v]:
+                continue
+            checks += 1
+            if not segment_free_kernel(boundary, boxes, pu[0], pu[1], pu[2], pts[v, 0], pts[v, 1], pts[v, 2]):
+                continue
+            g[v] = gv
+            pred[v] = u
+            size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + _dist(pts[v], gp))
+    if not found:
+        return np.empty(0, dtype=np.int64), checks
+    count = 1
+    v = goal
+    while v != start:
+        v = pred[v]
+        count += 1
+    route = np.empty(count, dtype=np.int64)
+    v = goal
+    for s in range(count - 1, -1, -1):
+        route[s] = v
+        v = pred[v]
+    return route, checks
+
+
+@numba.njit(cache=True, nogil=True)
+def _stack_trees(P, PAR, N):
+    """Both trees' vertices in one array (tree 1 after tree 0) and their parents renumbered."""
+    n0, n1 = N[0], N[1]
+    pts = np.empty((n0 + n1, 3))
+    par = np.empty(n0 + n1, dtype=np.int64)
+    for v in range(n0):
+        pts[v] = P[0, v]
+        par[v] = PAR[0, v]
+    for v in range(n1):
+        pts[n0 + v] = P[1, v]
+        par[n0 + v] = PAR[1, v] + n0 if PAR[1, v] >= 0 else -1
+    return pts, par
+
+
+@numba.njit(cache=True, nogil=True)
+def _branch(P, PAR, v):
+    count = 0
+    u = v
+    while u >= 0:
+        count += 1
+        u = PAR[u]
+    out = np.empty((count, 3))
+    for i in range(count):
+        out[i] = P[v]
+        v = PAR[v]
+    return out
 
 
 # ----------------------------------------------------------------------------------------
@@ -228,9 +431,10 @@ class _Trees:
         self.origin = lo.astype(float).copy()
         self.dims = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
         cap = 1024
-        self.P = np.zeros((2, cap, 3))
-        self.PAR = np.full((2, cap), -1, dtype=np.int64)
-        self.NXT = np.full((2, cap), -1, dtype=np.int64)
+        # only the first N[t] entries of a tree are ever read; _insert writes them
+        self.P = np.empty((2, cap, 3))
+        self.PAR = np.empty((2, cap), dtype=np.int64)
+        self.NXT = np.empty((2, cap), dtype=np.int64)
         self.HEAD = np.full((2, int(np.prod(self.dims))), -1, dtype=np.int64)
         self.N = np.zeros(2, dtype=np.int64)
         for t, root in enumerate((start, goal)):
@@ -248,11 +452,8 @@ class _Trees:
             setattr(self, name, new)
 
     def branch(self, t: int, v: int) -> np.ndarray:
-        out = []
-        while v >= 0:
-            out.append(self.P[t, v].copy())
-            v = int(self.PAR[t, v])
-        return np.array(out)
+        """Vertices from v of tree t up to its root."""
+        return _branch(self.P[t], self.PAR[t], v)
 
 
 class BiRRT(Planner):
@@ -281,7 +482,6 @@ class BiRRT(Planner):
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
         trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
         state = np.zeros(5, dtype=np.int64)
-        lo, hi = boundary[:3], boundary[3:]
 
         def run(iterations: int, explore: bool) -> tuple[int, int]:
             done = 0
@@ -289,13 +489,12 @@ class BiRRT(Planner):
                 if deadline.expired():
                     return _OUT_OF_SAMPLES, done
                 count = min(p.batch, iterations - done)
-                samples = rng.uniform(lo, hi, size=(count, 3))
-                coins = rng.random(count)
+                uniforms = rng.random((count, 4))
                 state[1] = 0
                 while True:
                     code = _grow(trees.P, trees.PAR, trees.NXT, trees.HEAD, trees.N, trees.origin,
                                  trees.inv_cell, trees.cell, trees.dims, boundary, boxes, p.step_m,
-                                 p.goal_bias, samples, coins, state, explore, trees.margin)
+                                 p.goal_bias, uniforms, state, explore, trees.margin)
                     if code != _FULL:
                         break
                     trees.grow_capacity()
@@ -318,7 +517,7 @@ class BiRRT(Planner):
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
                 if not deadline.expired():
-                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker)
+                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, boxes)
         stats["nodes"] = int(trees.N.sum())
         checker.checks += int(state[4])
         stats["collision_checks"] = checker.checks - checks0
@@ -327,31 +526,18 @@ class BiRRT(Planner):
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
 
-    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker) -> np.ndarray:
-        """Shortest start-goal route through both trees plus free short links between vertices.
+    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker,
+                      boundary: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+        """The shortest start-goal route through both trees used as a roadmap (``_roadmap_route``).
 
         ``join``: the vertices of tree 0 and tree 1 where the trees met (the same point).
         """
-        n0, n1 = int(trees.N[0]), int(trees.N[1])
-        pts = np.vstack([trees.P[0, :n0], trees.P[1, :n1]])
-        par = np.concatenate([trees.PAR[0, :n0], np.where(trees.PAR[1, :n1] >= 0, trees.PAR[1, :n1] + n0, -1)])
-        child = np.flatnonzero(par >= 0)
-        k = min(self.params.roadmap_neighbors + 1, len(pts))
-        _, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=self.params.roadmap_radius_m)
-        rows = np.repeat(np.arange(len(pts)), k)
-        cols = idx.reshape(-1)
-        keep = (cols < len(pts)) & (cols > rows)
-        links = np.stack([rows[keep], cols[keep]], axis=1)
-        if len(links):
-            links = links[checker.segments_free(pts[links[:, 0]], pts[links[:, 1]])]
-        edges = np.vstack([links.reshape(-1, 2), np.stack([child, par[child]], axis=1), [[join[0], n0 + join[1]]]])
-        w = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1) + 1e-12
-        graph = coo_matrix((np.r_[w, w], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
-                           shape=(len(pts), len(pts))).tocsr()
-        dist, pred = dijkstra(graph, indices=0, return_predecessors=True)
-        if not np.isfinite(dist[n0]):
+        n0 = int(trees.N[0])
+        pts, par = _stack_trees(trees.P, trees.PAR, trees.N)
+        route, checks = _roadmap_route(pts, par, 0, n0, join[0], n0 + join[1], boundary, boxes,
+                                       float(self.params.roadmap_radius_m), int(self.params.roadmap_neighbors),
+                                       MAX_HASH_CELLS)
+        checker.checks += int(checks)
+        if not len(route):
             return tree_path
-        route = [n0]
-        while route[-1] != 0:
-            route.append(int(pred[route[-1]]))
-        return pts[route[::-1]].copy()
+        return pts[route].copy()

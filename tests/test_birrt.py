@@ -60,3 +60,53 @@ def test_injected_checker_is_the_one_used():
                                                           rng=np.random.default_rng(0))
     assert res.status is Status.TIMEOUT and len(res.path) == 0
     assert res.stats["collision_checks"] > 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_roadmap_route_is_the_shortest_route_in_its_roadmap(seed):
+    # The compiled re-route (k-nearest links checked lazily, A*) against the same roadmap built
+    # in full with scipy and searched with Dijkstra: the route lengths must agree.
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
+    from planners.birrt import MAX_HASH_CELLS, _roadmap_route
+
+    rng = np.random.default_rng(seed)
+    world = maps.Map(boundary=[0, 0, 0, 10, 10, 4],
+                     blocks=[[2, 0, 0, 2.5, 8, 4], [5, 2, 0, 5.5, 10, 4], [7.5, 0, 0, 8, 8, 4]], name="walls")
+    checker = BoxChecker(world, 0.0)
+    pts = rng.uniform([0, 0, 0], [10, 10, 4], size=(900, 3))
+    pts = pts[collision.points_free(world, pts)]
+    n = len(pts)
+    # a random "tree": every vertex's parent is a free earlier neighbour, or none (a root)
+    par = np.full(n, -1)
+    for v in range(1, n):
+        for u in np.argsort(np.linalg.norm(pts[:v] - pts[v], axis=1))[:3]:
+            if checker.segment_free(pts[u], pts[v]):
+                par[v] = u
+                break
+    start, goal = 0, n - 1
+    k, radius = 8, 2.0
+    route, _checks = _roadmap_route(pts, par, start, goal, start, start, checker.boundary, checker.boxes,
+                                    radius, k, MAX_HASH_CELLS)
+
+    dist, idx = cKDTree(pts).query(pts, k=k + 1, distance_upper_bound=radius)
+    rows = np.repeat(np.arange(n), k + 1)
+    cols = idx.reshape(-1)
+    keep = (cols < n) & (cols != rows)
+    links = np.stack([rows[keep], cols[keep]], axis=1)
+    links = links[checker.segments_free(pts[links[:, 0]], pts[links[:, 1]])]
+    child = np.flatnonzero(par >= 0)
+    tree = np.stack([child, par[child]], axis=1)
+    edges = np.unique(np.vstack([links, tree, tree[:, ::-1]]), axis=0)  # coo_matrix sums duplicates
+    w = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1)
+    graph = coo_matrix((w, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    ref = dijkstra(graph, directed=True, indices=start)[goal]
+    if not np.isfinite(ref):
+        assert len(route) == 0
+        return
+    assert route[0] == start and route[-1] == goal
+    length = np.linalg.norm(np.diff(pts[route], axis=0), axis=1).sum()
+    assert length == pytest.approx(ref, rel=1e-9)
+    assert np.all(checker.segments_free(pts[route[:-1]], pts[route[1:]]))
