@@ -49,6 +49,8 @@ log = logging.getLogger(__name__)
 _FOUND, _OUT_OF_SAMPLES, _FULL = 1, 2, 3
 LINEAR_SCAN_BELOW = 64     # vertices: below this a linear scan beats the shell search
 MAX_HASH_CELLS = 1 << 20   # per tree
+KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash cells around a vertex
+ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
 HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
 
 
@@ -234,15 +236,19 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, s
 
 
 @numba.njit(cache=True, nogil=True)
-def _k_nearest(u, pts, k, radius, lo, inv, cell, dims, cell_start, members, best_v, best_d):
-    """The up to ``k`` vertices nearest to vertex u within ``radius`` (into best_v / best_d,
-    squared distances, nearest first); returns how many. Searches shells of hash cells around
-    u's cell until every vertex not yet seen is farther than the k-th found or the radius."""
+def _k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d):
+    """The up to ``k`` vertices nearest to vertex u within ``radius`` among the cells at most
+    ``shells`` cells away (into best_v / best_d, squared distances, nearest first); returns
+    how many. Stops early once every vertex not yet seen is farther than the k-th found.
+
+    Approximate on purpose: the cells hold about k/8 vertices each, so the 27 around u usually
+    hold the true k nearest, and searching further out (as the exact search did) cost the
+    tower re-route 35 % more time for the same paths."""
     pu = pts[u]
     r2 = radius * radius
     found = 0
     ci, cj, cq = _cell(pu, lo, inv, dims)
-    for r in range(max(dims[0], dims[1], dims[2]) + 1):
+    for r in range(min(max(dims[0], dims[1], dims[2]), shells) + 1):
         for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
             for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
                 edge_ij = abs(i - ci) == r or abs(j - cj) == r
@@ -269,15 +275,16 @@ def _k_nearest(u, pts, k, radius, lo, inv, cell, dims, cell_start, members, best
 
 
 @numba.njit(cache=True, nogil=True)
-def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radius, k, max_cells):
+def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radius, k, shells, max_cells):
     """Shortest start-goal route through both trees plus free short links between vertices.
 
     ``pts`` (n, 3): both trees' vertices; ``par``: tree parents (-1 at the roots);
     ``join_a`` / ``join_b``: the two vertices (one per tree, the same point) where the trees met.
     The roadmap: tree edges, the join, and links from each vertex to its ``k`` nearest vertices
-    within ``radius`` metres, searched with A*; a link is checked only when it would improve
-    its end's cost, so only a small part of the roadmap is ever checked. Returns (vertex indices start..goal, checks); empty when the
-    goal is unreachable.
+    within ``radius`` metres (among the cells up to ``shells`` away: see ``_k_nearest``),
+    searched with A*; a link is checked only when it would improve its end's cost, so only a
+    small part of the roadmap is ever checked. Returns (vertex indices start..goal, checks);
+    empty when the goal is unreachable.
     """
     n = pts.shape[0]
     # tree children in CSR form
@@ -358,7 +365,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
                 pred[v] = u
                 size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + _dist(pts[v], gp))
         # links, checked only when they would improve a vertex's cost
-        for s in range(_k_nearest(u, pts, k, radius, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
+        for s in range(_k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
             v = best_v[s]
             if heap_pos[v] == CLOSED:
                 continue
@@ -384,6 +391,34 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
         route[s] = v
         v = pred[v]
     return route, checks
+
+
+@numba.njit(cache=True, nogil=True)
+def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity):
+    """Empty trees rooted at start and goal, with a hash of cells of ``step / cells_per_step``
+    (larger when the boundary would need more than ``max_cells``). Only the first N[t] entries
+    of P, PAR and NXT are ever read (``_insert`` writes them), so they start uninitialised."""
+    extent = np.empty(3)
+    volume = 1.0
+    for d in range(3):
+        extent[d] = max(boundary[d + 3] - boundary[d], 1e-9)
+        volume *= extent[d]
+    cell = max(step / cells_per_step, (volume / max_cells) ** (1.0 / 3.0))
+    dims = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        dims[d] = max(int(math.ceil(extent[d] / cell)), 1)
+    P = np.empty((2, capacity, 3))
+    PAR = np.empty((2, capacity), dtype=np.int64)
+    NXT = np.empty((2, capacity), dtype=np.int64)
+    HEAD = np.full((2, dims[0] * dims[1] * dims[2]), -1, dtype=np.int64)
+    N = np.zeros(2, dtype=np.int64)
+    origin = boundary[:3].copy()
+    inv_cell = 1.0 / cell
+    _insert(0, start[0], start[1], start[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+    _insert(1, goal[0], goal[1], goal[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+    # the longest possible connect adds this many vertices in one go
+    margin = int(math.sqrt(extent[0] ** 2 + extent[1] ** 2 + extent[2] ** 2) / step) + 4
+    return P, PAR, NXT, HEAD, N, origin, dims, cell, margin
 
 
 @numba.njit(cache=True, nogil=True)
@@ -423,25 +458,11 @@ class _Trees:
     """Both trees' arrays, grown in Python when the compiled loop runs out of room."""
 
     def __init__(self, start, goal, boundary, step):
-        lo, hi = boundary[:3], boundary[3:]
-        extent = np.maximum(hi - lo, 1e-9)
-        cell = max(step / HASH_CELLS_PER_STEP, float(np.cbrt(np.prod(extent) / MAX_HASH_CELLS)))
-        self.cell = cell
-        self.inv_cell = 1.0 / cell
-        self.origin = lo.astype(float).copy()
-        self.dims = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
-        cap = 1024
-        # only the first N[t] entries of a tree are ever read; _insert writes them
-        self.P = np.empty((2, cap, 3))
-        self.PAR = np.empty((2, cap), dtype=np.int64)
-        self.NXT = np.empty((2, cap), dtype=np.int64)
-        self.HEAD = np.full((2, int(np.prod(self.dims))), -1, dtype=np.int64)
-        self.N = np.zeros(2, dtype=np.int64)
-        for t, root in enumerate((start, goal)):
-            _insert(t, root[0], root[1], root[2], -1, self.P, self.PAR, self.NXT, self.HEAD, self.N,
-                    self.origin, self.inv_cell, self.dims)
-        # the longest possible connect adds this many vertices in one go
-        self.margin = int(np.linalg.norm(extent) / step) + 4
+        (self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.dims, self.cell,
+         self.margin) = _new_trees(np.asarray(start, dtype=float), np.asarray(goal, dtype=float),
+                                   np.asarray(boundary, dtype=float), float(step), HASH_CELLS_PER_STEP,
+                                   MAX_HASH_CELLS, 1024)
+        self.inv_cell = 1.0 / self.cell
 
     def grow_capacity(self) -> None:
         cap = self.P.shape[1] * 2
@@ -516,7 +537,8 @@ class BiRRT(Planner):
                 if p.explore_factor > 0:
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
-                if not deadline.expired():
+                # the re-route runs in one compiled call: start it only if it fits in the limit
+                if deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum()):
                     path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, boxes)
         stats["nodes"] = int(trees.N.sum())
         checker.checks += int(state[4])
@@ -536,7 +558,7 @@ class BiRRT(Planner):
         pts, par = _stack_trees(trees.P, trees.PAR, trees.N)
         route, checks = _roadmap_route(pts, par, 0, n0, join[0], n0 + join[1], boundary, boxes,
                                        float(self.params.roadmap_radius_m), int(self.params.roadmap_neighbors),
-                                       MAX_HASH_CELLS)
+                                       KNN_SHELLS, MAX_HASH_CELLS)
         checker.checks += int(checks)
         if not len(route):
             return tree_path

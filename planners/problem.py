@@ -112,3 +112,7 @@ class Deadline:
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
+
+    def remaining(self) -> float:
+        """Seconds left (negative once expired)."""
+        return self.end - time.perf_counter()

@@ -43,9 +43,9 @@ class SmoothingParams:
                 raise ValueError(f"smoothing {name} must be >= 1, got {getattr(self, name)}")
 
 
-# The Bi-RRT default: 5 sweeps, 3 step sizes, up to two rounds. On Bi-RRT paths in the seed
+# The Bi-RRT default: 3 sweeps, 3 step sizes, up to two rounds. On Bi-RRT paths in the seed
 # maps it costs 0.1-0.3 ms against 3-15 ms for the thorough default, for paths 0-3 % longer.
-QUICK_SMOOTHING = SmoothingParams(max_sweeps=5, steps=3, max_rounds=2)
+QUICK_SMOOTHING = SmoothingParams(max_sweeps=3, steps=3, max_rounds=2)
 
 
 # ----------------------------------------------------------------------------------------
