@@ -11,16 +11,20 @@ the trees keep growing for ``explore_factor`` times the iterations the join took
 searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
 vertices within ``roadmap_radius_m`` (a link is checked only when it would shorten a route),
 so the path takes the shortest way among everything the trees explored. RRT-Connect's first
-path often takes a long way round (in a maze, a different corridor; measured: 1.26x the best
-length on some seeds), which no amount of smoothing can undo.
+path often takes a long way round (in a maze, a different corridor), which no amount of
+smoothing can undo. The re-route can only use what the trees explored: on the maze 6 of seeds
+0-20 still end in the other corridor (1.27x the best length), on the room 3 of 21 go round
+(1.4x). Use A* when the shortest path matters more than the time.
 
 Defaults, measured on the seven seed maps over seeds 0-4 and 0-10 (``scripts/benchmark.py``,
 see docs/RESULTS.md): ``step_m`` 2 m reached the first join fastest (1.5 m and 3 m were
 10-50 % slower on maze or monza); a quarter more iterations of exploration (at least 100) and
 links to 24 neighbours within 3 m keep the median length within 4 % of the best known on every
 map (room, whose trees join after a hundred iterations, needs the minimum); the quick smoothing
-preset ``QUICK_SMOOTHING`` costs 0.1-0.3 ms where the thorough default costs 3-15 ms, for
-paths 0-3 % longer.
+preset ``QUICK_SMOOTHING`` costs 0.05-0.3 ms where the thorough default costs 0.3-10 ms, for
+paths 0-3 % longer. ``goal_bias`` 0-0.1 made no difference beyond noise (11 seeds; 0.2 was 30 %
+slower on the maze), so it stays at 0.05; ``max_iterations`` is far above the
+most any seed map needed (37,000 on the maze).
 
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
