@@ -542,8 +542,12 @@ class BiRRT(Planner):
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
                 # the re-route runs in one compiled call: start it only if it fits in the limit
-                if deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum()):
+                stats["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
+                if stats["rerouted"]:
                     path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, boxes)
+                else:
+                    log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path",
+                             int(trees.N.sum()))
         stats["nodes"] = int(trees.N.sum())
         checker.checks += int(state[4])
         stats["collision_checks"] = checker.checks - checks0

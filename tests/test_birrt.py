@@ -111,3 +111,19 @@ def test_roadmap_route_is_the_shortest_route_in_its_roadmap(seed):
     length = np.linalg.norm(np.diff(pts[route], axis=0), axis=1).sum()
     assert length == pytest.approx(ref, rel=1e-9)
     assert np.all(checker.segments_free(pts[route[:-1]], pts[route[1:]]))
+
+
+def test_reroute_skipped_when_it_would_not_fit_in_the_limit(monkeypatch):
+    # The re-route is one compiled call, so the planner starts it only when its bound on the
+    # cost fits in the time left. With a bound no limit can cover, the trees' own (smoothed)
+    # path must come back, valid; with the real bound the default limit always allows it.
+    import planners.birrt as birrt_module
+
+    m = maps.load_map("room")
+    s, g = maps.scenario("room")
+    res = BiRRT().solve(Problem(m, s, g), rng=np.random.default_rng(0))
+    assert res.ok and res.stats["rerouted"] is True
+    monkeypatch.setattr(birrt_module, "ROUTE_SECONDS_PER_VERTEX", 1e9)
+    res = BiRRT().solve(Problem(m, s, g), rng=np.random.default_rng(0))
+    assert res.ok and res.stats["rerouted"] is False
+    assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
