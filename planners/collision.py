@@ -11,6 +11,8 @@ memory stays O(M) however many segments and boxes are checked.
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -97,6 +99,19 @@ def _geometry(world) -> tuple[np.ndarray, np.ndarray]:
     boundary = np.ascontiguousarray(world.boundary, dtype=np.float64)
     boxes = np.ascontiguousarray(np.asarray(world.blocks, dtype=np.float64).reshape(-1, 6))
     return boundary, boxes
+
+
+def checker_arrays(checker) -> tuple[np.ndarray, np.ndarray]:
+    """A checker's ``boundary`` (6,) and ``boxes`` (N, 6) as the contiguous float arrays the
+    compiled loops test exactly."""
+    return (np.ascontiguousarray(checker.boundary, dtype=np.float64),
+            np.ascontiguousarray(checker.boxes, dtype=np.float64).reshape(-1, 6))
+
+
+@numba.njit(cache=True, nogil=True)
+def point_distance(p, q) -> float:
+    """Euclidean distance between two 3-D points (compiled, for the planners' loops)."""
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
 def segments_free_arrays(boundary: np.ndarray, boxes: np.ndarray, p0, p1) -> np.ndarray:

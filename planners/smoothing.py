@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.collision import segment_free_kernel
+from planners.collision import checker_arrays, point_distance, segment_free_kernel
 from planners.problem import Deadline
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
@@ -101,15 +101,10 @@ def _subdivide_kernel(path, boundary, boxes):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dist(p, q) -> float:
-    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
-
-
-@numba.njit(cache=True, nogil=True)
 def _length(path) -> float:
     total = 0.0
     for i in range(path.shape[0] - 1):
-        total += _dist(path[i], path[i + 1])
+        total += point_distance(path[i], path[i + 1])
     return total
 
 
@@ -126,7 +121,7 @@ def _candidates(a, p, b, boxes, masks, steps, out):
     t = min(max(((p[0] - a[0]) * ab0 + (p[1] - a[1]) * ab1 + (p[2] - a[2]) * ab2) / denom, 0.0), 1.0)
     c0, c1, c2 = a[0] + t * ab0 - p[0], a[1] + t * ab1 - p[1], a[2] + t * ab2 - p[2]
     reach = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-    da, db = _dist(p, a), _dist(p, b)
+    da, db = point_distance(p, a), point_distance(p, b)
     g0 = g1 = g2 = 0.0
     if da > 0:
         g0 -= (p[0] - a[0]) / da
@@ -222,10 +217,10 @@ def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
                 continue
             dirty[i] = False
             a, p, b = path[i - 1], path[i], path[i + 1]
-            current = _dist(p, a) + _dist(p, b)
+            current = point_distance(p, a) + point_distance(p, b)
             k = _candidates(a, p, b, boxes, masks, steps, cand)
             for c in range(k):
-                cost[c] = _dist(cand[c], a) + _dist(cand[c], b)
+                cost[c] = point_distance(cand[c], a) + point_distance(cand[c], b)
             while True:
                 # cheapest candidate not tried yet (usually found within a few picks)
                 c = 0
@@ -249,41 +244,6 @@ def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
     return path, checks
 
 
-# ----------------------------------------------------------------------------------------
-# public functions: (K, 3) paths in metres, ``checker`` with ``boundary``, ``boxes``, ``checks``
-
-
-def _geometry(checker) -> tuple[np.ndarray, np.ndarray]:
-    return (np.ascontiguousarray(checker.boundary, dtype=float),
-            np.ascontiguousarray(checker.boxes, dtype=float).reshape(-1, 6))
-
-
-def _run(kernel, path, checker, *args) -> np.ndarray:
-    path = np.ascontiguousarray(path, dtype=float).reshape(-1, 3)
-    if len(path) <= 2:
-        return path.copy()
-    out, checks = kernel(path, *_geometry(checker), *args)
-    checker.checks += int(checks)
-    return out
-
-
-def shortcut(path: np.ndarray, checker) -> np.ndarray:
-    """Greedy string pulling: from each kept point jump to the farthest point visible from it."""
-    return _run(_shortcut_kernel, path, checker)
-
-
-def subdivide(path: np.ndarray, checker) -> np.ndarray:
-    """Insert the midpoint of every segment where both halves are free (room for refinement)."""
-    return _run(_subdivide_kernel, path, checker)
-
-
-def refine(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams()) -> np.ndarray:
-    """Slide bend points toward their chords, along face planes and edge lines, and onto the
-    nearest box edges (a taut path among boxes bends on box edges), keeping both adjacent
-    segments of every moved point free."""
-    return _run(_refine_kernel, path, checker, _MASKS, params.max_sweeps, params.tolerance, params.steps)
-
-
 @numba.njit(cache=True, nogil=True)
 def _round_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
     """One smoothing round: subdivide, refine, shortcut."""
@@ -304,7 +264,7 @@ def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingPa
     stats = {"raw_length": raw_length, "raw_vertices": int(len(path))}
     rounds = 0
     if params.enabled and len(path) > 2:
-        boundary, boxes = _geometry(checker)
+        boundary, boxes = checker_arrays(checker)
         path, checks = _shortcut_kernel(path, boundary, boxes)
         length = stats["shortcut_length"] = _length(path)
         for rounds in range(1, params.max_rounds + 1):
