@@ -42,10 +42,10 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from planners.collision import segment_free_kernel
+from planners.collision import checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, Result, Status
+from planners.problem import Deadline, Problem, Result, Status, path_length
 from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 
 log = logging.getLogger(__name__)
@@ -109,14 +109,52 @@ def _cell(p, origin, inv_cell, dims):
 
 
 @numba.njit(cache=True, nogil=True)
+def _cell_index(p, origin, inv_cell, dims):
+    i, j, k = _cell(p, origin, inv_cell, dims)
+    return (i * dims[1] + j) * dims[2] + k
+
+
+@numba.njit(cache=True, nogil=True)
+def _hash_grid(boundary, cell, max_cells):
+    """Cells of at least ``cell`` metres over the boundary, made larger where more than about
+    ``max_cells`` would be needed. Returns (cell, dims (3,))."""
+    volume = 1.0
+    for d in range(3):
+        volume *= max(boundary[d + 3] - boundary[d], 1e-9)
+    cell = max(cell, (volume / max_cells) ** (1.0 / 3.0))
+    dims = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        dims[d] = max(int(math.ceil(max(boundary[d + 3] - boundary[d], 1e-9) / cell)), 1)
+    return cell, dims
+
+
+@numba.njit(cache=True, nogil=True)
+def _group_by(keys, groups):
+    """Indices 0..len(keys)-1 grouped by key (keys < 0 left out), in CSR form: group g holds
+    members[start[g]:start[g + 1]]."""
+    start = np.zeros(groups + 1, dtype=np.int64)
+    for v in range(keys.shape[0]):
+        if keys[v] >= 0:
+            start[keys[v] + 1] += 1
+    for g in range(groups):
+        start[g + 1] += start[g]
+    fill = start[:-1].copy()
+    members = np.empty(max(start[groups], 1), dtype=np.int64)
+    for v in range(keys.shape[0]):
+        if keys[v] >= 0:
+            members[fill[keys[v]]] = v
+            fill[keys[v]] += 1
+    return start, members
+
+
+@numba.njit(cache=True, nogil=True)
 def _insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
     n = N[t]
     P[t, n, 0] = x
     P[t, n, 1] = y
     P[t, n, 2] = z
     PAR[t, n] = parent
-    i, j, k = _cell(P[t, n], origin, inv_cell, dims)
-    c = (i * dims[1] + j) * dims[2] + k
+    c = _cell_index(P[t, n], origin, inv_cell, dims)
     NXT[t, n] = HEAD[t, c]
     HEAD[t, c] = n
     N[t] = n + 1
@@ -162,11 +200,6 @@ def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims):
         if best >= 0 and best_d <= (r * cell) ** 2:
             break
     return best
-
-
-@numba.njit(cache=True, nogil=True)
-def _dist(p, q) -> float:
-    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -291,49 +324,20 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
     empty when the goal is unreachable.
     """
     n = pts.shape[0]
-    # tree children in CSR form
-    child_start = np.zeros(n + 1, dtype=np.int64)
-    for v in range(n):
-        if par[v] >= 0:
-            child_start[par[v] + 1] += 1
-    for v in range(n):
-        child_start[v + 1] += child_start[v]
-    fill = child_start[:-1].copy()
-    children = np.empty(max(child_start[n], 1), dtype=np.int64)
-    for v in range(n):
-        if par[v] >= 0:
-            children[fill[par[v]]] = v
-            fill[par[v]] += 1
-    # vertices hashed into cells, in CSR form
+    child_start, children = _group_by(par, n)
+    # vertices hashed into cells of about k/8 vertices each if they filled the boundary evenly,
+    # never above the radius
     lo = boundary[:3].copy()
-    dims = np.empty(3, dtype=np.int64)
     volume = 1.0
     for d in range(3):
         volume *= max(boundary[d + 3] - boundary[d], 1e-9)
-    # about k/8 vertices per cell if they filled the boundary evenly; never above the radius
-    cell = min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius)
-    while True:
-        total = 1
-        for d in range(3):
-            dims[d] = max(int(math.ceil((boundary[d + 3] - boundary[d]) / cell)), 1)
-            total *= dims[d]
-        if total <= max_cells:
-            break
-        cell *= 2.0
+    cell, dims = _hash_grid(boundary, min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius),
+                            max_cells)
     inv = 1.0 / cell
     cell_of = np.empty(n, dtype=np.int64)
-    cell_start = np.zeros(total + 1, dtype=np.int64)
     for v in range(n):
-        i, j, q = _cell(pts[v], lo, inv, dims)
-        cell_of[v] = (i * dims[1] + j) * dims[2] + q
-        cell_start[cell_of[v] + 1] += 1
-    for c in range(total):
-        cell_start[c + 1] += cell_start[c]
-    fill = cell_start[:-1].copy()
-    members = np.empty(n, dtype=np.int64)
-    for v in range(n):
-        members[fill[cell_of[v]]] = v
-        fill[cell_of[v]] += 1
+        cell_of[v] = _cell_index(pts[v], lo, inv, dims)
+    cell_start, members = _group_by(cell_of, dims[0] * dims[1] * dims[2])
     # A* with the Euclidean distance to the goal (consistent, so no vertex is reopened)
     g = np.empty(n)
     pred = np.full(n, -1, dtype=np.int64)
@@ -345,7 +349,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
     checks = 0
     gp = pts[goal]
     g[start] = 0.0
-    size = heap_push(heap_node, heap_key, heap_pos, 0, start, _dist(pts[start], gp))
+    size = heap_push(heap_node, heap_key, heap_pos, 0, start, point_distance(pts[start], gp))
     found = False
     while size > 0:
         u, size = heap_pop(heap_node, heap_key, heap_pos, size)
@@ -363,11 +367,11 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
                 v = join_b if u == join_a else (join_a if u == join_b else -1)
             if v < 0 or heap_pos[v] == CLOSED:
                 continue
-            gv = g[u] + _dist(pu, pts[v])
+            gv = g[u] + point_distance(pu, pts[v])
             if heap_pos[v] == 0 or gv < g[v]:
                 g[v] = gv
                 pred[v] = u
-                size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + _dist(pts[v], gp))
+                size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + point_distance(pts[v], gp))
         # links, checked only when they would improve a vertex's cost
         for s in range(_k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
             v = best_v[s]
@@ -381,7 +385,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
                 continue
             g[v] = gv
             pred[v] = u
-            size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + _dist(pts[v], gp))
+            size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + point_distance(pts[v], gp))
     if not found:
         return np.empty(0, dtype=np.int64), checks
     count = 1
@@ -402,15 +406,7 @@ def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity)
     """Empty trees rooted at start and goal, with a hash of cells of ``step / cells_per_step``
     (larger when the boundary would need more than ``max_cells``). Only the first N[t] entries
     of P, PAR and NXT are ever read (``_insert`` writes them), so they start uninitialised."""
-    extent = np.empty(3)
-    volume = 1.0
-    for d in range(3):
-        extent[d] = max(boundary[d + 3] - boundary[d], 1e-9)
-        volume *= extent[d]
-    cell = max(step / cells_per_step, (volume / max_cells) ** (1.0 / 3.0))
-    dims = np.empty(3, dtype=np.int64)
-    for d in range(3):
-        dims[d] = max(int(math.ceil(extent[d] / cell)), 1)
+    cell, dims = _hash_grid(boundary, step / cells_per_step, max_cells)
     P = np.empty((2, capacity, 3))
     PAR = np.empty((2, capacity), dtype=np.int64)
     NXT = np.empty((2, capacity), dtype=np.int64)
@@ -421,7 +417,7 @@ def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity)
     _insert(0, start[0], start[1], start[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
     _insert(1, goal[0], goal[1], goal[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
     # the longest possible connect adds this many vertices in one go
-    margin = int(math.sqrt(extent[0] ** 2 + extent[1] ** 2 + extent[2] ** 2) / step) + 4
+    margin = int(point_distance(boundary[:3], boundary[3:]) / step) + 4
     return P, PAR, NXT, HEAD, N, origin, dims, cell, margin
 
 
@@ -498,8 +494,7 @@ class BiRRT(Planner):
 
     def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
         p = self.params
-        boundary = np.ascontiguousarray(checker.boundary, dtype=float)
-        boxes = np.ascontiguousarray(checker.boxes, dtype=float).reshape(-1, 6)
+        boundary, boxes = checker_arrays(checker)
         stats = {"expansions": 0, "nodes": 2, "collision_checks": 0, "iterations": 0}
         checks0 = checker.checks
         if checker.segment_free(problem.start, problem.goal):
@@ -537,7 +532,7 @@ class BiRRT(Planner):
             second = trees.branch(1, int(state[3]))
             path = np.vstack([first, second[1:]])  # both branches end at the meeting point
             if p.roadmap_radius_m > 0:
-                stats["tree_path_length"] = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+                stats["tree_path_length"] = path_length(path)
                 if p.explore_factor > 0:
                     extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
                     _, stats["explore_iterations"] = run(extra, explore=True)
