@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from sim import bench
-    from sim.run import write_atomic
+    from sim.outputs import write_atomic
 
     out = Path(args.out)
     jobs = bench.make_jobs(args.maps, args.planners, args.weights, args.resolutions, args.runs, args.peers,
@@ -172,7 +172,7 @@ def main(argv=None) -> int:
 
 def write_results_page(path: Path, args, table: str, figs, n_rows: int, seconds: float) -> None:
     from sim.bench import machine_description
-    from sim.run import write_atomic
+    from sim.outputs import write_atomic
 
     fig_dir = path.parent / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)

@@ -8,6 +8,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
@@ -52,8 +53,19 @@ def parse_args(argv=None):
 
 
 def _interrupt(signum, frame):
-    """SIGTERM ends the run like Ctrl-C: nothing half-written, exit 130."""
+    """SIGTERM ends the run like Ctrl-C."""
     raise KeyboardInterrupt
+
+
+def _hard_exit(code: int, message: str) -> None:
+    """Leave now, whatever the worker is doing: staged outputs removed, the previous set intact."""
+    from sim.outputs import Staging
+
+    Staging.discard_all()
+    sys.stderr.write(message)
+    sys.stderr.flush()
+    sys.stdout.flush()
+    os._exit(code)
 
 
 def main(argv=None) -> int:
@@ -67,29 +79,61 @@ def main(argv=None) -> int:
         sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n")
         sys.stderr.flush()
 
-    try:
-        from sim.run import BadInput, RunOptions, run
+    outcome: dict = {}
 
-        opts = RunOptions(map=args.map, start=args.start, goal=args.goal, planner=args.planner,
-                          weight=args.weight, resolution=args.resolution, seed=args.seed,
-                          time_limit=args.time_limit, clearance=args.clearance, out=args.out,
-                          report=args.report, render=not args.no_render,
-                          v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period=args.control_period)
-        report, status = run(opts, progress)
+    def work() -> None:
+        # the pipeline runs here so that the main thread stays free to obey a signal at once
+        # (the compiled kernels release the GIL; a long one would otherwise delay Ctrl-C)
+        try:
+            outcome["result"] = _run(args, progress)
+        except BaseException as exc:  # handed to the main thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=work, name="run_sim", daemon=True)
+    try:
+        worker.start()
+        while worker.is_alive():
+            worker.join(0.1)
     except KeyboardInterrupt:
-        sys.stderr.write("run_sim: interrupted; no partial report was written\n")
-        return 130
+        _hard_exit(130, "run_sim: interrupted; no partial output was written\n")
+    error = outcome.get("error")
+    if error is not None:
+        raise error
+    code, text = outcome["result"]
+    if text:
+        print(text)
+    return code
+
+
+def _run(args, progress) -> tuple[int, str]:
+    from sim.run import BadInput, RunOptions, run
+
+    opts = RunOptions(map=args.map, start=args.start, goal=args.goal, planner=args.planner,
+                      weight=args.weight, resolution=args.resolution, seed=args.seed,
+                      time_limit=args.time_limit, clearance=args.clearance, out=args.out,
+                      report=args.report, render=not args.no_render,
+                      v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period=args.control_period)
+    try:
+        report, status = run(opts, progress)
     except BadInput as exc:
         sys.stderr.write(f"run_sim: error: {exc}\n")
-        return 2
-    print(summary(report, status))
-    return status
+        return 2, ""
+    return status, summary(report, status)
+
+
+def seconds(t: float) -> str:
+    """A duration with a unit that fits: 1.23 s, 12.3 ms, 45 us."""
+    if t >= 1.0 or t == 0.0:
+        return f"{t:.3f} s" if t < 100 else f"{t:.1f} s"
+    if t >= 1e-3:
+        return f"{t * 1e3:.3g} ms"
+    return f"{t * 1e6:.3g} us"
 
 
 def summary(report: dict, status: int) -> str:
     lines = [f"{report['map']} / {report['planner']}: {report['status']}"
              + (f", length {report['length']:.3f} m" if report["status"] == "solved" else "")
-             + f", planned in {report['plan_time_s']:.3f} s"]
+             + f", planned in {seconds(report['plan_time_s'])}"]
     st = report["stats"]
     lines.append(f"  search: {st.get('expansions', 0)} expansions, {st.get('nodes', 0)} nodes, "
                  f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
@@ -104,9 +148,14 @@ def summary(report: dict, status: int) -> str:
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), rollout.gif, plot.png in {out}/")
-    lines.append(f"  report: {report['report_path']}")
-    lines.append("  verdict: " + ("OK: path found, verified and executed without collision" if status == 0
-                                  else "FAILED (see status, verification and execution above)"))
+    if "report_path" in report:
+        lines.append(f"  report: {report['report_path']}")
+    verdict = ("OK: path found, verified and executed without collision" if status == 0
+               else "FAILED (see status, verification and execution above)")
+    if status != 0 and v["ray_hits"] and report.get("warnings"):
+        verdict += f"; {report['params']['clearance']:g} m clearance is below the ray validator's margin: " \
+                   "a path that close to a box is reported as a hit"
+    lines.append("  verdict: " + verdict)
     return "\n".join(lines)
 
 

@@ -102,8 +102,9 @@ def run_job(job: Job) -> dict:
         return row
     from planners import peers
 
-    world_map, problem, _planner, _limits = prepare(RunOptions(map=job.map, time_limit=job.time_limit,
-                                                               clearance=job.clearance))
+    world_map, problem, _planner, _limits, _outputs = prepare(RunOptions(
+        map=job.map, time_limit=job.time_limit, clearance=job.clearance, render=False, execute=False,
+        write_report=False))
     checker = problem.checker()
     if job.planner == "skimage_mcp":
         result = peers.skimage_mcp(problem, checker, job.resolution)

@@ -28,18 +28,24 @@ def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01
             robot_radius: float = 0.05) -> Rollout:
     """Drive a visual-only robot marker along ``trajectory`` every ``period_s`` seconds.
 
-    Continuous check: every step between consecutive samples is a PyBullet ray test plus point
-    queries, so a wall thinner than one step is still caught.
+    Continuous check: the motion is checked at the samples and at every vertex of the polyline
+    (the times where one straight segment ends and the next begins), and every step between
+    consecutive check points is a PyBullet ray test plus point queries. Between two such points
+    the motion runs along one straight segment, so the steps are the motion itself whatever the
+    control period, and a wall thinner than one step is still caught.
     """
     times, positions = trajectory.sample(period_s)
     marker = world.add_marker(positions[0], radius=robot_radius)
     for p in positions:
         world.move_marker(marker, p)
     world.client.stepSimulation()
-    if len(positions) > 1:
-        free = world.segments_free(positions[:-1], positions[1:])
+    check_times = np.union1d(times, np.concatenate([trajectory.t0, trajectory.t0 + trajectory.durations]))
+    check_times = check_times[check_times <= times[-1]]
+    checked = trajectory.positions(check_times)
+    if len(checked) > 1:
+        free = world.segments_free(checked[:-1], checked[1:])
     else:
-        free = world.points_free(positions)
+        free = world.points_free(checked)
     clearance = distance_to_boxes(positions, world.map.blocks)
     deviation = polyline_deviation(positions, trajectory.points)
     return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()))

@@ -1,12 +1,11 @@
 """The plan -> verify -> execute -> render pipeline behind ``scripts/run_sim.py`` and the benchmark."""
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import math
+import numbers
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +15,8 @@ import maps
 from planners.collision import segments_free
 from planners.problem import DEFAULT_CLEARANCE_M, InvalidProblem, Problem, Result
 from planners.registry import make_planner
-from sim.trajectory import Limits, TrajectoryError
+from sim.outputs import OutputError, Staging, check_dir, check_file
+from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
 
@@ -51,38 +51,43 @@ class RunOptions:
     extra: dict = field(default_factory=dict)
 
 
-@contextlib.contextmanager
-def atomic_output(path: Path):
-    """Yield a temporary path beside ``path``; renamed onto it only when the block succeeds.
+@dataclass(frozen=True)
+class OutputPlan:
+    """Where a run writes: ``out`` (directory), ``report`` (file); checked before any work."""
 
-    Whatever writes the file (json, Pillow, matplotlib), ``path`` is never left half-written.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    out: Path
+    report: Path | None
+    report_in_out: bool
+
+
+def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPlan:
+    """Check every output path a run will write, before planning; raises BadInput (one line)."""
+    for flag, value in (("--out", opts.out), ("--report", opts.report)):
+        if value is not None and not str(value).strip():
+            raise BadInput(f"{flag} must not be an empty path")
+    out = Path(opts.out) if opts.out else Path("runs") / f"{map_name}-{planner_name}"
+    report = (Path(opts.report) if opts.report else out / "report.json") if opts.write_report else None
+    report_in_out = report is not None and not opts.report
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+        if opts.render or report_in_out:
+            check_dir(out, "output directory (--out)")
+        if opts.render:
+            check_dir(out / "frames", "frames directory")
+            for name in ("rollout.gif", "plot.png"):
+                check_file(out / name)
+        if report is not None:
+            check_file(report, "report (--report)" if opts.report else "report")
+    except OutputError as exc:
+        raise BadInput(str(exc)) from None
+    return OutputPlan(out, report, report_in_out)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename: never half-written."""
-    with atomic_output(path) as tmp:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
+def _seed_ok(seed) -> bool:
+    return isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and 0 <= int(seed) < 2**63
 
 
 def prepare(opts: RunOptions):
-    """Validate everything up front; returns (map, problem, planner, limits) or raises BadInput."""
+    """Validate everything up front; returns (map, problem, planner, limits, outputs) or raises BadInput."""
     try:
         world_map = maps.load_map(opts.map)
     except maps.MapError as exc:
@@ -104,17 +109,30 @@ def prepare(opts: RunOptions):
         if "clearance of" in msg:
             msg += " (--clearance)"
         raise BadInput(msg) from None
-    try:
-        planner = make_planner(opts.planner, weight=opts.weight, resolution_m=opts.resolution, **opts.extra)
-        limits = Limits(opts.v_max, opts.a_max, opts.j_max)
-        planner.preflight(problem)
-    except (ValueError, TrajectoryError) as exc:
-        raise BadInput(str(exc)) from None
-    if not (isinstance(opts.seed, int) and 0 <= opts.seed < 2**63):
+    if not _seed_ok(opts.seed):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
-    return world_map, problem, planner, limits
+    try:
+        planner = make_planner(opts.planner, weight=opts.weight, resolution_m=opts.resolution, **opts.extra)
+        planner.preflight(problem)
+        limits = Limits(opts.v_max, opts.a_max, opts.j_max)
+        if opts.execute:
+            check_limits(limits, problem.start, problem.goal, opts.period, MAX_SAMPLES)
+    except (ValueError, TrajectoryError) as exc:
+        raise BadInput(str(exc)) from None
+    outputs = plan_outputs(opts, world_map.name, planner.name)
+    return world_map, problem, planner, limits, outputs
+
+
+def clearance_warning(problem: Problem) -> str | None:
+    """A one-line warning when the clearance is below the ray validator's margin, else None."""
+    from sim.world import VALIDATOR_MARGIN_M
+
+    if problem.clearance >= VALIDATOR_MARGIN_M:
+        return None
+    return (f"warning: --clearance {problem.clearance:g} m is below the ray validator's {VALIDATOR_MARGIN_M:g} m "
+            f"margin: a path passing closer than that to a box will fail verification")
 
 
 def plan(problem: Problem, planner, seed: int, progress=None, label: str = "planning ...",
@@ -173,11 +191,14 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     """Run the whole pipeline; returns (report, exit status 0 or 1). Raises BadInput.
 
     ``progress(message)``, if given, hears what stage is running (and a heartbeat while planning).
+    Every output is staged and moved into place together at the end (``sim.outputs.Staging``).
     """
-    world_map, problem, planner, limits = prepare(opts)
+    world_map, problem, planner, limits, outputs = prepare(opts)
     heartbeat = progress
     progress = progress or (lambda msg: None)
-    out = Path(opts.out) if opts.out else Path("runs") / f"{world_map.name}-{planner.name}"
+    warning = clearance_warning(problem)
+    if warning:
+        progress(warning)
     params = dict(planner.describe())
     if planner.name == "birrt":
         params["seed"] = opts.seed
@@ -185,6 +206,8 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     params["time_limit_s"] = problem.time_limit_s
     report = {"map": world_map.name, "planner": planner.name, "params": params,
               "start": problem.start.tolist(), "goal": problem.goal.tolist()}
+    if warning:
+        report["warnings"] = [warning]
     result = plan(problem, planner, opts.seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
     report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
                    "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
@@ -193,73 +216,83 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     report["execution"] = None
     report["renderer"] = "none"
     report["frames"] = []
-    if result.ok:
-        from sim.rollout import execute
-        from sim.trajectory import time_polyline
-        from sim.world import World
-
-        with World(world_map) as world:
-            progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
-            report["verification"] = verify(world, world_map, result.path)
-            ok = ok and report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
-            if not opts.execute:
-                return _finish_report(report, opts, out, ok)
-            progress("timing the path with ruckig and executing it ...")
-            try:
-                trajectory = time_polyline(result.path, limits)
-            except TrajectoryError as exc:  # limits ruckig refuses for this path
-                raise BadInput(str(exc)) from None
-            samples = trajectory.duration / opts.period
-            if samples > MAX_SAMPLES:
-                raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period:g} s "
-                               f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
-            rollout = execute(world, trajectory, opts.period)
-            report["execution"] = rollout.report()
-            ok = ok and rollout.collisions == 0
-            if opts.render:
-                report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
-                                                                      out, progress)
-    return _finish_report(report, opts, out, ok)
+    with Staging(outputs.out) as staging:
+        if result.ok:
+            ok = _verify_execute_render(opts, world_map, problem, result, limits, report, staging, progress)
+        return _finish_report(report, outputs, staging, ok)
 
 
-def _finish_report(report: dict, opts: RunOptions, out: Path, ok: bool) -> tuple[dict, int]:
-    if opts.write_report:
-        report_path = Path(opts.report) if opts.report else out / "report.json"
-        report["report_path"] = str(report_path)
-        write_atomic(report_path, json.dumps(report, indent=2) + "\n")
+def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits, report: dict,
+                           staging: Staging, progress) -> bool:
+    from sim.rollout import execute
+    from sim.trajectory import time_polyline
+    from sim.world import World
+
+    progress(f"building the PyBullet world ({len(world_map.blocks)} boxes) ...")
+    with World(world_map) as world:
+        progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
+        report["verification"] = verify(world, world_map, result.path)
+        ok = report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
+        if not opts.execute:
+            return ok
+        progress("timing the path with ruckig and executing it ...")
+        try:
+            trajectory = time_polyline(result.path, limits)
+        except TrajectoryError as exc:  # limits ruckig refuses for this path
+            raise BadInput(str(exc)) from None
+        samples = trajectory.duration / opts.period
+        if samples > MAX_SAMPLES:
+            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period:g} s "
+                           f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
+        rollout = execute(world, trajectory, opts.period)
+        report["execution"] = rollout.report()
+        ok = ok and rollout.collisions == 0
+        if opts.render:
+            report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
+                                                                  staging, progress)
+    return ok
+
+
+def _finish_report(report: dict, outputs: OutputPlan, staging: Staging, ok: bool) -> tuple[dict, int]:
+    if outputs.report is not None:
+        report["report_path"] = str(outputs.report)
+        staged = staging.path("report.json") if outputs.report_in_out else staging.external(outputs.report)
+        with open(staged, "w") as fh:
+            fh.write(json.dumps(report, indent=2) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        staging.commit(last=outputs.report)
+    else:
+        staging.commit()
     return report, 0 if ok else 1
 
 
-def render_outputs(world, world_map, problem, result, rollout, out: Path, progress):
-    """Frames (PNG), an animation (GIF) and a 3-D plot; returns (renderer name, frame paths)."""
+def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress):
+    """Frames (PNG), an animation (GIF) and a 3-D plot, staged; returns (renderer name, frame paths)."""
     from PIL import Image
 
     from sim.plot import plot_map
     from sim.render import make_renderer
 
-    frames_dir = out / "frames"
-    frames_dir.mkdir(parents=True, exist_ok=True)
-    for old in frames_dir.glob("*.png"):
-        old.unlink()
+    frames_dir = staging.subdir("frames")
     renderer = make_renderer(world, result.path)
     picks = np.unique(np.linspace(0, len(rollout.positions) - 1, N_FRAMES).round().astype(int))
     names, images = [], []
     try:
         for k, i in enumerate(picks):
             img = Image.fromarray(renderer.frame(rollout.positions[i], rollout.positions[: i + 1]))
-            name = f"frames/{k:04d}.png"
-            img.save(out / name)
-            names.append(name)
+            img.save(frames_dir / f"{k:04d}.png")
+            names.append(f"frames/{k:04d}.png")
             images.append(img.convert("P", palette=Image.Palette.ADAPTIVE))
             if k % 10 == 0:
                 progress(f"rendering frame {k + 1}/{len(picks)} ({renderer.name})")
     finally:
         renderer.close()
-    with atomic_output(out / "rollout.gif") as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
-    with atomic_output(out / "plot.png") as tmp:
-        plot_map(world_map, {"path": result.path, "executed": rollout.positions}, tmp,
-                 title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
+    images[0].save(staging.path("rollout.gif"), format="GIF", save_all=True, append_images=images[1:],
+                   duration=100, loop=0)
+    progress("plotting the map, path and executed trajectory ...")
+    plot_map(world_map, {"path": result.path, "executed": rollout.positions}, staging.path("plot.png"),
+             title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
     return renderer.name, names
 
 

@@ -18,6 +18,10 @@ class TrajectoryError(ValueError):
     """Invalid limits or a polyline ruckig cannot time."""
 
 
+LIMIT_RANGE = (1e-6, 1e6)   # each of v, a, j (SI units); ruckig's profiles fail far outside it
+_UNITS = {"v_max": "m/s", "a_max": "m/s^2", "j_max": "m/s^3"}
+
+
 @dataclass(frozen=True)
 class Limits:
     """Path-tangential limits: ``v_max`` m/s, ``a_max`` m/s^2, ``j_max`` m/s^3."""
@@ -27,10 +31,14 @@ class Limits:
     j_max: float = 10.0
 
     def __post_init__(self) -> None:
+        lo, hi = LIMIT_RANGE
         for name in ("v_max", "a_max", "j_max"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise TrajectoryError(f"{name.replace('_', '-')} must be a finite number > 0, got {v}")
+            flag = "--" + name.replace("_", "-")
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise TrajectoryError(f"{flag} must be a finite number > 0, got {v}")
+            if not lo <= v <= hi:
+                raise TrajectoryError(f"{flag} {v:g} {_UNITS[name]} is outside the supported range {lo:g} .. {hi:g}")
 
 
 @dataclass
@@ -97,8 +105,8 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
         try:
             result = otg.calculate(inp, traj)
         except (ruckig.RuckigError, ValueError, RuntimeError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise TrajectoryError(f"ruckig rejected a {length:.3g} m segment: {first}") from None
+            raise TrajectoryError(f"ruckig rejected a {length:.3g} m segment with {_limits_text(limits)}: "
+                                  f"{_ruckig_reason(exc)}") from None
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment: {result}")
         segments.append((a.copy(), b.copy(), length, traj))
@@ -106,6 +114,38 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
         durations.append(traj.duration)
         clock += traj.duration
     return PolylineTrajectory(pts, np.array(t0), np.array(durations), segments)
+
+
+def _limits_text(limits: Limits) -> str:
+    return f"--v-max {limits.v_max:g}, --a-max {limits.a_max:g}, --j-max {limits.j_max:g}"
+
+
+def _ruckig_reason(exc: Exception) -> str:
+    """ruckig's message is its first line followed by a dump of the input: keep the first line."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    first = lines[0] if lines else type(exc).__name__
+    first = first.replace("[ruckig]", "").strip()
+    if first.endswith("input:"):
+        first = first[: -len("input:")].rstrip(" ,")
+    return first + " (its profile equations have no solution for these limits)"
+
+
+def check_limits(limits: Limits, start, goal, period_s: float, max_samples: float) -> None:
+    """Refuse, before planning, limits that cannot time this problem's motions.
+
+    Times rest-to-rest moves of 1 um and of the straight start-goal distance (a path's segments
+    are rarely outside that range; one that ruckig still refuses is reported after planning),
+    and refuses a control period that would need more than ``max_samples`` samples even for the
+    straight line. Raises TrajectoryError.
+    """
+    straight = float(np.linalg.norm(np.asarray(goal, float) - np.asarray(start, float)))
+    for length in sorted({1e-6, max(straight, 1e-6)}):
+        time_polyline(np.array([[0.0, 0.0, 0.0], [length, 0.0, 0.0]]), limits)
+    fastest = straight / limits.v_max
+    if fastest / period_s > max_samples:
+        raise TrajectoryError(f"even the straight line from start to goal takes {fastest:.3g} s at --v-max "
+                              f"{limits.v_max:g}: at --control-period {period_s:g} s that is more than "
+                              f"{max_samples:.0e} samples; use a longer period or a higher --v-max")
 
 
 def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:

@@ -51,6 +51,9 @@ log = logging.getLogger(__name__)
 
 PAD_M = 4e-4            # added to every half-extent of the PyBullet boxes
 PROBE_RADIUS_M = 2e-4   # radius of the sphere used for point queries
+# A segment that passes farther than this from every box is never called blocked (the pad and
+# the probe's reach stay below it); planners keep a clearance at least this large by default.
+VALIDATOR_MARGIN_M = 1e-3
 RAY_CHUNK = 8192        # rayTestBatch silently drops results for batches of 16384
 # Bullet's oblique ray-vs-box tests near edges and corners err by about 1e-3 *Bullet units*
 # either way (measured). Building the Bullet world in decimetres shrinks that band tenfold,

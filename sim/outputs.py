@@ -1,0 +1,244 @@
+"""Writing a run's outputs safely: checked up front, atomic per file, consistent as a set.
+
+Rules (the README's "Outputs" section says the same to users):
+
+- An output file is written only as a regular file. An existing path that is anything else
+  (a device node, a FIFO, a socket, a directory) is refused before any work starts.
+- A symlink is followed: the file it points to is replaced (it must be a regular file or not
+  exist yet); the link itself is left as it is.
+- New files get the usual ``0666 & ~umask`` mode; a replaced file keeps its mode.
+- A run's files are first written into a hidden staging directory and then moved into place
+  together, with SIGINT/SIGTERM held back for those few renames, so an interrupted run leaves
+  either the previous run's whole set or the new one's, never a mixture.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import stat
+import tempfile
+import threading
+from pathlib import Path
+
+_STAGING_PREFIX = ".boxplan-staging-"
+
+
+class OutputError(ValueError):
+    """An output path that cannot, or must not, be written (checked before the work)."""
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISREG, "regular file"), (stat.S_ISDIR, "directory"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device"), (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special file"
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_writable(directory: Path, shown: str) -> None:
+    """Create and remove a file in ``directory``: the only check that also sees read-only mounts."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".boxplan-probe-")
+    except OSError as exc:
+        raise OutputError(f"{shown}: cannot write in {directory}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+    """An output directory: an existing writable directory, or one that can be created there.
+
+    Raises OutputError (one line) otherwise; creates nothing.
+    """
+    shown = str(path)
+    if not shown:
+        raise OutputError(f"the {what} must not be an empty path")
+    p = Path(os.path.realpath(path))
+    if os.path.exists(p):
+        if not p.is_dir():
+            raise OutputError(f"{shown}: exists and is not a directory (a {_kind(os.stat(p).st_mode)}); "
+                              f"the {what} must be a directory")
+        _probe_writable(p, shown)
+        return p
+    base = _nearest_existing(p)
+    if not base.is_dir():
+        raise OutputError(f"{shown}: cannot create the {what}: {base} is not a directory")
+    _probe_writable(base, shown)
+    return p
+
+
+def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
+    """An output file: absent or a regular file (symlinks followed), in a writable directory.
+
+    Returns the real path that will be replaced. Raises OutputError (one line); creates nothing.
+    """
+    shown = str(path)
+    if not shown:
+        raise OutputError(f"the {what} must not be an empty path")
+    p = Path(os.path.realpath(path))
+    if os.path.exists(p):
+        mode = os.stat(p).st_mode
+        if not stat.S_ISREG(mode):
+            raise OutputError(f"{shown}: exists and is not a regular file (a {_kind(mode)}); "
+                              f"refusing to replace it with the {what}")
+    check_dir(p.parent, f"directory of the {what}")
+    return p
+
+
+def _umask() -> int:
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
+
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _mode_for(target: Path) -> int:
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; renamed onto it only when the block succeeds.
+
+    Whatever writes the file (json, Pillow, matplotlib), ``path`` is never left half-written,
+    and a symlink at ``path`` is written through (its target is replaced).
+    """
+    target = check_file(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, _mode_for(target))
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half-written."""
+    with atomic_output(path) as tmp:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+@contextlib.contextmanager
+def signals_held():
+    """Hold SIGINT and SIGTERM back (delivered when the block ends); a no-op off the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+class Staging:
+    """A run's output set, written into a hidden directory and committed together.
+
+    ``path(name)`` gives where to write ``out_dir/name`` for now; ``external(final)`` the same
+    for a file outside ``out_dir`` (e.g. ``--report FILE``). ``commit()`` moves everything into
+    place (files of a subdirectory such as ``frames/`` replace that subdirectory's old ``*.png``
+    files) with signals held; ``discard()`` (also on leaving the ``with`` block without a
+    commit) removes what was staged.
+    """
+
+    _live: set["Staging"] = set()   # for a hard exit on a signal: see discard_all()
+
+    def __init__(self, out_dir: Path):
+        self.out = Path(out_dir)
+        self.dir: Path | None = None
+        self.externals: list[tuple[Path, Path]] = []
+        self.dirs: list[str] = []
+        Staging._live.add(self)
+
+    def _ensure(self) -> Path:
+        if self.dir is None:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.dir = Path(tempfile.mkdtemp(dir=self.out, prefix=_STAGING_PREFIX))
+        return self.dir
+
+    def path(self, name: str) -> Path:
+        p = self._ensure() / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+
+    def subdir(self, name: str) -> Path:
+        """A staged subdirectory whose ``*.png`` files replace those of ``out_dir/name``."""
+        self.dirs.append(name)
+        return self.path(name + "/.keep").parent
+
+    def external(self, final: Path) -> Path:
+        final = check_file(final)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
+        os.close(fd)
+        self.externals.append((Path(tmp), final))
+        return Path(tmp)
+
+    def commit(self, last: Path | None = None) -> None:
+        """Move the staged set into place; ``last`` (a final path, e.g. the report) moves last."""
+        with signals_held():
+            moves: list[tuple[Path, Path]] = []
+            if self.dir is not None:
+                for name in self.dirs:
+                    final_dir = self.out / name
+                    final_dir.mkdir(parents=True, exist_ok=True)
+                    for old in final_dir.glob("*.png"):
+                        old.unlink()
+                    for new in sorted((self.dir / name).glob("*.png")):
+                        moves.append((new, final_dir / new.name))
+                for staged in sorted(self.dir.iterdir()):
+                    if staged.is_file() and staged.name not in self.dirs:
+                        moves.append((staged, check_file(self.out / staged.name)))
+            moves += self.externals
+            moves.sort(key=lambda m: m[1] == last)
+            for staged, final in moves:
+                os.chmod(staged, _mode_for(final))
+                os.replace(staged, final)
+            self.externals = []
+            self.discard()
+
+    def discard(self) -> None:
+        for tmp, _final in self.externals:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        self.externals = []
+        if self.dir is not None:
+            shutil.rmtree(self.dir, ignore_errors=True)
+            self.dir = None
+        Staging._live.discard(self)
+
+    @classmethod
+    def discard_all(cls) -> None:
+        """Remove everything every live staging holds (before a hard exit on a signal)."""
+        for s in list(cls._live):
+            s.discard()
+
+    def __enter__(self) -> "Staging":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.discard()
