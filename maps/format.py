@@ -41,8 +41,12 @@ class Map:
     source: str = "<memory>"
 
     def __post_init__(self) -> None:
-        boundary = np.array(self.boundary, dtype=float).reshape(-1)
-        blocks = np.array(self.blocks, dtype=float).reshape(-1, 6) if np.size(self.blocks) else np.zeros((0, 6))
+        boundary = _numbers(self.boundary, "boundary", self.source).reshape(-1)
+        blocks = _numbers(self.blocks if self.blocks is not None else [], "blocks", self.source)
+        if blocks.size % 6 or (blocks.ndim > 1 and blocks.shape[-1] != 6):
+            raise MapError(f"{self.source}: blocks need 6 numbers each (xmin ymin zmin xmax ymax zmax), "
+                           f"got an array of shape {blocks.shape}")
+        blocks = blocks.reshape(-1, 6)
         if boundary.shape != (6,):
             raise MapError(f"{self.source}: boundary needs 6 numbers, got {boundary.size}")
         if not np.all(np.isfinite(boundary)) or not np.all(np.isfinite(blocks)):
@@ -55,7 +59,10 @@ class Map:
         if self.colors is None:
             colors = np.tile(DEFAULT_COLOR, (len(blocks), 1))
         else:
-            colors = np.array(self.colors, dtype=float).reshape(-1, 3)
+            colors = _numbers(self.colors, "colors", self.source)
+            if colors.size % 3:
+                raise MapError(f"{self.source}: colours need 3 numbers each (r g b), got {colors.size} numbers")
+            colors = colors.reshape(-1, 3)
             if len(colors) != len(blocks):
                 raise MapError(f"{self.source}: {len(colors)} colours for {len(blocks)} blocks")
         for name, arr in (("boundary", boundary), ("blocks", blocks), ("colors", colors)):
@@ -64,6 +71,17 @@ class Map:
 
     def __repr__(self) -> str:
         return f"Map({self.name!r}, boundary={self.boundary.tolist()}, blocks={len(self.blocks)})"
+
+
+def _numbers(value, what: str, source: str) -> np.ndarray:
+    """``value`` as a float array, or a MapError saying what it is instead."""
+    if isinstance(value, (str, bytes)):
+        raise MapError(f"{source}: {what} must be numbers, not the string {value!r}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MapError(f"{source}: {what} must be an array of numbers, got {type(value).__name__}") from None
+    return arr
 
 
 def _parse_numbers(tokens: list[str], where: str) -> list[float]:
@@ -83,6 +101,7 @@ def parse_map(text: str, source: str = "<string>", name: str | None = None) -> M
     """Parse map text; raises MapError naming ``source``, the line number and the reason."""
     if "\x00" in text:
         raise MapError(f"{source}: binary data (NUL byte), not a map file")
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as some editors write
     boundary = None
     boundary_line = 0
     blocks: list[list[float]] = []

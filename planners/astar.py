@@ -11,7 +11,7 @@ numpy cannot vectorise. Compiling it keeps every array indexed by cell (no dicts
 about 24 bytes a cell, and makes it as fast as a compiled Dijkstra (scikit-image's
 MCP_Geometric) on the same grid. Edges are checked lazily: a cell that no box touches is free
 for every edge inside it (one byte lookup); only cells that a box touches run the exact slab
-test, against the boxes of an 8x8x8-cell bin.
+test, through the checker's box tree (``planners.collision.BoxTree``).
 """
 from __future__ import annotations
 
@@ -22,16 +22,16 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from planners.collision import ROUNDING_GUARD_M, segment_hits_box
+from planners.collision import ROUNDING_GUARD_M, checker_arrays, tree_hits
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, ResourceLimit, Result, Status
+from planners.problem import Deadline, Problem, ResourceLimit, Result, Status, check_number
 from planners.smoothing import SmoothingParams
 
 log = logging.getLogger(__name__)
 
-BYTES_PER_CELL = 31  # g 8, heap key 8, heap node 4, heap position 4, parent, blocked, dirty, goal flag
-BIN = 8
+BYTES_PER_CELL = 28  # g 8, heap key 8, heap node 4, heap position 4, parent, blocked, dirty and goal flag 1 each
+MAX_WEIGHT = 1e6   # beyond this, f = g + w*h orders nodes by h alone: greedy search already
 START_PARENT = 26
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
 
@@ -49,10 +49,10 @@ class AStarParams:
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.weight) and self.weight >= 1):
-            raise ValueError(f"weight must be a number >= 1, got {self.weight}")
-        if not (math.isfinite(self.resolution_m) and self.resolution_m > 0):
-            raise ValueError(f"resolution must be a number > 0 m, got {self.resolution_m}")
+        check_number(self.weight, "weight", minimum=1, maximum=MAX_WEIGHT)
+        check_number(self.resolution_m, "resolution", "m", above=0)
+        check_number(self.max_grid_bytes, "max grid bytes", above=0)
+        check_number(self.expansions_per_slice, "expansions per slice", minimum=1, integer=True)
 
 
 # ----------------------------------------------------------------------------------------
@@ -67,9 +67,6 @@ class Lattice:
     shape: tuple          # padded shape
     blocked: np.ndarray   # uint8, flat: 1 = lattice point in a box or in the padding
     dirty: np.ndarray     # uint8, flat: 1 = some box touches the cell [x_c, x_c+1] x ...
-    bin_start: np.ndarray
-    bin_boxes: np.ndarray
-    bin_shape: tuple
 
 
 def lattice_axis(lo: float, hi: float, r: float) -> np.ndarray:
@@ -81,12 +78,42 @@ def lattice_axis(lo: float, hi: float, r: float) -> np.ndarray:
     return np.concatenate([[inner[0] - r], inner, [inner[-1] + r]])
 
 
-def grid_cells(boundary: np.ndarray, r: float) -> int:
-    return int(np.prod([int(math.floor((boundary[a + 3] - boundary[a]) / r + 1e-9)) + 3 for a in range(3)],
-                       dtype=np.float64))
+def grid_cells(boundary: np.ndarray, r: float) -> float:
+    """Lattice points (padding included) over ``boundary`` at spacing ``r``, as a float: it may be
+    astronomically large (or inf) for a bad resolution, and is refused before any int is made."""
+    b = [float(v) for v in boundary]
+    return math.prod(math.floor(min((b[a + 3] - b[a]) / float(r), 1e300) + 1e-9) + 3.0 for a in range(3))
 
 
-def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float) -> Lattice:
+@numba.njit(cache=True, nogil=True)
+def _mark_boxes(xs, ys, zs, boxes, first, last, grow, blocked, dirty):
+    """Mark boxes[first:last]: the lattice points inside each (blocked) and the cells it or its
+    rounding guard touches (dirty: their edges need the exact test). Both arrays are 3-D."""
+    axes = (xs, ys, zs)
+    lo_p = np.empty(3, dtype=np.int64)
+    hi_p = np.empty(3, dtype=np.int64)
+    lo_c = np.empty(3, dtype=np.int64)
+    hi_c = np.empty(3, dtype=np.int64)
+    for b in range(first, last):
+        empty = False
+        for a in range(3):
+            ax = axes[a]
+            lo, hi = boxes[b, a], boxes[b, a + 3]
+            lo_p[a] = np.searchsorted(ax, lo, side="left")
+            hi_p[a] = np.searchsorted(ax, hi, side="right")
+            lo_c[a] = max(np.searchsorted(ax, lo - grow, side="left") - 1, 0)
+            hi_c[a] = min(np.searchsorted(ax, hi + grow, side="right") - 1, ax.shape[0] - 2)
+            empty = empty or lo_c[a] > hi_c[a]
+        blocked[lo_p[0]:hi_p[0], lo_p[1]:hi_p[1], lo_p[2]:hi_p[2]] = 1
+        if not empty:
+            dirty[lo_c[0]:hi_c[0] + 1, lo_c[1]:hi_c[1] + 1, lo_c[2]:hi_c[2] + 1] = 1
+
+
+BOXES_PER_CHUNK = 50_000   # lattice marking checks the deadline between chunks of this many boxes
+
+
+def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Deadline | None = None):
+    """The padded lattice over ``boundary`` with ``boxes`` marked; None if ``deadline`` expires first."""
     axes = [lattice_axis(boundary[a], boundary[a + 3], r) for a in range(3)]
     shape = tuple(len(ax) for ax in axes)
     blocked = np.zeros(shape, dtype=np.uint8)
@@ -94,35 +121,13 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float) -> Lattice:
     blocked[:, 0, :] = blocked[:, -1, :] = 1
     blocked[:, :, 0] = blocked[:, :, -1] = 1
     dirty = np.zeros(shape, dtype=np.uint8)
-    bin_shape = tuple((s + BIN - 1) // BIN for s in shape)
-    bin_lists: dict[int, list[int]] = {}
-    grow = 2 * ROUNDING_GUARD_M
-    for b, box in enumerate(boxes):
-        pts, cells = [], []
-        for a, ax in enumerate(axes):
-            lo, hi = box[a], box[a + 3]
-            pts.append(slice(np.searchsorted(ax, lo, "left"), np.searchsorted(ax, hi, "right")))
-            c_lo = max(int(np.searchsorted(ax, lo - grow, "left")) - 1, 0)
-            c_hi = min(int(np.searchsorted(ax, hi + grow, "right")) - 1, len(ax) - 2)
-            cells.append((c_lo, c_hi))
-        blocked[tuple(pts)] = 1
-        if any(c_lo > c_hi for c_lo, c_hi in cells):
-            continue
-        dirty[tuple(slice(c_lo, c_hi + 1) for c_lo, c_hi in cells)] = 1
-        ranges = [range(c_lo // BIN, c_hi // BIN + 1) for c_lo, c_hi in cells]
-        for bi in ranges[0]:
-            for bj in ranges[1]:
-                for bk in ranges[2]:
-                    bin_lists.setdefault((bi * bin_shape[1] + bj) * bin_shape[2] + bk, []).append(b)
-    nbins = int(np.prod(bin_shape))
-    counts = np.zeros(nbins + 1, dtype=np.int64)
-    for key, lst in bin_lists.items():
-        counts[key + 1] = len(lst)
-    bin_start = np.cumsum(counts)
-    bin_boxes = np.zeros(int(bin_start[-1]), dtype=np.int32)
-    for key, lst in bin_lists.items():
-        bin_boxes[bin_start[key]:bin_start[key] + len(lst)] = lst
-    return Lattice(axes, shape, blocked.reshape(-1), dirty.reshape(-1), bin_start, bin_boxes, bin_shape)
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    for first in range(0, len(boxes), BOXES_PER_CHUNK):
+        if deadline is not None and deadline.expired():
+            return None
+        _mark_boxes(axes[0], axes[1], axes[2], boxes, first, min(first + BOXES_PER_CHUNK, len(boxes)),
+                    2 * ROUNDING_GUARD_M, blocked, dirty)
+    return Lattice(axes, shape, blocked.reshape(-1), dirty.reshape(-1))
 
 
 def _directions(shape):
@@ -140,24 +145,16 @@ def _directions(shape):
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_free(u, v, d_cell, xs, ys, zs, ny, nz, boxes, bin_start, bin_boxes, bny, bnz):
+def _edge_free(u, v, xs, ys, zs, ny, nz, tree):
     sx = ny * nz
     ui, uj, uk = u // sx, (u // nz) % ny, u % nz
     vi, vj, vk = v // sx, (v // nz) % ny, v % nz
-    ci, cj, ck = d_cell // sx, (d_cell // nz) % ny, d_cell % nz
-    b = ((ci // 8) * bny + (cj // 8)) * bnz + (ck // 8)
-    ax, ay, az = xs[ui], ys[uj], zs[uk]
-    bx, by, bz = xs[vi], ys[vj], zs[vk]
-    for s in range(bin_start[b], bin_start[b + 1]):
-        if segment_hits_box(ax, ay, az, bx, by, bz, boxes[bin_boxes[s]]):
-            return False
-    return True
+    return not tree_hits(tree, xs[ui], ys[uj], zs[uk], xs[vi], ys[vj], zs[vk])
 
 
 @numba.njit(cache=True, nogil=True)
-def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin_start, bin_boxes,
-            bny, bnz, offset, cell_offset, step_len, g, parent, heap_node, heap_key, heap_pos,
-            state, goal_flag, goal_nodes, goal_costs):
+def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, tree, offset, cell_offset, step_len,
+            g, parent, heap_node, heap_key, heap_pos, state, goal_flag, goal_nodes, goal_costs):
     """Run up to ``budget`` expansions. ``state``: [heap size, expansions, checks, best goal node].
 
     Node ``len(blocked)`` is the virtual goal; it is reached from the lattice nodes in
@@ -197,8 +194,7 @@ def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, boxes, bin
                 continue
             if dirty[u + cell_offset[d]]:
                 checks += 1
-                if not _edge_free(u, v, u + cell_offset[d], xs, ys, zs, ny, nz, boxes, bin_start,
-                                  bin_boxes, bny, bnz):
+                if not _edge_free(u, v, xs, ys, zs, ny, nz, tree):
                     continue
             g[v] = ng
             parent[v] = d
@@ -236,10 +232,11 @@ class AStar(Planner):
         p = self.params
         cells = grid_cells(np.asarray(problem.map.boundary, float), p.resolution_m)
         need = cells * BYTES_PER_CELL
-        if need > p.max_grid_bytes or cells >= 2**31 - 2:  # node indices are int32
+        if not need <= p.max_grid_bytes or cells >= 2**31 - 2:  # node indices are int32
+            size = f"{cells:.3g} cells" if math.isfinite(cells) else "more cells than a float can count"
             raise ResourceLimit(
-                f"a {p.resolution_m:g} m grid over this map has {cells:.3g} cells and needs about "
-                f"{need / 1e9:.1f} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
+                f"a {p.resolution_m:g} m grid over this map has {size} and needs about "
+                f"{need / 1e9:.3g} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
 
     def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
         """The grid search alone: returns the raw (unsmoothed) path. ``rng`` is unused."""
@@ -250,8 +247,9 @@ class AStar(Planner):
         if checker.segment_free(start, goal):
             stats["collision_checks"] = 1
             return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
-        lat = build_lattice(checker.boundary, checker.boxes, p.resolution_m)
-        if deadline.expired():
+        boundary, tree = checker_arrays(checker)
+        lat = build_lattice(boundary, checker.boxes, p.resolution_m, deadline)
+        if lat is None or deadline.expired():
             return Result(Status.TIMEOUT, stats=stats)
         n = lat.blocked.shape[0]
         stats["nodes"] = int(n - lat.blocked.sum())
@@ -284,8 +282,7 @@ class AStar(Planner):
             if deadline.expired():
                 break
             outcome = _search(p.expansions_per_slice, p.weight, goal, xs, ys, zs, lat.shape[1], lat.shape[2],
-                              lat.blocked, lat.dirty, checker.boxes, lat.bin_start, lat.bin_boxes,
-                              lat.bin_shape[1], lat.bin_shape[2], offset, cell_offset, step_len, g, parent,
+                              lat.blocked, lat.dirty, tree, offset, cell_offset, step_len, g, parent,
                               heap_node, heap_key, heap_pos, state, goal_flag, goal_nodes, goal_costs)
         stats["expansions"] = int(state[1])
         stats["collision_checks"] += int(state[2])

@@ -42,20 +42,23 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from planners.collision import checker_arrays, point_distance, segment_free_kernel
+from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, Result, Status, path_length
+from planners.problem import Deadline, Problem, ResourceLimit, Result, Status, check_number, path_length
 from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 
 log = logging.getLogger(__name__)
 
-_FOUND, _OUT_OF_SAMPLES, _FULL = 1, 2, 3
+_FOUND, _OUT_OF_SAMPLES, _FULL, _PAUSED = 1, 2, 3, 4
 LINEAR_SCAN_BELOW = 64     # vertices: below this a linear scan beats the shell search
 MAX_HASH_CELLS = 1 << 20   # per tree
 KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash cells around a vertex
 ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
 HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
+INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
+CHECKS_PER_CALL = 20_000   # segment checks one compiled call may make before the deadline is checked (ms)
+MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,8 @@ class BiRRTParams:
     to each vertex's ``roadmap_neighbors`` nearest vertices;
     ``explore_factor`` / ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
-    free space for the re-route to choose from)."""
+    free space for the re-route to choose from); ``max_vertices_per_tree``: give up (``timeout``)
+    rather than grow a tree beyond this (about 40 bytes a vertex, twice that in the re-route)."""
 
     step_m: float = 2.0
     goal_bias: float = 0.05
@@ -77,23 +81,19 @@ class BiRRTParams:
     roadmap_neighbors: int = 24
     explore_factor: float = 0.25
     explore_min: int = 100
+    max_vertices_per_tree: int = 8_000_000
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.step_m) and self.step_m > 0):
-            raise ValueError(f"step must be > 0 m, got {self.step_m}")
-        if not (0 <= self.goal_bias <= 1):
-            raise ValueError(f"goal bias must be in [0, 1], got {self.goal_bias}")
-        if self.max_iterations < 1:
-            raise ValueError(f"max iterations must be >= 1, got {self.max_iterations}")
-        if self.batch < 1:
-            raise ValueError(f"batch must be >= 1, got {self.batch}")
-        if not (math.isfinite(self.roadmap_radius_m) and self.roadmap_radius_m >= 0):
-            raise ValueError(f"roadmap radius must be >= 0 m, got {self.roadmap_radius_m}")
-        if self.roadmap_neighbors < 1:
-            raise ValueError(f"roadmap neighbours must be >= 1, got {self.roadmap_neighbors}")
-        if not (math.isfinite(self.explore_factor) and self.explore_factor >= 0) or self.explore_min < 0:
-            raise ValueError(f"exploration must be >= 0, got factor {self.explore_factor}, minimum {self.explore_min}")
+        check_number(self.step_m, "step", "m", above=0)
+        check_number(self.goal_bias, "goal bias", minimum=0, maximum=1)
+        check_number(self.max_iterations, "max iterations", minimum=1, integer=True)
+        check_number(self.batch, "batch", minimum=1, integer=True)
+        check_number(self.roadmap_radius_m, "roadmap radius", "m", minimum=0)
+        check_number(self.roadmap_neighbors, "roadmap neighbours", minimum=1, integer=True)
+        check_number(self.explore_factor, "explore factor", minimum=0)
+        check_number(self.explore_min, "explore minimum", minimum=0, integer=True)
+        check_number(self.max_vertices_per_tree, "max vertices per tree", minimum=INITIAL_CAPACITY, integer=True)
 
 
 # ----------------------------------------------------------------------------------------
@@ -116,15 +116,25 @@ def _cell_index(p, origin, inv_cell, dims):
 
 @numba.njit(cache=True, nogil=True)
 def _hash_grid(boundary, cell, max_cells):
-    """Cells of at least ``cell`` metres over the boundary, made larger where more than about
-    ``max_cells`` would be needed. Returns (cell, dims (3,))."""
-    volume = 1.0
+    """Cells of at least ``cell`` metres over the boundary, made larger where more than
+    ``max_cells`` would be needed (axes shorter than a cell count once). Returns (cell, dims (3,))."""
+    ext = np.empty(3)
     for d in range(3):
-        volume *= max(boundary[d + 3] - boundary[d], 1e-9)
-    cell = max(cell, (volume / max_cells) ** (1.0 / 3.0))
+        ext[d] = max(boundary[d + 3] - boundary[d], 1e-9)
+    for _ in range(3):
+        # spread max_cells over the axes longer than a cell (in logs: the volume may overflow)
+        log_volume = 0.0
+        count = 0
+        for d in range(3):
+            if ext[d] > cell:
+                log_volume += math.log(ext[d])
+                count += 1
+        if count == 0:
+            break
+        cell = max(cell, math.exp((log_volume - math.log(max_cells)) / count))
     dims = np.empty(3, dtype=np.int64)
     for d in range(3):
-        dims[d] = max(int(math.ceil(max(boundary[d + 3] - boundary[d], 1e-9) / cell)), 1)
+        dims[d] = max(min(int(math.ceil(ext[d] / cell)), max_cells), 1)
     return cell, dims
 
 
@@ -214,24 +224,62 @@ def _steer(a, q, step, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, step, goal_bias,
-          uniforms, state, explore, margin):
+def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state, max_checks):
+    """Greedily connect tree ``state[0]`` toward vertex ``state[6]`` of the other tree, from its
+    vertex ``state[7]``, one checked step at a time (resumable: ``state[5]`` is 1 while it runs).
+
+    Returns _FOUND (state[2], state[3] the joined vertices of trees 0 and 1), 0 when blocked,
+    _FULL when the tree has no room for the next vertex, _PAUSED when ``state[4]`` reached
+    ``max_checks``.
+    """
+    b = state[0]
+    a = 1 - b
+    new = state[6]
+    cur = state[7]
+    cap = P.shape[1]
+    q_new = np.empty(3)
+    target = P[a, new]
+    while True:
+        pc = P[b, cur]
+        if pc[0] == target[0] and pc[1] == target[1] and pc[2] == target[2]:
+            state[2 + a] = new
+            state[2 + b] = cur
+            state[5] = 0
+            return _FOUND
+        if N[b] >= cap or state[4] >= max_checks:
+            state[7] = cur
+            return _FULL if N[b] >= cap else _PAUSED
+        _steer(pc, target, step, q_new)
+        state[4] += 1
+        if not segment_free_kernel(boundary, tree, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
+            state[5] = 0
+            return 0
+        cur = _insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, goal_bias,
+          uniforms, state, explore, max_checks):
     """Consume ``uniforms`` (count, 4) from ``state[1]``: columns 0-2 become a sample in the
-    boundary, column 3 decides the goal bias. ``state``: [active tree, cursor, join a, join b, checks].
+    boundary, column 3 decides the goal bias. ``state``: [active tree, cursor, join a, join b,
+    checks, connecting, connect target, connect vertex] (see ``_connect``).
 
     Returns _FOUND when the trees join (state[2], state[3] are the joined vertices of trees
-    0 and 1), _OUT_OF_SAMPLES, or _FULL when a tree is within ``margin`` of its capacity.
+    0 and 1), _OUT_OF_SAMPLES, _FULL when a tree needs more room, or _PAUSED once ``state[4]``
+    reaches ``max_checks``; a call after _FULL or _PAUSED resumes exactly where it stopped.
     """
     cap = P.shape[1]
     q_new = np.empty(3)
-    target = np.empty(3)
     sample = np.empty(3)
-    checks = state[4]
+    if state[5]:
+        code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
+                        max_checks)
+        if code != 0:
+            return code
     for s in range(state[1], uniforms.shape[0]):
-        if N[0] > cap - margin or N[1] > cap - margin:
+        if N[0] >= cap or N[1] >= cap or state[4] >= max_checks:
             state[1] = s
-            state[4] = checks
-            return _FULL
+            return _FULL if N[0] >= cap or N[1] >= cap else _PAUSED
         a = state[0]
         b = 1 - a
         if not explore and uniforms[s, 3] < goal_bias:
@@ -246,29 +294,21 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, boxes, s
         pa = P[a, near]
         if q_new[0] == pa[0] and q_new[1] == pa[1] and q_new[2] == pa[2]:
             continue
-        checks += 1
-        if not segment_free_kernel(boundary, boxes, pa[0], pa[1], pa[2], q_new[0], q_new[1], q_new[2]):
+        state[4] += 1
+        if not segment_free_kernel(boundary, tree, pa[0], pa[1], pa[2], q_new[0], q_new[1], q_new[2]):
             continue
         new = _insert(a, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
         if explore:
             continue
-        target[:] = P[a, new]
-        cur = _nearest(b, target, P, NXT, HEAD, N, origin, inv_cell, cell, dims)
-        while True:
-            pc = P[b, cur]
-            if pc[0] == target[0] and pc[1] == target[1] and pc[2] == target[2]:
-                state[2 + a] = new
-                state[2 + b] = cur
-                state[1] = s + 1
-                state[4] = checks
-                return _FOUND
-            _steer(pc, target, step, q_new)
-            checks += 1
-            if not segment_free_kernel(boundary, boxes, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
-                break
-            cur = _insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+        state[5] = 1
+        state[6] = new
+        state[7] = _nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims)
+        state[1] = s + 1
+        code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
+                        max_checks)
+        if code != 0:
+            return code
     state[1] = uniforms.shape[0]
-    state[4] = checks
     return _OUT_OF_SAMPLES
 
 
@@ -312,7 +352,7 @@ def _k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, membe
 
 
 @numba.njit(cache=True, nogil=True)
-def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radius, k, shells, max_cells):
+def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius, k, shells, max_cells):
     """Shortest start-goal route through both trees plus free short links between vertices.
 
     ``pts`` (n, 3): both trees' vertices; ``par``: tree parents (-1 at the roots);
@@ -381,7 +421,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, boxes, radiu
             if heap_pos[v] != 0 and gv >= g[v]:
                 continue
             checks += 1
-            if not segment_free_kernel(boundary, boxes, pu[0], pu[1], pu[2], pts[v, 0], pts[v, 1], pts[v, 2]):
+            if not segment_free_kernel(boundary, tree, pu[0], pu[1], pu[2], pts[v, 0], pts[v, 1], pts[v, 2]):
                 continue
             g[v] = gv
             pred[v] = u
@@ -416,9 +456,7 @@ def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity)
     inv_cell = 1.0 / cell
     _insert(0, start[0], start[1], start[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
     _insert(1, goal[0], goal[1], goal[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
-    # the longest possible connect adds this many vertices in one go
-    margin = int(point_distance(boundary[:3], boundary[3:]) / step) + 4
-    return P, PAR, NXT, HEAD, N, origin, dims, cell, margin
+    return P, PAR, NXT, HEAD, N, origin, dims, cell
 
 
 @numba.njit(cache=True, nogil=True)
@@ -458,11 +496,15 @@ class _Trees:
     """Both trees' arrays, grown in Python when the compiled loop runs out of room."""
 
     def __init__(self, start, goal, boundary, step):
-        (self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.dims, self.cell,
-         self.margin) = _new_trees(np.asarray(start, dtype=float), np.asarray(goal, dtype=float),
-                                   np.asarray(boundary, dtype=float), float(step), HASH_CELLS_PER_STEP,
-                                   MAX_HASH_CELLS, 1024)
+        (self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.dims,
+         self.cell) = _new_trees(np.asarray(start, dtype=float), np.asarray(goal, dtype=float),
+                                 np.asarray(boundary, dtype=float), float(step), HASH_CELLS_PER_STEP,
+                                 MAX_HASH_CELLS, INITIAL_CAPACITY)
         self.inv_cell = 1.0 / self.cell
+
+    @property
+    def capacity(self) -> int:
+        return int(self.P.shape[1])
 
     def grow_capacity(self) -> None:
         cap = self.P.shape[1] * 2
@@ -492,16 +534,24 @@ class BiRRT(Planner):
     def describe(self) -> dict:
         return {"step": self.params.step_m, "goal_bias": self.params.goal_bias}
 
+    def preflight(self, problem: Problem) -> None:
+        """Refuse a boundary so large that squared distances between samples would overflow."""
+        extent = float(np.max(np.asarray(problem.map.boundary[3:], float) - problem.map.boundary[:3]))
+        if not extent <= MAX_EXTENT_M:
+            raise ResourceLimit(f"the boundary is {extent:.3g} m across: too large for Bi-RRT's distance "
+                                f"arithmetic (limit {MAX_EXTENT_M:g} m)")
+
     def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
         p = self.params
-        boundary, boxes = checker_arrays(checker)
+        boundary, tree = checker_arrays(checker)
         stats = {"expansions": 0, "nodes": 2, "collision_checks": 0, "iterations": 0}
+        self.preflight(problem)
         checks0 = checker.checks
         if checker.segment_free(problem.start, problem.goal):
             stats["collision_checks"] = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
         trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
-        state = np.zeros(5, dtype=np.int64)
+        state = np.zeros(8, dtype=np.int64)
 
         def run(iterations: int, explore: bool) -> tuple[int, int]:
             done = 0
@@ -512,12 +562,22 @@ class BiRRT(Planner):
                 uniforms = rng.random((count, 4))
                 state[1] = 0
                 while True:
+                    budget = int(state[4]) + CHECKS_PER_CALL
                     code = _grow(trees.P, trees.PAR, trees.NXT, trees.HEAD, trees.N, trees.origin,
-                                 trees.inv_cell, trees.cell, trees.dims, boundary, boxes, p.step_m,
-                                 p.goal_bias, uniforms, state, explore, trees.margin)
-                    if code != _FULL:
+                                 trees.inv_cell, trees.cell, trees.dims, boundary, tree, p.step_m,
+                                 p.goal_bias, uniforms, state, explore, budget)
+                    if code == _FULL:
+                        if 2 * trees.capacity > p.max_vertices_per_tree:
+                            log.info("Bi-RRT: a tree holds %d vertices (limit %d); giving up",
+                                     trees.capacity, p.max_vertices_per_tree)
+                            stats["tree_full"] = True
+                            return _OUT_OF_SAMPLES, done
+                        trees.grow_capacity()
+                    elif code == _PAUSED:
+                        if deadline.expired():
+                            return _OUT_OF_SAMPLES, done
+                    else:
                         break
-                    trees.grow_capacity()
                 if code == _FOUND:
                     return _FOUND, done + int(state[1])
                 done += count
@@ -539,7 +599,7 @@ class BiRRT(Planner):
                 # the re-route runs in one compiled call: start it only if it fits in the limit
                 stats["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
                 if stats["rerouted"]:
-                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, boxes)
+                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, tree)
                 else:
                     log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path",
                              int(trees.N.sum()))
@@ -552,14 +612,14 @@ class BiRRT(Planner):
         return Result(Status.SOLVED, path, stats=stats)
 
     def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker,
-                      boundary: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+                      boundary: np.ndarray, tree: BoxTree) -> np.ndarray:
         """The shortest start-goal route through both trees used as a roadmap (``_roadmap_route``).
 
         ``join``: the vertices of tree 0 and tree 1 where the trees met (the same point).
         """
         n0 = int(trees.N[0])
         pts, par = _stack_trees(trees.P, trees.PAR, trees.N)
-        route, checks = _roadmap_route(pts, par, 0, n0, join[0], n0 + join[1], boundary, boxes,
+        route, checks = _roadmap_route(pts, par, 0, n0, join[0], n0 + join[1], boundary, tree,
                                        float(self.params.roadmap_radius_m), int(self.params.roadmap_neighbors),
                                        KNN_SHELLS, MAX_HASH_CELLS)
         checker.checks += int(checks)

@@ -6,17 +6,32 @@ arithmetic is a rounding guard: every box is grown by ``ROUNDING_GUARD_M`` (1e-9
 side, so floating-point round-off can only ever call a segment that passes within 1e-9 m of a
 box blocked, never a touching or crossing segment free.
 
-The kernel is compiled with numba; one loop over segments and boxes needs no temporaries, so
-memory stays O(M) however many segments and boxes are checked.
+Broad phase: the boxes are kept in a flat bounding-volume hierarchy (``BoxTree``): a complete
+binary tree in heap order, built by halving each node's boxes at the median of their centres
+along its longest axis, a few boxes per leaf, walked without a stack. Why this and not a
+uniform grid: box sizes in one world range from centimetres to the whole map (a grid's cell
+size suits one of them), the build is one vectorised partition per level, and the walk needs
+no per-query memory. (Ordering by a Morton curve instead built faster but gave nodes with
+ragged, overlapping bounds.) A node's bounds contain its boxes grown by the guard (IEEE
+arithmetic is monotone), so a node whose bounds the segment's bounding box misses holds no box
+the segment could touch; boxes get the exact test, so the answers are exactly those of testing
+every box (``segment_free_brute``, kept as the oracle in the tests).
+
+The kernels are compiled with numba and need no temporaries, so memory stays O(M) however
+many segments and boxes are checked.
 """
 from __future__ import annotations
 
 import math
+import weakref
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 ROUNDING_GUARD_M = 1e-9
+LEAF_BOXES = 4          # boxes per leaf of a BoxTree
+SMALL_WORLD_BOXES = 32  # up to this many boxes the tree is one leaf: a plain loop is fastest
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -63,9 +78,174 @@ def segment_hits_box(ax, ay, az, bx, by, bz, box) -> bool:
     return _hits(ax, ay, az, bx, by, bz, box[0], box[1], box[2], box[3], box[4], box[5])
 
 
+class BoxTree(NamedTuple):
+    """Boxes in a flat bounding-volume hierarchy (see the module docstring).
+
+    ``nodes`` (2L-1, 6): node bounds grown by ``ROUNDING_GUARD_M``, in heap order (children of
+    i are 2i+1, 2i+2), the L leaves last; ``boxes`` (L*k, 6): the boxes, k per leaf in leaf order; ``index`` (L*k,):
+    each row's index in the original box array. Padding rows and empty nodes have lower bounds
+    +inf and upper bounds -inf, so no test ever hits them.
+    """
+
+    nodes: np.ndarray
+    boxes: np.ndarray
+    index: np.ndarray
+
+
+def _kd_order(boxes: np.ndarray, rows: int, per_leaf: int) -> np.ndarray:
+    """Row order of a balanced kd split: each node's rows are halved at the median of the box
+    centres along the node's longest axis, one vectorised partition per tree level.
+    Indices >= len(boxes) are padding rows (they take the first centre: never hit, any place)."""
+    n = len(boxes)
+    centre = np.empty((rows, 3))
+    centre[:n] = boxes[:, :3] * 0.5 + boxes[:, 3:] * 0.5   # halves first: no overflow near 1e308
+    centre[n:] = centre[0]
+    order = np.arange(rows)
+    size = rows
+    while size > per_leaf:
+        groups = rows // size
+        c = centre[order].reshape(groups, size, 3)
+        axis = np.argmax(c.max(axis=1) - c.min(axis=1), axis=1)
+        key = np.take_along_axis(c, axis[:, None, None], axis=2)[:, :, 0]
+        half = np.argpartition(key, size // 2 - 1, axis=1)
+        order = np.take_along_axis(order.reshape(groups, size), half, axis=1).reshape(-1)
+        size //= 2
+    return order
+
+
+def build_tree(boxes) -> BoxTree:
+    """A ``BoxTree`` over (N, 6) boxes (xmin..zmax); O(N log N), vectorised."""
+    boxes = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 6))
+    n = len(boxes)
+    per_leaf = max(n, 1) if n <= SMALL_WORLD_BOXES else LEAF_BOXES
+    leaves = 1
+    while leaves * per_leaf < n:
+        leaves *= 2
+    rows = leaves * per_leaf
+    order = _kd_order(boxes, rows, per_leaf) if n > per_leaf else np.arange(rows)
+    real = order < n
+    sorted_boxes = np.empty((rows, 6))
+    sorted_boxes[:, :3], sorted_boxes[:, 3:] = np.inf, -np.inf
+    sorted_boxes[real] = boxes[order[real]]
+    index = np.where(real, order, -1)
+    nodes = np.empty((2 * leaves - 1, 6))
+    grouped = sorted_boxes.reshape(leaves, per_leaf, 6)
+    # grown by the guard exactly as _hits grows a box, so each node contains its guarded boxes
+    level = np.hstack([grouped[:, :, :3].min(axis=1) - ROUNDING_GUARD_M,
+                       grouped[:, :, 3:].max(axis=1) + ROUNDING_GUARD_M])
+    start = leaves - 1
+    nodes[start:] = level
+    while start > 0:
+        count = (start + 1) // 2
+        pairs = level.reshape(count, 2, 6)
+        level = np.hstack([pairs[:, :, :3].min(axis=1), pairs[:, :, 3:].max(axis=1)])
+        start -= count
+        nodes[start:start + count] = level
+    return BoxTree(nodes, sorted_boxes, index)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
+    """True when the closed segment a-b touches any box of ``tree`` (guarded, as ``_hits``).
+
+    Inner nodes are only tested against the segment's bounding box (their bounds are stored
+    grown by the guard, so they contain every guarded box below them): six comparisons, and
+    exact, so no box the segment touches is ever skipped. Leaf boxes get the full slab test.
+    """
+    nodes = tree.nodes
+    boxes = tree.boxes
+    first_leaf = nodes.shape[0] // 2
+    if first_leaf == 0:  # one leaf (a small world): the plain loop
+        for r in range(boxes.shape[0]):
+            if _hits(ax, ay, az, bx, by, bz, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4],
+                     boxes[r, 5]):
+                return True
+        return False
+    per_leaf = boxes.shape[0] // (first_leaf + 1)
+    x0, x1 = min(ax, bx), max(ax, bx)
+    y0, y1 = min(ay, by), max(ay, by)
+    z0, z1 = min(az, bz), max(az, bz)
+    i = 0
+    while True:
+        if not (nodes[i, 0] > x1 or nodes[i, 3] < x0 or nodes[i, 1] > y1 or nodes[i, 4] < y0
+                or nodes[i, 2] > z1 or nodes[i, 5] < z0):
+            if i < first_leaf:
+                i = 2 * i + 1
+                continue
+            r0 = (i - first_leaf) * per_leaf
+            for r in range(r0, r0 + per_leaf):
+                if _hits(ax, ay, az, bx, by, bz, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4],
+                         boxes[r, 5]):
+                    return True
+        # next subtree: up while this is a right child, then over to the right sibling
+        while i > 0 and (i & 1) == 0:
+            i = (i - 1) >> 1
+        if i == 0:
+            return False
+        i += 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _gap2(p, lo0, lo1, lo2, hi0, hi1, hi2) -> float:
+    """Squared distance from point p to a closed box (0 inside)."""
+    g0 = max(lo0 - p[0], p[0] - hi0, 0.0)
+    g1 = max(lo1 - p[1], p[1] - hi1, 0.0)
+    g2 = max(lo2 - p[2], p[2] - hi2, 0.0)
+    return g0 * g0 + g1 * g1 + g2 * g2
+
+
 @numba.njit(cache=True, nogil=True)
-def segment_free_kernel(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
-    """Both ends inside the closed boundary and no closed box touched."""
+def nearest_boxes(tree, p, k, rows, dist2) -> int:
+    """The up to ``k`` boxes of ``tree`` nearest to point p: their rows in ``tree.boxes`` into
+    ``rows`` and squared distances into ``dist2``, nearest first; returns how many."""
+    nodes = tree.nodes
+    boxes = tree.boxes
+    index = tree.index
+    first_leaf = nodes.shape[0] // 2
+    per_leaf = boxes.shape[0] // (first_leaf + 1)
+    found = 0
+    i = 0
+    while True:
+        d = _gap2(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], nodes[i, 3], nodes[i, 4], nodes[i, 5])
+        if d < np.inf and (found < k or d <= dist2[k - 1]):
+            if i < first_leaf:
+                i = 2 * i + 1
+                continue
+            r0 = (i - first_leaf) * per_leaf
+            for r in range(r0, r0 + per_leaf):
+                g = _gap2(p, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4], boxes[r, 5])
+                # ties go to the lower original index, so the answer does not depend on the tree
+                if not g < np.inf or (found == k and (g > dist2[k - 1] or
+                                                      (g == dist2[k - 1] and index[r] > index[rows[k - 1]]))):
+                    continue
+                slot = found if found < k else k - 1
+                while slot > 0 and (dist2[slot - 1] > g or (dist2[slot - 1] == g and index[rows[slot - 1]] > index[r])):
+                    rows[slot], dist2[slot] = rows[slot - 1], dist2[slot - 1]
+                    slot -= 1
+                rows[slot], dist2[slot] = r, g
+                found = min(found + 1, k)
+        while i > 0 and (i & 1) == 0:
+            i = (i - 1) >> 1
+        if i == 0:
+            return found
+        i += 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def segment_free_kernel(boundary, tree, ax, ay, az, bx, by, bz) -> bool:
+    """Both ends inside the closed boundary and no closed box of ``tree`` touched."""
+    if not (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4]
+            and boundary[2] <= az <= boundary[5]):
+        return False
+    if not (boundary[0] <= bx <= boundary[3] and boundary[1] <= by <= boundary[4]
+            and boundary[2] <= bz <= boundary[5]):
+        return False
+    return not tree_hits(tree, ax, ay, az, bx, by, bz)
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_free_brute(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
+    """``segment_free_kernel`` by testing every box in turn: the oracle for the tree."""
     if not (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4]
             and boundary[2] <= az <= boundary[5]):
         return False
@@ -80,10 +260,25 @@ def segment_free_kernel(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
 
 
 @numba.njit(cache=True, nogil=True)
-def _segments_free_loop(boundary, boxes, p0, p1, out):
+def _segments_free_loop(boundary, tree, p0, p1, out):
     for m in range(p0.shape[0]):
-        out[m] = segment_free_kernel(boundary, boxes, p0[m, 0], p0[m, 1], p0[m, 2],
+        out[m] = segment_free_kernel(boundary, tree, p0[m, 0], p0[m, 1], p0[m, 2],
                                      p1[m, 0], p1[m, 1], p1[m, 2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _segments_free_brute_loop(boundary, boxes, p0, p1, out):
+    for m in range(p0.shape[0]):
+        out[m] = segment_free_brute(boundary, boxes, p0[m, 0], p0[m, 1], p0[m, 2],
+                                    p1[m, 0], p1[m, 1], p1[m, 2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _distance_loop(tree, pts, out):
+    rows = np.empty(1, dtype=np.int64)
+    d2 = np.empty(1)
+    for m in range(pts.shape[0]):
+        out[m] = math.sqrt(d2[0]) if nearest_boxes(tree, pts[m], 1, rows, d2) else np.inf
 
 
 def _as_points(p, name: str) -> np.ndarray:
@@ -95,17 +290,34 @@ def _as_points(p, name: str) -> np.ndarray:
     return arr
 
 
+_TREES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def _geometry(world) -> tuple[np.ndarray, np.ndarray]:
     boundary = np.ascontiguousarray(world.boundary, dtype=np.float64)
     boxes = np.ascontiguousarray(np.asarray(world.blocks, dtype=np.float64).reshape(-1, 6))
     return boundary, boxes
 
 
-def checker_arrays(checker) -> tuple[np.ndarray, np.ndarray]:
-    """A checker's ``boundary`` (6,) and ``boxes`` (N, 6) as the contiguous float arrays the
-    compiled loops test exactly."""
-    return (np.ascontiguousarray(checker.boundary, dtype=np.float64),
-            np.ascontiguousarray(checker.boxes, dtype=np.float64).reshape(-1, 6))
+def world_tree(world) -> BoxTree:
+    """The ``BoxTree`` of a map's blocks, built once per map object (kept while the map lives)."""
+    try:
+        tree = _TREES.get(world)
+    except TypeError:  # not weak-referenceable: build every time
+        return build_tree(_geometry(world)[1])
+    if tree is None or len(tree.index) < len(world.blocks):
+        tree = build_tree(_geometry(world)[1])
+        _TREES[world] = tree
+    return tree
+
+
+def checker_arrays(checker) -> tuple[np.ndarray, BoxTree]:
+    """A checker's ``boundary`` (6,) and the ``BoxTree`` of its ``boxes`` (its own ``tree`` when
+    it has one), as the compiled loops take them."""
+    tree = getattr(checker, "tree", None)
+    if tree is None:
+        tree = build_tree(checker.boxes)
+    return np.ascontiguousarray(checker.boundary, dtype=np.float64), tree
 
 
 @numba.njit(cache=True, nogil=True)
@@ -114,15 +326,30 @@ def point_distance(p, q) -> float:
     return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
-def segments_free_arrays(boundary: np.ndarray, boxes: np.ndarray, p0, p1) -> np.ndarray:
-    """``segments_free`` on raw arrays: boundary (6,), boxes (N, 6), p0/p1 (M, 3) -> (M,) bool."""
+def _checked_pair(p0, p1) -> tuple[np.ndarray, np.ndarray]:
     a, b = _as_points(p0, "p0"), _as_points(p1, "p1")
     if a.shape != b.shape:
         raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
+    return a, b
+
+
+def segments_free_tree(boundary: np.ndarray, tree: BoxTree, p0, p1) -> np.ndarray:
+    """``segments_free`` on a boundary (6,) and a ``BoxTree``: p0/p1 (M, 3) -> (M,) bool."""
+    a, b = _checked_pair(p0, p1)
     out = np.empty(a.shape[0], dtype=np.bool_)
     if a.shape[0]:
-        _segments_free_loop(np.ascontiguousarray(boundary, dtype=np.float64),
-                            np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6), a, b, out)
+        _segments_free_loop(np.ascontiguousarray(boundary, dtype=np.float64), tree, a, b, out)
+    return out
+
+
+def segments_free_arrays(boundary: np.ndarray, boxes: np.ndarray, p0, p1) -> np.ndarray:
+    """``segments_free`` on raw arrays by testing every box (the brute-force oracle):
+    boundary (6,), boxes (N, 6), p0/p1 (M, 3) -> (M,) bool."""
+    a, b = _checked_pair(p0, p1)
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    if a.shape[0]:
+        _segments_free_brute_loop(np.ascontiguousarray(boundary, dtype=np.float64),
+                                  np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6), a, b, out)
     return out
 
 
@@ -132,16 +359,14 @@ def segments_free(world, p0, p1) -> np.ndarray:
     ``world`` is a ``maps.Map`` (anything with ``boundary`` (6,) and ``blocks`` (N, 6)).
     Returns (M,) bool: True where both ends are inside the boundary and no closed box is touched.
     """
-    boundary, boxes = _geometry(world)
-    return segments_free_arrays(boundary, boxes, p0, p1)
+    return segments_free_tree(_geometry(world)[0], world_tree(world), p0, p1)
 
 
 def segment_free(world, a, b) -> bool:
     """Single-segment fast path of ``segments_free``."""
-    boundary, boxes = _geometry(world)
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    return bool(segment_free_kernel(boundary, boxes, a[0], a[1], a[2], b[0], b[1], b[2]))
+    return bool(segment_free_kernel(_geometry(world)[0], world_tree(world), a[0], a[1], a[2], b[0], b[1], b[2]))
 
 
 def points_free(world, points) -> np.ndarray:
@@ -150,29 +375,25 @@ def points_free(world, points) -> np.ndarray:
     return segments_free(world, pts, pts)
 
 
-def distance_to_boxes(points, boxes: np.ndarray) -> np.ndarray:
-    """Euclidean distance (metres) from each of (M, 3) points to the nearest of (N, 6) boxes.
+def distance_to_boxes(points, boxes) -> np.ndarray:
+    """Euclidean distance (metres) from each of (M, 3) points to the nearest box.
 
-    0 inside or on a box; ``inf`` when there are no boxes.
+    ``boxes``: (N, 6) array or a ``BoxTree``. 0 inside or on a box; ``inf`` when there are none.
     """
     pts = _as_points(points, "points")
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
-    out = np.full(len(pts), np.inf)
-    if not len(boxes):
-        return out
-    chunk = max(1, 2_000_000 // len(boxes))
-    for s in range(0, len(pts), chunk):
-        p = pts[s:s + chunk, None, :]
-        gap = np.maximum(np.maximum(boxes[None, :, :3] - p, p - boxes[None, :, 3:]), 0.0)
-        out[s:s + chunk] = np.sqrt((gap ** 2).sum(axis=2)).min(axis=1)
+    tree = boxes if isinstance(boxes, BoxTree) else build_tree(boxes)
+    out = np.empty(len(pts))
+    if len(pts):
+        _distance_loop(tree, pts, out)
     return out
 
 
 class BoxChecker:
     """The collision check a planner is given: boxes inflated by ``clearance`` metres.
 
-    Counts every segment it checks in ``checks``. Tests may pass any object with the same
-    ``segments_free`` / ``segment_free`` / ``boundary`` / ``boxes`` members.
+    Counts every segment it checks in ``checks``; ``tree`` is the ``BoxTree`` of the inflated
+    boxes, built once. Tests may pass any object with the same ``segments_free`` /
+    ``segment_free`` / ``boundary`` / ``boxes`` members (a tree is then built from ``boxes``).
     """
 
     def __init__(self, world, clearance: float = 0.0):
@@ -183,16 +404,17 @@ class BoxChecker:
         self.boundary = boundary
         self.boxes = np.ascontiguousarray(
             np.hstack([boxes[:, :3] - clearance, boxes[:, 3:] + clearance]) if len(boxes) else boxes)
+        self.tree = build_tree(self.boxes)
         self.checks = 0
 
     def segments_free(self, p0, p1) -> np.ndarray:
-        out = segments_free_arrays(self.boundary, self.boxes, p0, p1)
+        out = segments_free_tree(self.boundary, self.tree, p0, p1)
         self.checks += len(out)
         return out
 
     def segment_free(self, a, b) -> bool:
         self.checks += 1
-        return bool(segment_free_kernel(self.boundary, self.boxes, a[0], a[1], a[2], b[0], b[1], b[2]))
+        return bool(segment_free_kernel(self.boundary, self.tree, a[0], a[1], a[2], b[0], b[1], b[2]))
 
     def point_free(self, p) -> bool:
         return self.segment_free(p, p)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import enum
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -28,6 +29,57 @@ class ResourceLimit(InvalidProblem):
 
 
 DEFAULT_CLEARANCE_M = 0.01
+DEFAULT_TIME_LIMIT_S = 60.0
+
+
+def check_number(value, name: str, unit: str = "", minimum: float | None = None, above: float | None = None,
+                 maximum: float | None = None, integer: bool = False) -> float:
+    """``value`` as a float (or int with ``integer``): a real number (numpy scalars too, never a
+    bool), finite, ``>= minimum``, ``> above`` and ``<= maximum``. Raises InvalidProblem naming it."""
+    unit_text = f" {unit}" if unit else ""
+    kind = numbers.Integral if integer else numbers.Real
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, kind):
+        raise InvalidProblem(f"{name} must be {'an integer' if integer else 'a number'}{unit_text and ' (' + unit + ')'}, "
+                             f"got {value!r}")
+    v = int(value) if integer else float(value)
+    if not math.isfinite(v):
+        raise InvalidProblem(f"{name} must be a finite number, got {value!r}")
+    if (minimum is not None and v < minimum) or (above is not None and v <= above) or \
+            (maximum is not None and v > maximum):
+        bounds = [f">= {minimum:g}" if minimum is not None else "", f"> {above:g}" if above is not None else "",
+                  f"<= {maximum:g}" if maximum is not None else ""]
+        raise InvalidProblem(f"{name} must be {' and '.join(b for b in bounds if b)}{unit_text}, got {v:g}")
+    return v
+
+
+def _point(value, name: str) -> np.ndarray:
+    if value is None:
+        raise InvalidProblem(f"{name} is missing (got None); give 3 coordinates in metres")
+    if isinstance(value, (str, bytes)):
+        raise InvalidProblem(f"{name} must be 3 numbers, not the string {value!r}")
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise InvalidProblem(f"{name} must be 3 numbers, got {value!r}")
+    p = arr.astype(float).reshape(-1)
+    if p.shape != (3,):
+        raise InvalidProblem(f"{name} needs 3 coordinates, got {p.size}")
+    if not np.all(np.isfinite(p)):
+        raise InvalidProblem(f"{name} {p.tolist()} is not finite")
+    return p
+
+
+def _as_map(value):
+    from maps.format import Map, MapError
+
+    if isinstance(value, Map):
+        return value
+    if value is None or not (hasattr(value, "boundary") and hasattr(value, "blocks")):
+        raise InvalidProblem(f"the map must be a maps.Map (see maps.load_map), got {type(value).__name__}")
+    try:
+        return Map(boundary=value.boundary, blocks=value.blocks, colors=getattr(value, "colors", None),
+                   name=getattr(value, "name", "map"))
+    except MapError as exc:
+        raise InvalidProblem(f"the map is not usable: {exc}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,21 +93,16 @@ class Problem:
     start: np.ndarray
     goal: np.ndarray
     clearance: float = DEFAULT_CLEARANCE_M
-    time_limit_s: float = 60.0
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "map", _as_map(self.map))
         for name in ("start", "goal"):
-            p = np.array(getattr(self, name), dtype=float).reshape(-1)
-            if p.shape != (3,):
-                raise InvalidProblem(f"{name} needs 3 coordinates, got {p.size}")
-            if not np.all(np.isfinite(p)):
-                raise InvalidProblem(f"{name} {p.tolist()} is not finite")
+            p = _point(getattr(self, name), name)
             p.setflags(write=False)
             object.__setattr__(self, name, p)
-        if not (isinstance(self.clearance, (int, float)) and math.isfinite(self.clearance) and self.clearance >= 0):
-            raise InvalidProblem(f"clearance must be a finite number >= 0 m, got {self.clearance}")
-        if not (isinstance(self.time_limit_s, (int, float)) and self.time_limit_s > 0):
-            raise InvalidProblem(f"time limit must be > 0 s, got {self.time_limit_s}")
+        object.__setattr__(self, "clearance", check_number(self.clearance, "clearance", "m", minimum=0))
+        object.__setattr__(self, "time_limit_s", check_number(self.time_limit_s, "time limit", "s", above=0))
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         checker = BoxChecker(self.map, self.clearance)
         for name in ("start", "goal"):

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.collision import checker_arrays, point_distance, segment_free_kernel
-from planners.problem import Deadline
+from planners.collision import checker_arrays, nearest_boxes, point_distance, segment_free_kernel
+from planners.problem import Deadline, check_number
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
 _MASKS = np.array([[1, 1, 1], [0, 1, 1], [1, 0, 1], [1, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
@@ -39,8 +39,9 @@ class SmoothingParams:
 
     def __post_init__(self) -> None:
         for name in ("max_sweeps", "steps", "max_rounds"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"smoothing {name} must be >= 1, got {getattr(self, name)}")
+            check_number(getattr(self, name), f"smoothing {name}", minimum=1, integer=True)
+        for name in ("tolerance", "round_tolerance"):
+            check_number(getattr(self, name), f"smoothing {name}", minimum=0)
 
 
 # The Bi-RRT default: 3 sweeps, 3 step sizes, up to two rounds. On Bi-RRT paths in the seed
@@ -53,12 +54,12 @@ QUICK_SMOOTHING = SmoothingParams(max_sweeps=3, steps=3, max_rounds=2)
 
 
 @numba.njit(cache=True, nogil=True)
-def _free(boundary, boxes, a, b) -> bool:
-    return segment_free_kernel(boundary, boxes, a[0], a[1], a[2], b[0], b[1], b[2])
+def _free(boundary, tree, a, b) -> bool:
+    return segment_free_kernel(boundary, tree, a[0], a[1], a[2], b[0], b[1], b[2])
 
 
 @numba.njit(cache=True, nogil=True)
-def _shortcut_kernel(path, boundary, boxes):
+def _shortcut_kernel(path, boundary, tree):
     """Greedy string pulling: from each kept point jump to the farthest point visible from it."""
     n = path.shape[0]
     keep = np.empty(n, dtype=np.int64)
@@ -70,7 +71,7 @@ def _shortcut_kernel(path, boundary, boxes):
         j = n - 1
         while j > i + 1:
             checks += 1
-            if _free(boundary, boxes, path[i], path[j]):
+            if _free(boundary, tree, path[i], path[j]):
                 break
             j -= 1
         # the next point is always reachable: it was a valid segment of the input path
@@ -81,7 +82,7 @@ def _shortcut_kernel(path, boundary, boxes):
 
 
 @numba.njit(cache=True, nogil=True)
-def _subdivide_kernel(path, boundary, boxes):
+def _subdivide_kernel(path, boundary, tree):
     """Insert every segment's midpoint where both halves are free (a rounded midpoint is not
     exactly on its segment, so a half of a segment that grazed a box may touch it)."""
     n = path.shape[0]
@@ -92,7 +93,7 @@ def _subdivide_kernel(path, boundary, boxes):
     for i in range(n - 1):
         for d in range(3):
             mid[d] = 0.5 * (path[i, d] + path[i + 1, d])
-        if _free(boundary, boxes, path[i], mid) and _free(boundary, boxes, mid, path[i + 1]):
+        if _free(boundary, tree, path[i], mid) and _free(boundary, tree, mid, path[i + 1]):
             out[m] = mid
             m += 1
         out[m] = path[i + 1]
@@ -109,7 +110,7 @@ def _length(path) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
-def _candidates(a, p, b, boxes, masks, steps, out):
+def _candidates(a, p, b, tree, masks, steps, out):
     """Fill ``out`` with moves of bend point p between neighbours a and b; returns how many.
 
     Toward the chord a-b, and down the gradient of |p-a| + |p-b| restricted to each sub-space of
@@ -149,27 +150,13 @@ def _candidates(a, p, b, boxes, masks, steps, out):
             out[k, 2] = p[2] + f * d2
             k += 1
             f *= 0.5
-    # the EDGE_BOXES boxes nearest to p (insertion into a short sorted list)
-    near = np.full(EDGE_BOXES, -1, dtype=np.int64)
-    near_d = np.full(EDGE_BOXES, np.inf)
-    for i in range(boxes.shape[0]):
-        g = 0.0
-        for d in range(3):
-            e = max(boxes[i, d] - p[d], p[d] - boxes[i, d + 3], 0.0)
-            g += e * e
-        j = EDGE_BOXES
-        while j > 0 and g < near_d[j - 1]:
-            j -= 1
-        if j < EDGE_BOXES:
-            for q in range(EDGE_BOXES - 1, j, -1):
-                near[q], near_d[q] = near[q - 1], near_d[q - 1]
-            near[j], near_d[j] = i, g
+    # the EDGE_BOXES boxes nearest to p
+    near = np.empty(EDGE_BOXES, dtype=np.int64)
+    near_d = np.empty(EDGE_BOXES)
     side = np.empty(3)
     sign = np.empty(3)
-    for r in range(EDGE_BOXES):
-        if near[r] < 0:
-            break
-        box = boxes[near[r]]
+    for r in range(nearest_boxes(tree, p, EDGE_BOXES, near, near_d)):
+        box = tree.boxes[near[r]]
         for d in range(3):
             use_hi = abs(p[d] - box[d + 3]) < abs(p[d] - box[d])
             side[d] = box[d + 3] if use_hi else box[d]
@@ -194,7 +181,7 @@ def _candidates(a, p, b, boxes, masks, steps, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
+def _refine_kernel(path, boundary, tree, masks, max_sweeps, tolerance, steps):
     """Slide bend points (in order, Gauss-Seidel) to shorten the path.
 
     Each point takes the shortest of its candidate positions whose two adjacent segments are
@@ -218,7 +205,7 @@ def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
             dirty[i] = False
             a, p, b = path[i - 1], path[i], path[i + 1]
             current = point_distance(p, a) + point_distance(p, b)
-            k = _candidates(a, p, b, boxes, masks, steps, cand)
+            k = _candidates(a, p, b, tree, masks, steps, cand)
             for c in range(k):
                 cost[c] = point_distance(cand[c], a) + point_distance(cand[c], b)
             while True:
@@ -231,10 +218,10 @@ def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
                     break
                 cost[c] = np.inf
                 checks += 1
-                if not _free(boundary, boxes, a, cand[c]):
+                if not _free(boundary, tree, a, cand[c]):
                     continue
                 checks += 1
-                if _free(boundary, boxes, cand[c], b):
+                if _free(boundary, tree, cand[c], b):
                     path[i] = cand[c]
                     dirty[i - 1] = dirty[i] = dirty[i + 1] = True
                     break
@@ -245,11 +232,11 @@ def _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
 
 
 @numba.njit(cache=True, nogil=True)
-def _round_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps):
+def _round_kernel(path, boundary, tree, masks, max_sweeps, tolerance, steps):
     """One smoothing round: subdivide, refine, shortcut."""
-    path, c1 = _subdivide_kernel(path, boundary, boxes)
-    path, c2 = _refine_kernel(path, boundary, boxes, masks, max_sweeps, tolerance, steps)
-    path, c3 = _shortcut_kernel(path, boundary, boxes)
+    path, c1 = _subdivide_kernel(path, boundary, tree)
+    path, c2 = _refine_kernel(path, boundary, tree, masks, max_sweeps, tolerance, steps)
+    path, c3 = _shortcut_kernel(path, boundary, tree)
     return path, c1 + c2 + c3
 
 
@@ -264,13 +251,13 @@ def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingPa
     stats = {"raw_length": raw_length, "raw_vertices": int(len(path))}
     rounds = 0
     if params.enabled and len(path) > 2:
-        boundary, boxes = checker_arrays(checker)
-        path, checks = _shortcut_kernel(path, boundary, boxes)
+        boundary, tree = checker_arrays(checker)
+        path, checks = _shortcut_kernel(path, boundary, tree)
         length = stats["shortcut_length"] = _length(path)
         for rounds in range(1, params.max_rounds + 1):
             if deadline is not None and deadline.expired():
                 break
-            path, more = _round_kernel(path, boundary, boxes, _MASKS, params.max_sweeps, params.tolerance,
+            path, more = _round_kernel(path, boundary, tree, _MASKS, params.max_sweeps, params.tolerance,
                                        params.steps)
             checks += more
             before, length = length, _length(path)

@@ -89,7 +89,7 @@ def test_roadmap_route_is_the_shortest_route_in_its_roadmap(seed):
     start, goal = 0, n - 1
     k, radius = 8, 2.0
     # shells without bound: the exact k nearest (the planner's default search is approximate)
-    route, _checks = _roadmap_route(pts, par, start, goal, start, start, checker.boundary, checker.boxes,
+    route, _checks = _roadmap_route(pts, par, start, goal, start, start, checker.boundary, checker.tree,
                                     radius, k, 1 << 30, MAX_HASH_CELLS)
 
     dist, idx = cKDTree(pts).query(pts, k=k + 1, distance_upper_bound=radius)
