@@ -353,13 +353,25 @@ def segments_free_arrays(boundary: np.ndarray, boxes: np.ndarray, p0, p1) -> np.
     return out
 
 
+BRUTE_FORCE_TESTS = 20_000_000   # segments x boxes below which a plain loop beats building a tree
+
+
 def segments_free(world, p0, p1) -> np.ndarray:
     """Exact test of M segments p0[i]-p1[i] (each (M, 3), metres) against a map.
 
     ``world`` is a ``maps.Map`` (anything with ``boundary`` (6,) and ``blocks`` (N, 6)).
     Returns (M,) bool: True where both ends are inside the boundary and no closed box is touched.
+    A few segments against a map without a tree yet are tested box by box (same answers).
     """
-    return segments_free_tree(_geometry(world)[0], world_tree(world), p0, p1)
+    boundary, boxes = _geometry(world)
+    m = len(np.atleast_2d(np.asarray(p0)))
+    try:
+        have_tree = world in _TREES
+    except TypeError:
+        have_tree = False
+    if not have_tree and m * len(boxes) <= BRUTE_FORCE_TESTS:
+        return segments_free_arrays(boundary, boxes, p0, p1)
+    return segments_free_tree(boundary, world_tree(world), p0, p1)
 
 
 def segment_free(world, a, b) -> bool:
@@ -404,8 +416,22 @@ class BoxChecker:
         self.boundary = boundary
         self.boxes = np.ascontiguousarray(
             np.hstack([boxes[:, :3] - clearance, boxes[:, 3:] + clearance]) if len(boxes) else boxes)
-        self.tree = build_tree(self.boxes)
+        self._shared: dict = {}   # the tree, built on first use and shared by copy()
         self.checks = 0
+
+    @property
+    def tree(self) -> BoxTree:
+        """The ``BoxTree`` of the inflated boxes, built on first use (O(N log N))."""
+        if "tree" not in self._shared:
+            self._shared["tree"] = build_tree(self.boxes)
+        return self._shared["tree"]
+
+    def copy(self) -> "BoxChecker":
+        """A checker on the same boxes and tree with its own ``checks`` count, starting at 0."""
+        other = object.__new__(BoxChecker)
+        other.__dict__.update(self.__dict__)
+        other.checks = 0
+        return other
 
     def segments_free(self, p0, p1) -> np.ndarray:
         out = segments_free_tree(self.boundary, self.tree, p0, p1)
@@ -417,4 +443,6 @@ class BoxChecker:
         return bool(segment_free_kernel(self.boundary, self.tree, a[0], a[1], a[2], b[0], b[1], b[2]))
 
     def point_free(self, p) -> bool:
-        return self.segment_free(p, p)
+        """Box by box, with no tree (cheap for the few points a problem checks up front)."""
+        self.checks += 1
+        return bool(segment_free_brute(self.boundary, self.boxes, p[0], p[1], p[2], p[0], p[1], p[2]))

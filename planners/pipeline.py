@@ -28,10 +28,12 @@ class Planner:
         """Refuse, before anything is allocated, work that would not fit (default: nothing to refuse)."""
 
     def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
-        """Plan ``problem``; ``checker`` defaults to its boxes inflated by its clearance."""
+        """Plan ``problem``; ``checker`` defaults to its boxes inflated by its clearance.
+
+        The time limit covers everything from here on, the checker's box tree included."""
+        deadline = Deadline(problem.time_limit_s)
         checker = checker if checker is not None else problem.checker()
         rng = rng if rng is not None else np.random.default_rng()
-        deadline = Deadline(problem.time_limit_s)
         raw = self.search(problem, checker, rng, deadline)
         return finish(problem, checker, raw, deadline, self.params.smoothing)
 

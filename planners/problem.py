@@ -105,6 +105,7 @@ class Problem:
         object.__setattr__(self, "time_limit_s", check_number(self.time_limit_s, "time limit", "s", above=0))
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         checker = BoxChecker(self.map, self.clearance)
+        object.__setattr__(self, "_checker", checker)
         for name in ("start", "goal"):
             p = getattr(self, name)
             if np.any(p < lo) or np.any(p > hi):
@@ -115,8 +116,9 @@ class Problem:
                 raise InvalidProblem(f"{name} {_fmt(p)} is {touched}")
 
     def checker(self) -> BoxChecker:
-        """The default collision check: the map's boxes inflated by the clearance."""
-        return BoxChecker(self.map, self.clearance)
+        """The default collision check: the map's boxes inflated by the clearance (a fresh
+        count each call; the box tree is built once, on first use, and shared)."""
+        return self._checker.copy()
 
 
 def _fmt(p) -> str:

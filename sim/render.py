@@ -200,6 +200,8 @@ class TinyRenderer:
         self._proj = c.computeProjectionMatrixFOV(40.0, width / height, max(dist - 3 * radius, 0.01) * SCALE,
                                                   (dist + 3 * radius) * SCALE)
         self._robot = world.add_marker(path[0], radius=radius * 0.02)
+        path = np.asarray(path, dtype=float).reshape(-1, 3)
+        world.load_near(path[:-1], path[1:])  # large maps: only the boxes along the path are drawn
 
     def frame(self, robot, trail=None) -> np.ndarray:
         self.world.move_marker(self._robot, robot)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.collision import distance_to_boxes
+from planners.collision import distance_to_boxes, world_tree
 from sim.trajectory import PolylineTrajectory, polyline_deviation
 from sim.world import World
 
@@ -46,6 +46,6 @@ def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01
         free = world.segments_free(checked[:-1], checked[1:])
     else:
         free = world.points_free(checked)
-    clearance = distance_to_boxes(positions, world.map.blocks)
+    clearance = distance_to_boxes(positions, world_tree(world.map))
     deviation = polyline_deviation(positions, trajectory.points)
     return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()))

@@ -228,8 +228,9 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
     from sim.trajectory import time_polyline
     from sim.world import World
 
-    progress(f"building the PyBullet world ({len(world_map.blocks)} boxes) ...")
-    with World(world_map) as world:
+    progress(f"building the PyBullet world ({len(world_map.blocks)} boxes; large maps load the boxes "
+             f"near the path only) ...")
+    with World(world_map, progress) as world:
         progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
         report["verification"] = verify(world, world_map, result.path)
         ok = report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]

@@ -5,6 +5,13 @@ point queries only and shares no code with ``planners.collision``. Each box body
 ``PAD_M`` so that rays grazing a face still hit it; a segment passing within about
 ``PAD_M + PROBE_RADIUS_M`` (< 1e-3 m) of a box may therefore be called blocked, but a segment
 that touches a box is never called free.
+
+Bodies are created on demand: before a query, every box whose padded bounds overlap the
+bounding box of a queried segment (grown by the validator's reach) is loaded, found by a plain
+comparison of bounds (numpy, boxes sorted by xmin). A box outside a segment's bounding box
+cannot touch the segment, so the answers are those of a world holding every box, while a
+million-box map costs only the boxes near the path (PyBullet needs ~140 us and ~10 KB a body).
+Maps of up to ``EAGER_BOXES`` boxes are loaded whole at once, as before.
 """
 from __future__ import annotations
 
@@ -59,13 +66,18 @@ RAY_CHUNK = 8192        # rayTestBatch silently drops results for batches of 163
 # either way (measured). Building the Bullet world in decimetres shrinks that band tenfold,
 # so the padded boxes catch every touching segment while over-blocking stays below 1e-3 m.
 SCALE = 10.0            # Bullet units per metre
+EAGER_BOXES = 5000      # maps up to this size are loaded whole at construction
+LOAD_PIECE_M = 1.0      # long segments are cut into pieces this long to find the boxes near them
+MAX_PIECES = 4096       # ... but into no more pieces than this
 
 
 class World:
     """Headless (DIRECT) PyBullet world owning its client; use as a context manager."""
 
-    def __init__(self, world_map):
+    def __init__(self, world_map, progress=None):
+        """``progress(message)``, if given, hears about loads that take more than a few seconds."""
         self.map = world_map
+        self._progress = progress
         with _quiet_stdio():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.client_id = self._client._client
@@ -80,7 +92,30 @@ class World:
         c = self._client
         c.setGravity(0, 0, 0)
         self.box_ids: list[int] = []
-        for box, rgb in zip(self.map.blocks, self.map.colors):
+        blocks = np.asarray(self.map.blocks, dtype=float).reshape(-1, 6)
+        self._blocks = blocks
+        self._loaded = np.zeros(len(blocks), dtype=bool)
+        self._by_xmin = np.argsort(blocks[:, 0], kind="stable")
+        self._xmin_sorted = blocks[self._by_xmin, 0]
+        self._max_width = float((blocks[:, 3] - blocks[:, 0]).max()) if len(blocks) else 0.0
+        probe_shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS_M * SCALE)
+        lo = self.map.boundary[:3]
+        self._probe = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=probe_shape,
+                                        basePosition=((lo - 10.0) * SCALE).tolist())
+        # The probe must never collide with anything in a simulation step.
+        c.setCollisionFilterGroupMask(self._probe, -1, 0, 0)
+        if len(blocks) <= EAGER_BOXES:
+            self._create(np.arange(len(blocks)))
+        c.performCollisionDetection()
+
+    def _create(self, indices: np.ndarray) -> None:
+        """One static body per box index (padded collision shape, true-size visual shape)."""
+        import time
+
+        c = self._client
+        t_last = time.perf_counter()
+        for n, i in enumerate(indices):
+            box, rgb = self._blocks[i], self.map.colors[i]
             half = ((box[3:] - box[:3]) / 2.0 + PAD_M) * SCALE
             center = (box[3:] + box[:3]) / 2.0 * SCALE
             col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
@@ -91,13 +126,69 @@ class World:
             if body < 0:
                 raise RuntimeError(f"PyBullet refused box {box.tolist()}")
             self.box_ids.append(body)
-        probe_shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS_M * SCALE)
-        lo = self.map.boundary[:3]
-        self._probe = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=probe_shape,
-                                        basePosition=((lo - 10.0) * SCALE).tolist())
-        # The probe must never collide with anything in a simulation step.
-        c.setCollisionFilterGroupMask(self._probe, -1, 0, 0)
-        c.performCollisionDetection()
+            if self._progress is not None and time.perf_counter() - t_last > 5.0:
+                self._progress(f"PyBullet: created {n + 1} of {len(indices)} box bodies ...")
+                t_last = time.perf_counter()
+        self._loaded[indices] = True
+
+    def _near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Indices of boxes not loaded yet whose bounds come within the validator's reach of
+        the box lo..hi (metres)."""
+        reach = 2 * VALIDATOR_MARGIN_M
+        lo, hi = lo - reach, hi + reach
+        first = np.searchsorted(self._xmin_sorted, lo[0] - self._max_width, side="left")
+        last = np.searchsorted(self._xmin_sorted, hi[0], side="right")
+        cand = self._by_xmin[first:last]
+        cand = cand[~self._loaded[cand]]
+        b = self._blocks[cand]
+        keep = np.all(b[:, :3] <= hi, axis=1) & np.all(b[:, 3:] >= lo, axis=1)
+        return cand[keep]
+
+    def load_near(self, p0, p1) -> None:
+        """Load every box that could touch a segment p0[i]-p1[i] ((M, 3) each, metres).
+
+        Runs of segments whose joint bounding box is not much larger than their own are
+        handled in one query; others are split in halves (consecutive samples of a motion
+        stay together, scattered segments end up one by one)."""
+        if self._loaded.all():
+            return
+        p0, p1 = self._pieces(np.asarray(p0, dtype=float).reshape(-1, 3), np.asarray(p1, dtype=float).reshape(-1, 3))
+        lo = np.minimum(p0, p1)
+        hi = np.maximum(p0, p1)
+        todo = [(0, len(lo))]
+        need = []
+        while todo:
+            a, b = todo.pop()
+            jlo, jhi = lo[a:b].min(axis=0), hi[a:b].max(axis=0)
+            joint = float(np.prod(jhi - jlo + 1e-3))
+            own = float(np.prod(hi[a:b] - lo[a:b] + 1e-3, axis=1).sum())
+            if b - a == 1 or joint <= 4.0 * own:
+                need.append(self._near(jlo, jhi))
+            else:
+                todo += [(a, (a + b) // 2), ((a + b) // 2, b)]
+        new = np.unique(np.concatenate(need)) if need else np.zeros(0, dtype=int)
+        if len(new):
+            self._create(new)
+            self._client.performCollisionDetection()
+
+    @staticmethod
+    def _pieces(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Segments cut into pieces of at most LOAD_PIECE_M (at most MAX_PIECES each): the
+        pieces' bounding boxes hug a long diagonal segment where its own box would not."""
+        length = np.linalg.norm(p1 - p0, axis=1)
+        count = np.clip(np.ceil(length / LOAD_PIECE_M), 1, MAX_PIECES).astype(int)
+        if count.max() == 1:
+            return p0, p1
+        seg = np.repeat(np.arange(len(p0)), count)
+        k = np.arange(len(seg)) - np.repeat(np.cumsum(count) - count, count)
+        t0 = (k / count[seg])[:, None]
+        t1 = ((k + 1) / count[seg])[:, None]
+        d = p1[seg] - p0[seg]
+        return p0[seg] + t0 * d, p0[seg] + t1 * d
+
+    def load_all(self) -> None:
+        """Load every box (e.g. to render the whole map with PyBullet)."""
+        self._create(np.flatnonzero(~self._loaded))
 
     def add_marker(self, position, radius: float = 0.05, rgba=(0.9, 0.1, 0.1, 1.0)) -> int:
         """A visual-only sphere (no collision shape), e.g. the point robot."""
@@ -120,6 +211,7 @@ class World:
     def points_free(self, points) -> np.ndarray:
         """(M, 3) -> (M,) bool from PyBullet point queries plus the boundary comparison."""
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        self.load_near(pts, pts)
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         free = np.all((pts >= lo) & (pts <= hi), axis=1)
         c = self._client
@@ -143,6 +235,7 @@ class World:
         b = np.ascontiguousarray(np.asarray(p1, dtype=float).reshape(-1, 3))
         if a.shape != b.shape:
             raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
+        self.load_near(a, b)
         # polylines share their inner points: query each distinct point once
         points, inverse = np.unique(np.vstack([a, b]), axis=0, return_inverse=True)
         point_free = self.points_free(points)[inverse.reshape(-1)]
