@@ -57,7 +57,8 @@ KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash
 ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
 HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
-CHECKS_PER_CALL = 20_000   # segment checks one compiled call may make before the deadline is checked (ms)
+WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
+WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances
 MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
@@ -171,44 +172,85 @@ def _insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
     return n
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _scan(t, c, q, P, NXT, HEAD, best, best_d):
+    """The vertices of tree t hashed into cell c against the best so far."""
+    v = HEAD[t, c]
+    while v >= 0:
+        d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
+        if d < best_d:
+            best, best_d = v, d
+        v = NXT[t, v]
+    return best, best_d
+
+
 @numba.njit(cache=True, nogil=True)
-def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims):
+def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state):
+    """Nearest vertex of tree t to q, searching hash shells of growing radius r (cells).
+
+    Only the cells on a shell's surface (clipped to the grid) are visited, so a long, thin grid
+    costs O(r) a shell, not O(r^2). Adds the vertices and cells it looked at to ``state[8]``."""
     n = N[t]
     best = -1
     best_d = np.inf
     if n < LINEAR_SCAN_BELOW:
+        state[8] += n
         for v in range(n):
             d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
             if d < best_d:
                 best, best_d = v, d
         return best
     ci, cj, ck = _cell(q, origin, inv_cell, dims)
-    rmax = max(dims[0], dims[1], dims[2])
+    d0, d1, d2 = dims[0], dims[1], dims[2]
+    rmax = max(d0, d1, d2)
     visited = 0
     for r in range(rmax + 1):
         if visited > n:
             # a sparse tree in a big hash: a linear scan is cheaper than more empty shells
+            state[8] += visited + n
             for v in range(n):
                 d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
                 if d < best_d:
                     best, best_d = v, d
             return best
-        for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
-            for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
-                edge_ij = abs(i - ci) == r or abs(j - cj) == r
-                for k in range(max(ck - r, 0), min(ck + r, dims[2] - 1) + 1):
-                    if not edge_ij and abs(k - ck) != r:
-                        continue  # interior of the shell: searched in an earlier ring
-                    visited += 1
-                    v = HEAD[t, (i * dims[1] + j) * dims[2] + k]
-                    while v >= 0:
-                        d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
-                        if d < best_d:
-                            best, best_d = v, d
-                        v = NXT[t, v]
+        i_lo, i_hi = max(ci - r, 0), min(ci + r, d0 - 1)
+        j_lo, j_hi = max(cj - r, 0), min(cj + r, d1 - 1)
+        k_lo, k_hi = max(ck - r, 0), min(ck + r, d2 - 1)
+        k_faces = ck - r >= 0 or ck + r <= d2 - 1
+        jk_faces = cj - r >= 0 or cj + r <= d1 - 1 or k_faces
+        i = i_lo
+        while i <= i_hi:
+            if abs(i - ci) == r:  # an x face of the shell: the whole clipped square
+                for j in range(j_lo, j_hi + 1):
+                    for k in range(k_lo, k_hi + 1):
+                        best, best_d = _scan(t, (i * d1 + j) * d2 + k, q, P, NXT, HEAD, best, best_d)
+                        visited += 1
+            elif jk_faces:
+                j = j_lo
+                while j <= j_hi:
+                    if abs(j - cj) == r:
+                        for k in range(k_lo, k_hi + 1):
+                            best, best_d = _scan(t, (i * d1 + j) * d2 + k, q, P, NXT, HEAD, best, best_d)
+                            visited += 1
+                    else:
+                        if ck - r >= 0:
+                            best, best_d = _scan(t, (i * d1 + j) * d2 + ck - r, q, P, NXT, HEAD, best, best_d)
+                            visited += 1
+                        if ck + r <= d2 - 1:
+                            best, best_d = _scan(t, (i * d1 + j) * d2 + ck + r, q, P, NXT, HEAD, best, best_d)
+                            visited += 1
+                        if not k_faces:  # nothing more in this row until the far y face
+                            j = cj + r if j < cj + r else j_hi + 1
+                            continue
+                    j += 1
+            else:  # nothing between the two x faces lies on the shell inside the grid
+                i = ci + r if i < ci + r else i_hi + 1
+                continue
+            i += 1
         # every vertex outside this shell is at least r cells away from q
         if best >= 0 and best_d <= (r * cell) ** 2:
             break
+    state[8] += visited
     return best
 
 
@@ -224,13 +266,13 @@ def _steer(a, q, step, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state, max_checks):
+def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state, max_work):
     """Greedily connect tree ``state[0]`` toward vertex ``state[6]`` of the other tree, from its
     vertex ``state[7]``, one checked step at a time (resumable: ``state[5]`` is 1 while it runs).
 
     Returns _FOUND (state[2], state[3] the joined vertices of trees 0 and 1), 0 when blocked,
-    _FULL when the tree has no room for the next vertex, _PAUSED when ``state[4]`` reached
-    ``max_checks``.
+    _FULL when the tree has no room for the next vertex, _PAUSED when the work ``state[8]``
+    reached ``max_work``.
     """
     b = state[0]
     a = 1 - b
@@ -246,11 +288,12 @@ def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree,
             state[2 + b] = cur
             state[5] = 0
             return _FOUND
-        if N[b] >= cap or state[4] >= max_checks:
+        if N[b] >= cap or state[8] >= max_work:
             state[7] = cur
             return _FULL if N[b] >= cap else _PAUSED
         _steer(pc, target, step, q_new)
         state[4] += 1
+        state[8] += WORK_PER_CHECK
         if not segment_free_kernel(boundary, tree, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
             state[5] = 0
             return 0
@@ -259,25 +302,26 @@ def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree,
 
 @numba.njit(cache=True, nogil=True)
 def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, goal_bias,
-          uniforms, state, explore, max_checks):
+          uniforms, state, explore, max_work):
     """Consume ``uniforms`` (count, 4) from ``state[1]``: columns 0-2 become a sample in the
     boundary, column 3 decides the goal bias. ``state``: [active tree, cursor, join a, join b,
-    checks, connecting, connect target, connect vertex] (see ``_connect``).
+    checks, connecting, connect target, connect vertex, work] (see ``_connect``); work counts
+    the vertices and hash cells looked at plus WORK_PER_CHECK per segment check.
 
     Returns _FOUND when the trees join (state[2], state[3] are the joined vertices of trees
-    0 and 1), _OUT_OF_SAMPLES, _FULL when a tree needs more room, or _PAUSED once ``state[4]``
-    reaches ``max_checks``; a call after _FULL or _PAUSED resumes exactly where it stopped.
+    0 and 1), _OUT_OF_SAMPLES, _FULL when a tree needs more room, or _PAUSED once the work
+    reaches ``max_work``; a call after _FULL or _PAUSED resumes exactly where it stopped.
     """
     cap = P.shape[1]
     q_new = np.empty(3)
     sample = np.empty(3)
     if state[5]:
         code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
-                        max_checks)
+                        max_work)
         if code != 0:
             return code
     for s in range(state[1], uniforms.shape[0]):
-        if N[0] >= cap or N[1] >= cap or state[4] >= max_checks:
+        if N[0] >= cap or N[1] >= cap or state[8] >= max_work:
             state[1] = s
             return _FULL if N[0] >= cap or N[1] >= cap else _PAUSED
         a = state[0]
@@ -288,13 +332,14 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
             for d in range(3):
                 sample[d] = boundary[d] + uniforms[s, d] * (boundary[d + 3] - boundary[d])
             q = sample
-        near = _nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims)
+        near = _nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
         _steer(P[a, near], q, step, q_new)
         state[0] = b
         pa = P[a, near]
         if q_new[0] == pa[0] and q_new[1] == pa[1] and q_new[2] == pa[2]:
             continue
         state[4] += 1
+        state[8] += WORK_PER_CHECK
         if not segment_free_kernel(boundary, tree, pa[0], pa[1], pa[2], q_new[0], q_new[1], q_new[2]):
             continue
         new = _insert(a, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
@@ -302,10 +347,10 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
             continue
         state[5] = 1
         state[6] = new
-        state[7] = _nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims)
+        state[7] = _nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
         state[1] = s + 1
         code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
-                        max_checks)
+                        max_work)
         if code != 0:
             return code
     state[1] = uniforms.shape[0]
@@ -551,7 +596,7 @@ class BiRRT(Planner):
             stats["collision_checks"] = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
         trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
-        state = np.zeros(8, dtype=np.int64)
+        state = np.zeros(9, dtype=np.int64)
 
         def run(iterations: int, explore: bool) -> tuple[int, int]:
             done = 0
@@ -562,7 +607,7 @@ class BiRRT(Planner):
                 uniforms = rng.random((count, 4))
                 state[1] = 0
                 while True:
-                    budget = int(state[4]) + CHECKS_PER_CALL
+                    budget = int(state[8]) + WORK_PER_CALL
                     code = _grow(trees.P, trees.PAR, trees.NXT, trees.HEAD, trees.N, trees.origin,
                                  trees.inv_cell, trees.cell, trees.dims, boundary, tree, p.step_m,
                                  p.goal_bias, uniforms, state, explore, budget)

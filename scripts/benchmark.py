@@ -86,6 +86,27 @@ def validate(args):
         raise SystemExit(_bad("--runs and --jobs must be >= 1"))
     if not (args.time_limit > 0 and args.bitstar_time > 0 and args.clearance >= 0):
         raise SystemExit(_bad("--time-limit and --bitstar-time must be > 0, --clearance >= 0"))
+    if not args.out.strip():
+        raise SystemExit(_bad("--out must not be an empty path"))
+    from sim.outputs import OutputError, check_dir, check_file
+    from sim.run import BadInput, RunOptions, prepare
+
+    for m in args.maps:  # the same validation as run_sim, before any run: exit 2, one line
+        for planner in args.planners:
+            try:
+                prepare(RunOptions(map=m, planner=planner, weight=min(args.weights), resolution=min(args.resolutions),
+                                   time_limit=args.time_limit, clearance=args.clearance, render=False,
+                                   execute=False, write_report=False))
+            except BadInput as exc:
+                raise SystemExit(_bad(f"{m}: {exc}" if not str(exc).startswith(m) else str(exc)))
+    try:
+        out = check_dir(args.out, "output directory (--out)")
+        for name in ("results.csv", "summary.md"):
+            check_file(out / name)
+        if args.results_md:
+            check_file(args.results_md, "results page (--results-md)")
+    except OutputError as exc:
+        raise SystemExit(_bad(str(exc)))
     have = available()
     if args.peers is None:
         args.peers = [p for p, ok in have.items() if ok]

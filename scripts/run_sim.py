@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import os
@@ -57,14 +58,16 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def _hard_exit(code: int, message: str) -> None:
-    """Leave now, whatever the worker is doing: staged outputs removed, the previous set intact."""
+def _hard_exit(code: int, message: str, stderr_fd: int) -> None:
+    """Leave now, whatever the worker is doing: staged outputs removed, the previous set intact.
+
+    ``stderr_fd`` is a copy of the original stderr: the worker may have pointed fd 2 at
+    /dev/null for a moment (PyBullet's start-up chatter is silenced that way)."""
     from sim.outputs import Staging
 
     Staging.discard_all()
-    sys.stderr.write(message)
-    sys.stderr.flush()
-    sys.stdout.flush()
+    with contextlib.suppress(OSError):
+        os.write(stderr_fd, message.encode())
     os._exit(code)
 
 
@@ -90,12 +93,13 @@ def main(argv=None) -> int:
             outcome["error"] = exc
 
     worker = threading.Thread(target=work, name="run_sim", daemon=True)
+    stderr_fd = os.dup(2)
     try:
         worker.start()
         while worker.is_alive():
             worker.join(0.1)
     except KeyboardInterrupt:
-        _hard_exit(130, "run_sim: interrupted; no partial output was written\n")
+        _hard_exit(130, "run_sim: interrupted; no partial output was written\n", stderr_fd)
     error = outcome.get("error")
     if error is not None:
         raise error

@@ -69,8 +69,10 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
     report = (Path(opts.report) if opts.report else out / "report.json") if opts.write_report else None
     report_in_out = report is not None and not opts.report
     try:
-        if opts.render or report_in_out:
+        if opts.render or report_in_out or (opts.execute and opts.write_report):
             check_dir(out, "output directory (--out)")
+        if opts.execute and opts.write_report:
+            check_file(out / "trajectory.csv")
         if opts.render:
             check_dir(out / "frames", "frames directory")
             for name in ("rollout.gif", "plot.png"):
@@ -86,9 +88,12 @@ def _seed_ok(seed) -> bool:
     return isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and 0 <= int(seed) < 2**63
 
 
-def prepare(opts: RunOptions):
+def prepare(opts: RunOptions, progress=None):
     """Validate everything up front; returns (map, problem, planner, limits, outputs) or raises BadInput."""
     try:
+        size = os.path.getsize(opts.map) if opts.map not in maps.names() and os.path.isfile(opts.map) else 0
+        if progress is not None and size > 1_000_000:
+            progress(f"reading map {opts.map} ({size / 1e6:.0f} MB) ...")
         world_map = maps.load_map(opts.map)
     except maps.MapError as exc:
         raise BadInput(str(exc)) from None
@@ -193,7 +198,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     ``progress(message)``, if given, hears what stage is running (and a heartbeat while planning).
     Every output is staged and moved into place together at the end (``sim.outputs.Staging``).
     """
-    world_map, problem, planner, limits, outputs = prepare(opts)
+    world_map, problem, planner, limits, outputs = prepare(opts, progress)
     heartbeat = progress
     progress = progress or (lambda msg: None)
     warning = clearance_warning(problem)
@@ -248,6 +253,8 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         rollout = execute(world, trajectory, opts.period)
         report["execution"] = rollout.report()
         ok = ok and rollout.collisions == 0
+        if opts.write_report:
+            write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         if opts.render:
             report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
                                                                   staging, progress)
@@ -266,6 +273,13 @@ def _finish_report(report: dict, outputs: OutputPlan, staging: Staging, ok: bool
     else:
         staging.commit()
     return report, 0 if ok else 1
+
+
+def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -> None:
+    """``t,x,y,z`` per control period (seconds, metres) in full double precision (``%.17g``)."""
+    with open(path, "w") as fh:
+        fh.write("t,x,y,z\n")
+        np.savetxt(fh, np.column_stack([times, positions]), fmt="%.17g", delimiter=",")
 
 
 def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress):

@@ -2,20 +2,13 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "scripts" / "run_sim.py"
-
-
-def run(*args, cwd=None):
-    env = dict(os.environ, MESA_SHADER_CACHE_DISABLE="true")
-    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=cwd,
-                          env=env, timeout=600)
+from cli import ROOT, RUN_SIM as SCRIPT, assert_bad_input
+from cli import run_sim as run
 
 
 def test_room_end_to_end_with_osmesa(tmp_path):
@@ -84,10 +77,7 @@ def test_no_path_exits_1_with_report(tmp_path):
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, needle):
     r = run(*args, "--out", str(tmp_path / "o"))
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    lines = [l for l in r.stderr.splitlines() if l.strip()]
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert needle in lines[0]
+    assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
 
 
@@ -139,3 +129,20 @@ def test_readme_python_example_runs():
     src = (ROOT / "README.md").read_text()
     code = re.search(r"## From Python\n\n```python\n(.*?)```", src, re.S).group(1)
     exec(compile(code, "README.md", "exec"), {})
+
+
+def test_trajectory_csv_is_written_even_without_rendering(tmp_path):
+    out = tmp_path / "o"
+    r = run("--map", "room", "--no-render", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0] == "t,x,y,z"
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert len(data) == rep["execution"]["samples"]
+    assert data[0, 0] == 0.0 and data[0, 1:].tolist() == rep["start"]
+    assert data[-1, 0] == rep["execution"]["duration_s"] and data[-1, 1:].tolist() == rep["goal"]
+    assert np.allclose(np.diff(data[:-1, 0]), 0.01)
+    # full precision: the speed from divided differences stays within the limit
+    speed = np.linalg.norm(np.diff(data[:, 1:], axis=0), axis=1) / np.diff(data[:, 0])
+    assert speed.max() <= 2.0 + 1e-6
