@@ -1,6 +1,6 @@
 """Weighted A* on a 26-connected lattice with exact edge checks.
 
-Corrections to the seed report (section III.B): a move by d in {-1,0,1}^3 costs its true length
+Corrections to the ECE276B course report this project started from (its section III.B): a move by d in {-1,0,1}^3 costs its true length
 r*|d| (r, sqrt2 r, sqrt3 r), so the Euclidean heuristic is consistent and cost <= w * optimal;
 every traversed edge r*k -> r*k' is itself checked against the closed (inflated) boxes; and
 start and goal join the lattice through checked segments, so the path begins exactly at the

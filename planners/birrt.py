@@ -1,4 +1,5 @@
-"""Bidirectional RRT (RRT-Connect), as in section III.C of the seed report.
+"""Bidirectional RRT (RRT-Connect), as in section III.C of the ECE276B course report this
+project started from.
 
 Trees grow from the start and from the goal. Each iteration samples uniformly in the boundary
 (or, with probability ``goal_bias``, the other tree's root), extends the active tree by at most
