@@ -141,6 +141,15 @@ def parse_map(text: str, source: str = "<string>", name: str | None = None) -> M
     )
 
 
+def format_map(m: Map) -> str:
+    """The map as text in the file format; ``parse_map`` gives back exactly the same numbers."""
+    def row(keyword, values, rgb):
+        return keyword + " " + " ".join(repr(float(v)) for v in values) + " " + " ".join(f"{c:g}" for c in rgb)
+    lines = [row("boundary", m.boundary, DEFAULT_COLOR)]
+    lines += [row("block", b, c) for b, c in zip(m.blocks, m.colors)]
+    return "\n".join(lines) + "\n"
+
+
 def read_map_file(path: str | os.PathLike, name: str | None = None) -> Map:
     """Read and parse a map file; every failure is a MapError naming the file."""
     path = Path(path)

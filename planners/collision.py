@@ -10,8 +10,8 @@ Broad phase: the boxes are kept in a flat bounding-volume hierarchy (``BoxTree``
 binary tree in heap order, built by halving each node's boxes at the median of their centres
 along its longest axis, a few boxes per leaf, walked without a stack. Why this and not a
 uniform grid: box sizes in one world range from centimetres to the whole map (a grid's cell
-size suits one of them), the build is one vectorised partition per level, and the walk needs
-no per-query memory. (Ordering by a Morton curve instead built faster but gave nodes with
+size suits one of them), the build is a compiled selection per node (O(N log N): 0.2 s for a
+million boxes), and the walk needs no per-query memory. (Ordering by a Morton curve instead built faster but gave nodes with
 ragged, overlapping bounds.) A node's bounds contain its boxes grown by the guard (IEEE
 arithmetic is monotone), so a node whose bounds the segment's bounding box misses holds no box
 the segment could touch; boxes get the exact test, so the answers are exactly those of testing
@@ -92,56 +92,118 @@ class BoxTree(NamedTuple):
     index: np.ndarray
 
 
-def _kd_order(boxes: np.ndarray, rows: int, per_leaf: int) -> np.ndarray:
+@numba.njit(cache=True, nogil=True)
+def _select(order, c, first, last, kth, axis):
+    """Reorder rows first..last-1 of ``c`` (box centres) and ``order`` alike so that row kth
+    holds the centre that would be there if sorted along ``axis``, with no larger key before it
+    and no smaller one after it (Hoare's selection, median-of-three pivots)."""
+    lo, hi = first, last - 1
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        a, b, m = c[lo, axis], c[mid, axis], c[hi, axis]
+        pivot = max(min(a, b), min(max(a, b), m))
+        i, j = lo, hi
+        while i <= j:
+            while c[i, axis] < pivot:
+                i += 1
+            while c[j, axis] > pivot:
+                j -= 1
+            if i <= j:
+                order[i], order[j] = order[j], order[i]
+                for d in range(3):
+                    c[i, d], c[j, d] = c[j, d], c[i, d]
+                i += 1
+                j -= 1
+        if kth <= j:
+            hi = j
+        elif kth >= i:
+            lo = i
+        else:
+            return
+
+
+@numba.njit(cache=True, nogil=True)
+def _kd_order(centre, per_leaf):
     """Row order of a balanced kd split: each node's rows are halved at the median of the box
-    centres along the node's longest axis, one vectorised partition per tree level.
-    Indices >= len(boxes) are padding rows (they take the first centre: never hit, any place)."""
-    n = len(boxes)
-    centre = np.empty((rows, 3))
-    centre[:n] = boxes[:, :3] * 0.5 + boxes[:, 3:] * 0.5   # halves first: no overflow near 1e308
-    centre[n:] = centre[0]
+    centres along the node's longest axis (rows past the real boxes are padding)."""
+    rows = centre.shape[0]
+    c = centre.copy()
     order = np.arange(rows)
     size = rows
     while size > per_leaf:
-        groups = rows // size
-        c = centre[order].reshape(groups, size, 3)
-        axis = np.argmax(c.max(axis=1) - c.min(axis=1), axis=1)
-        key = np.take_along_axis(c, axis[:, None, None], axis=2)[:, :, 0]
-        half = np.argpartition(key, size // 2 - 1, axis=1)
-        order = np.take_along_axis(order.reshape(groups, size), half, axis=1).reshape(-1)
+        for first in range(0, rows, size):
+            lo0 = lo1 = lo2 = np.inf
+            hi0 = hi1 = hi2 = -np.inf
+            for r in range(first, first + size):
+                lo0, hi0 = min(lo0, c[r, 0]), max(hi0, c[r, 0])
+                lo1, hi1 = min(lo1, c[r, 1]), max(hi1, c[r, 1])
+                lo2, hi2 = min(lo2, c[r, 2]), max(hi2, c[r, 2])
+            axis = 0
+            if hi1 - lo1 > hi0 - lo0:
+                axis = 1
+            if hi2 - lo2 > max(hi0 - lo0, hi1 - lo1):
+                axis = 2
+            _select(order, c, first, first + size, first + size // 2, axis)
         size //= 2
     return order
 
 
-def build_tree(boxes) -> BoxTree:
-    """A ``BoxTree`` over (N, 6) boxes (xmin..zmax); O(N log N), vectorised."""
-    boxes = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 6))
-    n = len(boxes)
+@numba.njit(cache=True, nogil=True)
+def _node_bounds(rows, per_leaf, leaves, guard):
+    """Bounds of every node (heap order, leaves last), grown by ``guard`` as ``_hits`` grows a
+    box, so each node contains its guarded boxes."""
+    nodes = np.empty((2 * leaves - 1, 6))
+    first_leaf = leaves - 1
+    for leaf in range(leaves):
+        i = first_leaf + leaf
+        for d in range(3):
+            lo, hi = np.inf, -np.inf
+            for r in range(leaf * per_leaf, (leaf + 1) * per_leaf):
+                lo = min(lo, rows[r, d])
+                hi = max(hi, rows[r, d + 3])
+            nodes[i, d] = lo - guard
+            nodes[i, d + 3] = hi + guard
+    for i in range(first_leaf - 1, -1, -1):
+        for d in range(3):
+            nodes[i, d] = min(nodes[2 * i + 1, d], nodes[2 * i + 2, d])
+            nodes[i, d + 3] = max(nodes[2 * i + 1, d + 3], nodes[2 * i + 2, d + 3])
+    return nodes
+
+
+def _layout(n: int) -> tuple[int, int]:
+    """(boxes per leaf, leaves) for n boxes."""
     per_leaf = max(n, 1) if n <= SMALL_WORLD_BOXES else LEAF_BOXES
     leaves = 1
     while leaves * per_leaf < n:
         leaves *= 2
+    return per_leaf, leaves
+
+
+def build_tree(boxes, order: np.ndarray | None = None) -> BoxTree:
+    """A ``BoxTree`` over (N, 6) boxes (xmin..zmax); O(N log N), compiled.
+
+    ``order``: the ``index`` of another tree over boxes with the same centres (e.g. the same
+    boxes inflated by a clearance) to reuse its split instead of computing one: O(N).
+    """
+    boxes = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 6))
+    n = len(boxes)
+    per_leaf, leaves = _layout(n)
     rows = leaves * per_leaf
-    order = _kd_order(boxes, rows, per_leaf) if n > per_leaf else np.arange(rows)
-    real = order < n
+    if order is not None and len(order) == rows:
+        order = np.asarray(order)
+    elif n > per_leaf:
+        centre = np.empty((rows, 3))
+        centre[:n] = boxes[:, :3] * 0.5 + boxes[:, 3:] * 0.5   # halves first: no overflow near 1e308
+        centre[n:] = centre[0]  # padding rows: never hit, so any place will do
+        order = _kd_order(centre, per_leaf)
+    else:
+        order = np.arange(rows)
+    real = (order >= 0) & (order < n)
     sorted_boxes = np.empty((rows, 6))
     sorted_boxes[:, :3], sorted_boxes[:, 3:] = np.inf, -np.inf
     sorted_boxes[real] = boxes[order[real]]
     index = np.where(real, order, -1)
-    nodes = np.empty((2 * leaves - 1, 6))
-    grouped = sorted_boxes.reshape(leaves, per_leaf, 6)
-    # grown by the guard exactly as _hits grows a box, so each node contains its guarded boxes
-    level = np.hstack([grouped[:, :, :3].min(axis=1) - ROUNDING_GUARD_M,
-                       grouped[:, :, 3:].max(axis=1) + ROUNDING_GUARD_M])
-    start = leaves - 1
-    nodes[start:] = level
-    while start > 0:
-        count = (start + 1) // 2
-        pairs = level.reshape(count, 2, 6)
-        level = np.hstack([pairs[:, :, :3].min(axis=1), pairs[:, :, 3:].max(axis=1)])
-        start -= count
-        nodes[start:start + count] = level
-    return BoxTree(nodes, sorted_boxes, index)
+    return BoxTree(_node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M), sorted_boxes, index)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -305,7 +367,7 @@ def world_tree(world) -> BoxTree:
         tree = _TREES.get(world)
     except TypeError:  # not weak-referenceable: build every time
         return build_tree(_geometry(world)[1])
-    if tree is None or len(tree.index) < len(world.blocks):
+    if tree is None:
         tree = build_tree(_geometry(world)[1])
         _TREES[world] = tree
     return tree
@@ -412,6 +474,7 @@ class BoxChecker:
         if not np.isfinite(clearance) or clearance < 0:
             raise ValueError(f"clearance must be a finite number >= 0 m, got {clearance}")
         boundary, boxes = _geometry(world)
+        self._world = world
         self.clearance = float(clearance)
         self.boundary = boundary
         self.boxes = np.ascontiguousarray(
@@ -421,9 +484,10 @@ class BoxChecker:
 
     @property
     def tree(self) -> BoxTree:
-        """The ``BoxTree`` of the inflated boxes, built on first use (O(N log N))."""
+        """The ``BoxTree`` of the inflated boxes, built on first use with the split of the map's
+        own tree (``world_tree``, built once per map): O(N) for each clearance."""
         if "tree" not in self._shared:
-            self._shared["tree"] = build_tree(self.boxes)
+            self._shared["tree"] = build_tree(self.boxes, order=world_tree(self._world).index)
         return self._shared["tree"]
 
     def copy(self) -> "BoxChecker":

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import maps
-from planners.collision import segments_free
+from planners.collision import segments_free, world_tree
 from planners.problem import DEFAULT_CLEARANCE_M, InvalidProblem, Problem, Result
 from planners.registry import make_planner
 from sim.outputs import OutputError, Staging, check_dir, check_file
@@ -116,6 +116,9 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(msg) from None
     if not _seed_ok(opts.seed):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
+    if progress is not None and len(world_map.blocks) > 100_000:
+        progress(f"indexing {len(world_map.blocks)} boxes ...")
+    world_tree(world_map)  # the map's box tree, once: each planner's checker reuses its split
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
     try:

@@ -147,9 +147,9 @@ class World:
     def load_near(self, p0, p1) -> None:
         """Load every box that could touch a segment p0[i]-p1[i] ((M, 3) each, metres).
 
-        Runs of segments whose joint bounding box is not much larger than their own are
-        handled in one query; others are split in halves (consecutive samples of a motion
-        stay together, scattered segments end up one by one)."""
+        Runs of segments whose joint bounding box fits in LOAD_PIECE_M or is not much larger
+        than their own are handled in one query; others are split in halves (consecutive
+        samples of a motion stay together, scattered segments end up one by one)."""
         if self._loaded.all():
             return
         p0, p1 = self._pieces(np.asarray(p0, dtype=float).reshape(-1, 3), np.asarray(p1, dtype=float).reshape(-1, 3))
@@ -162,7 +162,7 @@ class World:
             jlo, jhi = lo[a:b].min(axis=0), hi[a:b].max(axis=0)
             joint = float(np.prod(jhi - jlo + 1e-3))
             own = float(np.prod(hi[a:b] - lo[a:b] + 1e-3, axis=1).sum())
-            if b - a == 1 or joint <= 4.0 * own:
+            if b - a == 1 or float((jhi - jlo).max()) <= LOAD_PIECE_M or joint <= 4.0 * own:
                 need.append(self._near(jlo, jhi))
             else:
                 todo += [(a, (a + b) // 2), ((a + b) // 2, b)]
