@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,11 +99,75 @@ def _parse_numbers(tokens: list[str], where: str) -> list[float]:
     return values
 
 
-def parse_map(text: str, source: str = "<string>", name: str | None = None) -> Map:
-    """Parse map text; raises MapError naming ``source``, the line number and the reason."""
+_COMMENT = re.compile(r"#[^\n]*")
+# characters of a file the fast path reads: keywords, decimal numbers, spaces, tabs, newlines
+_NOT_FAST = str.maketrans("", "", "blockundary0123456789.eE+- \t\r\n")
+
+
+def _parse_fast(text: str):
+    """(records (R, 6), colours (R, 3), is_boundary (R,)) for a well-formed file, else None.
+
+    Vectorised: token counts per line from the bytes, every number from one ``np.fromstring``
+    (correctly rounded, as ``float``). Anything unusual (another character, a line of another
+    shape, a token that is not exactly one number, NaN, infinity, min > max, not exactly one
+    boundary) returns None, and the line-by-line parser gives the precise error."""
+    if "#" in text:
+        text = _COMMENT.sub("", text)
+    if text.translate(_NOT_FAST):
+        return None
+    data = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    if not len(data):
+        return None
+    sep = (data == 32) | (data == 9) | (data == 13) | (data == 10)
+    starts = np.flatnonzero(~sep & np.concatenate([[True], sep[:-1]]))
+    newlines = np.flatnonzero(data == 10)
+    counts = np.bincount(np.searchsorted(newlines, starts), minlength=len(newlines) + 1)
+    counts = counts[counts > 0]
+    if not len(counts) or not np.all((counts == 7) | (counts == 10)):
+        return None
+    first = starts[np.concatenate([[0], np.cumsum(counts)[:-1]])]   # each record's first token
+    if not np.all(data[first] == ord("b")) or text.count("block") + text.count("boundary") != len(counts):
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(text.replace("boundary", " ").replace("block", " "), sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    per = counts - 1
+    if len(values) != per.sum() or not np.all(np.isfinite(values)):
+        return None
+    offset = np.concatenate([[0], np.cumsum(per)[:-1]])
+    records = values[offset[:, None] + np.arange(6)]
+    colours = np.where((per == 9)[:, None], values[np.minimum(offset[:, None] + 6 + np.arange(3), len(values) - 1)],
+                       np.array(DEFAULT_COLOR))
+    is_boundary = data[first + 1] == ord("o")   # "bo(undary)" against "bl(ock)"
+    if is_boundary.sum() != 1 or np.any(records[:, :3] > records[:, 3:]):
+        return None
+    return records, colours, is_boundary
+
+
+def _clean(text: str, source: str) -> str:
     if "\x00" in text:
         raise MapError(f"{source}: binary data (NUL byte), not a map file")
-    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as some editors write
+    return text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as some editors write
+
+
+def parse_map(text: str, source: str = "<string>", name: str | None = None) -> Map:
+    """Parse map text; raises MapError naming ``source``, the line number and the reason."""
+    text = _clean(text, source)
+    fast = _parse_fast(text)
+    if fast is not None:
+        records, colours, is_boundary = fast
+        return Map(boundary=records[is_boundary][0], blocks=records[~is_boundary], colors=colours[~is_boundary],
+                   name=name or Path(source).stem, source=source)
+    return parse_lines(text, source, name)
+
+
+def parse_lines(text: str, source: str = "<string>", name: str | None = None) -> Map:
+    """``parse_map`` one line at a time: the reference the fast path must agree with, and the
+    parser that names the line and the reason of every error."""
+    text = _clean(text, source)
     boundary = None
     boundary_line = 0
     blocks: list[list[float]] = []

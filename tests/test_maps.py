@@ -113,3 +113,61 @@ def test_parser_round_trip(boxes):
         "block " + " ".join(repr(v) for v in (x, y, z, x + dx, y + dy, z + dz)) for x, y, z, dx, dy, dz in boxes)
     m = parse_map(text)
     assert len(m.blocks) == len(boxes)
+    want = [(x, y, z, x + dx, y + dy, z + dz) for x, y, z, dx, dy, dz in boxes]
+    assert m.blocks.tolist() == [list(b) for b in want]
+    assert m.boundary.tolist() == [-10, -10, -10, 20, 20, 20]
+    again = parse_map(maps.format_map(m))
+    assert np.array_equal(again.blocks, m.blocks) and np.array_equal(again.colors, m.colors)
+
+
+def _same_outcome(text):
+    """parse_map (fast path first) and parse_lines give the same map or the same error."""
+    from maps.format import parse_lines
+
+    try:
+        slow = parse_lines(text)
+    except MapError as exc:
+        with pytest.raises(MapError) as info:
+            parse_map(text)
+        assert str(info.value) == str(exc)
+        return
+    fast = parse_map(text)
+    for attr in ("boundary", "blocks", "colors"):
+        assert np.array_equal(getattr(fast, attr), getattr(slow, attr)), attr
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(line, max_size=8))
+def test_fast_parser_agrees_with_the_line_parser_on_fuzz(lines):
+    _same_outcome("\n".join(lines))
+
+
+decimal = st.one_of(st.floats(-1e6, 1e6, allow_nan=False).map(repr), st.integers(-999, 999).map(str),
+                    st.sampled_from(["1.", ".5", "+3", "-0", "1e-3", "2E+2", "0.1000000000000000055511151231257827"]))
+record = st.tuples(st.sampled_from(["block", "boundary"]), st.lists(decimal, min_size=6, max_size=6),
+                   st.sampled_from([[], ["255", "0", "12.5"]]), st.sampled_from([" ", "\t", "  "]),
+                   st.sampled_from(["", "  # note", "\r", "\t"]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(record, min_size=1, max_size=12), st.sampled_from(["\n", "\r\n"]))
+def test_fast_parser_agrees_with_the_line_parser_on_well_formed_files(records, newline):
+    lines = []
+    for keyword, numbers, colour, gap, tail in records:
+        lo = [float(v) for v in numbers[:3]]
+        hi = [float(v) for v in numbers[3:]]
+        nums = [repr(min(a, b)) for a, b in zip(lo, hi)] + [repr(max(a, b)) for a, b in zip(lo, hi)]
+        lines.append(keyword + gap + gap.join(nums + colour) + tail)
+    _same_outcome(newline.join(lines) + newline)
+
+
+def test_fast_parser_is_used_and_exact_on_a_large_file(tmp_path):
+    from maps.format import _parse_fast, parse_lines
+
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(-50, 50, (20_000, 3))
+    m = maps.Map(boundary=[-60, -60, -60, 60, 60, 60], blocks=np.hstack([lo, lo + rng.uniform(0, 1, lo.shape)]))
+    text = maps.format_map(m)
+    assert _parse_fast(text) is not None
+    assert np.array_equal(parse_map(text).blocks, m.blocks)
+    assert np.array_equal(parse_lines(text).blocks, m.blocks)
