@@ -9,26 +9,28 @@ import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 
-def _box_faces(b):
-    x0, y0, z0, x1, y1, z1 = b
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
-    idx = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]]
-    return [v[i] for i in idx]
+MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
 
 
 def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None) -> None:
-    """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``."""
+    """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``.
+
+    The boxes are drawn as their visible surface (``sim.mesh``); a map whose surface has more
+    than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
+    from sim.mesh import surface
+
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
-    faces, colors = [], []
-    for box, rgb in zip(world_map.blocks, world_map.colors):
-        f = _box_faces(box)
-        faces.extend(f)
-        colors.extend([(*np.clip(rgb / 255.0, 0, 1), 0.25)] * len(f))
-    if faces:
-        ax.add_collection3d(Poly3DCollection(faces, facecolors=colors, edgecolors=(0.3, 0.3, 0.3, 0.3),
+    mesh = surface(world_map)
+    rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
+    if 0 < len(mesh) <= MAX_PLOT_FACES:
+        ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=(0.3, 0.3, 0.3, 0.3),
                                              linewidths=0.3))
+    elif len(mesh):
+        b = np.asarray(world_map.blocks)
+        centre = b[:, :3] * 0.5 + b[:, 3:] * 0.5
+        ax.scatter(centre[:, 0], centre[:, 1], centre[:, 2], s=0.2, c=np.clip(world_map.colors / 255.0, 0, 1),
+                   alpha=0.3, depthshade=False)
     styles = ["-", "--", ":", "-."]
     for k, (label, path) in enumerate(paths.items()):
         path = np.asarray(path).reshape(-1, 3)

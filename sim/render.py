@@ -128,10 +128,25 @@ class OSMesaRenderer:
         GL.glEnd()
 
     def _draw_static(self) -> None:
+        """The map's visible surface (``sim.mesh``: shared faces dropped, coplanar ones merged)
+        as one vertex array, so a large map costs one call, not one per box."""
+        from sim.mesh import surface
+
         GL = self.GL
-        for box, rgb in zip(self.map.blocks, self.map.colors):
-            GL.glColor3d(*(np.clip(rgb, 0, 255) / 255.0))
-            self._box(box[:3], box[3:])
+        mesh = surface(self.map)
+        if len(mesh):
+            verts = np.ascontiguousarray(mesh.quads.reshape(-1, 3), dtype=np.float32)
+            normals = np.ascontiguousarray(np.repeat(mesh.normals, 4, axis=0), dtype=np.float32)
+            colors = np.ascontiguousarray(np.repeat(np.clip(mesh.colors, 0, 255) / 255.0, 4, axis=0),
+                                          dtype=np.float32)
+            for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
+                GL.glEnableClientState(state)
+            GL.glVertexPointer(3, GL.GL_FLOAT, 0, verts)
+            GL.glNormalPointer(GL.GL_FLOAT, 0, normals)
+            GL.glColorPointer(3, GL.GL_FLOAT, 0, colors)
+            GL.glDrawArrays(GL.GL_QUADS, 0, len(verts))
+            for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
+                GL.glDisableClientState(state)
         GL.glDisable(GL.GL_LIGHTING)
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         GL.glColor3d(0.2, 0.2, 0.2)
