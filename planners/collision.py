@@ -79,17 +79,46 @@ def segment_hits_box(ax, ay, az, bx, by, bz, box) -> bool:
 
 
 class BoxTree(NamedTuple):
-    """Boxes in a flat bounding-volume hierarchy (see the module docstring).
+    """Boxes in a flat bounding-volume hierarchy plus a uniform grid (see the module docstring).
 
-    ``nodes`` (2L-1, 6): node bounds grown by ``ROUNDING_GUARD_M``, in heap order (children of
-    i are 2i+1, 2i+2), the L leaves last; ``boxes`` (L*k, 6): the boxes, k per leaf in leaf order; ``index`` (L*k,):
-    each row's index in the original box array. Padding rows and empty nodes have lower bounds
-    +inf and upper bounds -inf, so no test ever hits them.
+    Packed in two arrays, because every field of a tuple travels into each compiled query
+    (nine separate arrays made a check 2.5x slower on the small bundled maps than three):
+
+    ``geo`` float64 (1 + n_nodes + rows, 6): row 0 = [grid origin x, y, z (m), grid cells per
+    metre, n_nodes, boxes per leaf]; then ``nodes``: node bounds grown by ROUNDING_GUARD_M in
+    heap order (children of i are 2i+1, 2i+2; the leaves last); then ``boxes``: the boxes in
+    leaf order. Padding rows and empty nodes have lower bounds +inf and upper bounds -inf, so
+    no test ever hits them.
+
+    ``ints`` int64: [rows, grid dims x, y, z (0: no grid), C+1, R, L, then ``index`` (rows: each
+    box row's index in the original array, -1 for padding), the grid's CSR start (C+1), its
+    box rows (R), and the L "large" rows that span too many cells to register].
     """
 
-    nodes: np.ndarray
-    boxes: np.ndarray
-    index: np.ndarray
+    geo: np.ndarray
+    ints: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.geo[0, 4])
+
+    @property
+    def nodes(self) -> np.ndarray:
+        return self.geo[1:1 + self.n_nodes]
+
+    @property
+    def boxes(self) -> np.ndarray:
+        return self.geo[1 + self.n_nodes:]
+
+    @property
+    def index(self) -> np.ndarray:
+        return self.ints[7:7 + int(self.ints[0])]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def tree_box(tree, r):
+    """Row r of a tree's boxes (xmin..zmax), inside compiled code."""
+    return tree.geo[1 + int(tree.geo[0, 4]) + r]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -203,7 +232,118 @@ def build_tree(boxes, order: np.ndarray | None = None) -> BoxTree:
     sorted_boxes[:, :3], sorted_boxes[:, 3:] = np.inf, -np.inf
     sorted_boxes[real] = boxes[order[real]]
     index = np.where(real, order, -1)
-    return BoxTree(_node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M), sorted_boxes, index)
+    nodes = _node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M)
+    grid_f, grid = _build_grid(sorted_boxes, n)
+    header = np.array([[*grid_f, len(nodes), per_leaf]], dtype=np.float64)
+    ints = np.concatenate([[rows], grid[:6], index, grid[6:]]).astype(np.int64)
+    return BoxTree(np.ascontiguousarray(np.vstack([header, nodes, sorted_boxes])), ints)
+
+
+GRID_MIN_BOXES = 256      # below this the tree alone is as fast
+GRID_BOXES_PER_CELL = 2.0  # target occupancy that sizes the cells
+GRID_MAX_SPAN = 64        # a box overlapping more cells than this is not registered ("large")
+GRID_MAX_LARGE = 64       # ... and with more large boxes than this the grid is not used
+GRID_QUERY_CELLS = 8      # segments whose bounding box covers more cells use the tree
+GRID_MAX_TESTS = 24       # ... and so do those whose cells hold more boxes than this (clustered worlds)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _grid_cell(x, lo, inv, dim):
+    """Cell of coordinate x along one axis, clamped to 0..dim-1 (monotone in x)."""
+    f = (x - lo) * inv
+    if not f >= 0.0:
+        return 0
+    if f >= dim:
+        return dim - 1
+    return int(f)
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_extent(boxes, guard):
+    """Bounds (6,) of the real rows grown by twice the guard."""
+    out = np.empty(6)
+    out[:3], out[3:] = np.inf, -np.inf
+    for r in range(boxes.shape[0]):
+        if boxes[r, 0] < np.inf:
+            for d in range(3):
+                out[d] = min(out[d], boxes[r, d] - 2 * guard)
+                out[d + 3] = max(out[d + 3], boxes[r, d + 3] + 2 * guard)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _grid_fill(boxes, lo, inv, dims, guard, max_span):
+    """CSR lists of the rows in each cell, from each row's bounds grown by ``guard`` exactly as
+    ``_hits`` grows them (rows spanning more than ``max_span`` cells are returned apart)."""
+    n = boxes.shape[0]
+    ranges = np.full((n, 6), -1, dtype=np.int64)
+    ncell = dims[0] * dims[1] * dims[2]
+    count = np.zeros(ncell + 1, dtype=np.int64)
+    large = np.zeros(n, dtype=np.bool_)
+    for r in range(n):
+        if not boxes[r, 0] < np.inf:
+            continue
+        for d in range(3):
+            ranges[r, d] = _grid_cell(boxes[r, d] - guard, lo[d], inv, dims[d])
+            ranges[r, d + 3] = _grid_cell(boxes[r, d + 3] + guard, lo[d], inv, dims[d])
+        span = (ranges[r, 3] - ranges[r, 0] + 1) * (ranges[r, 4] - ranges[r, 1] + 1) * (ranges[r, 5] - ranges[r, 2] + 1)
+        if span > max_span:
+            large[r] = True
+            continue
+        for i in range(ranges[r, 0], ranges[r, 3] + 1):
+            for j in range(ranges[r, 1], ranges[r, 4] + 1):
+                for k in range(ranges[r, 2], ranges[r, 5] + 1):
+                    count[(i * dims[1] + j) * dims[2] + k + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    fill = count[:-1].copy()
+    rows = np.empty(count[ncell], dtype=np.int64)
+    for r in range(n):
+        if ranges[r, 0] < 0 or large[r]:
+            continue
+        for i in range(ranges[r, 0], ranges[r, 3] + 1):
+            for j in range(ranges[r, 1], ranges[r, 4] + 1):
+                for k in range(ranges[r, 2], ranges[r, 5] + 1):
+                    c = (i * dims[1] + j) * dims[2] + k
+                    rows[fill[c]] = r
+                    fill[c] += 1
+    return count, rows, np.flatnonzero(large)
+
+
+def _no_grid():
+    return np.zeros(4), np.zeros(6, dtype=np.int64)
+
+
+def _pack_grid(lo, inv, dims, start, rows, large):
+    """(origin and cells per metre (4,), [dims, C+1, R, L, start, rows, large])."""
+    head = np.array([*dims, len(start), len(rows), len(large)], dtype=np.int64)
+    return np.array([*lo, inv]), np.concatenate([head, start, rows, large]).astype(np.int64)
+
+
+def _build_grid(rows: np.ndarray, n: int):
+    """A uniform grid over the boxes for short segments: cells sized for about
+    GRID_BOXES_PER_CELL boxes each (by the boxes' bounding volume), at most ~4N cells."""
+    if n < GRID_MIN_BOXES:
+        return _no_grid()
+    bounds = _grid_extent(rows, ROUNDING_GUARD_M)
+    lo, hi = bounds[:3], bounds[3:]
+    ext = np.maximum(hi - lo, 1e-9)
+    if not np.all(np.isfinite(ext)):
+        return _no_grid()
+    step = float(np.exp((np.log(ext).sum() + np.log(GRID_BOXES_PER_CELL / n)) / 3))
+    for _ in range(3):  # thin axes count once: spread the cells over the others
+        thick = ext > step
+        if not thick.any():
+            break
+        step = max(step, float(np.exp((np.log(ext[thick]).sum() + np.log(GRID_BOXES_PER_CELL / n)) / thick.sum())))
+    dims = np.maximum(np.ceil(ext / step), 1).astype(np.int64)
+    if np.prod(dims.astype(float)) > 4 * n + 64:
+        return _no_grid()
+    inv = 1.0 / step
+    start, cell_rows, large = _grid_fill(rows, lo, inv, dims, ROUNDING_GUARD_M, GRID_MAX_SPAN)
+    if len(large) > GRID_MAX_LARGE:
+        return _no_grid()
+    return _pack_grid(lo, inv, dims, start, cell_rows, large)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -214,30 +354,63 @@ def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
     grown by the guard, so they contain every guarded box below them): six comparisons, and
     exact, so no box the segment touches is ever skipped. Leaf boxes get the full slab test.
     """
-    nodes = tree.nodes
-    boxes = tree.boxes
-    first_leaf = nodes.shape[0] // 2
+    geo = tree.geo
+    n_nodes = int(geo[0, 4])
+    b0 = 1 + n_nodes                      # first box row in geo
+    first_leaf = n_nodes // 2
     if first_leaf == 0:  # one leaf (a small world): the plain loop
-        for r in range(boxes.shape[0]):
-            if _hits(ax, ay, az, bx, by, bz, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4],
-                     boxes[r, 5]):
+        for r in range(b0, geo.shape[0]):
+            if _hits(ax, ay, az, bx, by, bz, geo[r, 0], geo[r, 1], geo[r, 2], geo[r, 3], geo[r, 4], geo[r, 5]):
                 return True
         return False
-    per_leaf = boxes.shape[0] // (first_leaf + 1)
+    per_leaf = int(geo[0, 5])
     x0, x1 = min(ax, bx), max(ax, bx)
     y0, y1 = min(ay, by), max(ay, by)
     z0, z1 = min(az, bz), max(az, bz)
+    g = tree.ints
+    if g[1] > 0:
+        inv = geo[0, 3]
+        i0, i1 = _grid_cell(x0, geo[0, 0], inv, g[1]), _grid_cell(x1, geo[0, 0], inv, g[1])
+        j0, j1 = _grid_cell(y0, geo[0, 1], inv, g[2]), _grid_cell(y1, geo[0, 1], inv, g[2])
+        k0, k1 = _grid_cell(z0, geo[0, 2], inv, g[3]), _grid_cell(z1, geo[0, 2], inv, g[3])
+        start = 7 + g[0]
+        cells = start + g[4]
+        total = g[6]
+        if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) <= GRID_QUERY_CELLS:
+            for gi in range(i0, i1 + 1):
+                for gj in range(j0, j1 + 1):
+                    for gk in range(k0, k1 + 1):
+                        c = (gi * g[2] + gj) * g[3] + gk
+                        total += g[start + c + 1] - g[start + c]
+        else:
+            total = GRID_MAX_TESTS + 1
+        if total <= GRID_MAX_TESTS:
+            # every box whose guarded bounds meet the segment's bounding box is in these cells
+            for gi in range(i0, i1 + 1):
+                for gj in range(j0, j1 + 1):
+                    for gk in range(k0, k1 + 1):
+                        c = (gi * g[2] + gj) * g[3] + gk
+                        for m in range(g[start + c], g[start + c + 1]):
+                            r = b0 + g[cells + m]
+                            if _hits(ax, ay, az, bx, by, bz, geo[r, 0], geo[r, 1], geo[r, 2], geo[r, 3], geo[r, 4],
+                                     geo[r, 5]):
+                                return True
+            for m in range(cells + g[5], cells + g[5] + g[6]):
+                r = b0 + g[m]
+                if _hits(ax, ay, az, bx, by, bz, geo[r, 0], geo[r, 1], geo[r, 2], geo[r, 3], geo[r, 4], geo[r, 5]):
+                    return True
+            return False
     i = 0
     while True:
-        if not (nodes[i, 0] > x1 or nodes[i, 3] < x0 or nodes[i, 1] > y1 or nodes[i, 4] < y0
-                or nodes[i, 2] > z1 or nodes[i, 5] < z0):
+        n = 1 + i
+        if not (geo[n, 0] > x1 or geo[n, 3] < x0 or geo[n, 1] > y1 or geo[n, 4] < y0
+                or geo[n, 2] > z1 or geo[n, 5] < z0):
             if i < first_leaf:
                 i = 2 * i + 1
                 continue
-            r0 = (i - first_leaf) * per_leaf
+            r0 = b0 + (i - first_leaf) * per_leaf
             for r in range(r0, r0 + per_leaf):
-                if _hits(ax, ay, az, bx, by, bz, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4],
-                         boxes[r, 5]):
+                if _hits(ax, ay, az, bx, by, bz, geo[r, 0], geo[r, 1], geo[r, 2], geo[r, 3], geo[r, 4], geo[r, 5]):
                     return True
         # next subtree: up while this is a right child, then over to the right sibling
         while i > 0 and (i & 1) == 0:
@@ -258,24 +431,28 @@ def _gap2(p, lo0, lo1, lo2, hi0, hi1, hi2) -> float:
 
 @numba.njit(cache=True, nogil=True)
 def nearest_boxes(tree, p, k, rows, dist2) -> int:
-    """The up to ``k`` boxes of ``tree`` nearest to point p: their rows in ``tree.boxes`` into
+    """The up to ``k`` boxes of ``tree`` nearest to point p: their rows in ``tree.boxes``
+    (``tree_box(tree, row)`` inside compiled code) into
     ``rows`` and squared distances into ``dist2``, nearest first; returns how many."""
-    nodes = tree.nodes
-    boxes = tree.boxes
-    index = tree.index
-    first_leaf = nodes.shape[0] // 2
-    per_leaf = boxes.shape[0] // (first_leaf + 1)
+    geo = tree.geo
+    n_nodes = int(geo[0, 4])
+    b0 = 1 + n_nodes
+    first_leaf = n_nodes // 2
+    per_leaf = int(geo[0, 5])
+    index = tree.ints[7:7 + tree.ints[0]]
     found = 0
     i = 0
     while True:
-        d = _gap2(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], nodes[i, 3], nodes[i, 4], nodes[i, 5])
+        n = 1 + i
+        d = _gap2(p, geo[n, 0], geo[n, 1], geo[n, 2], geo[n, 3], geo[n, 4], geo[n, 5])
         if d < np.inf and (found < k or d <= dist2[k - 1]):
             if i < first_leaf:
                 i = 2 * i + 1
                 continue
             r0 = (i - first_leaf) * per_leaf
             for r in range(r0, r0 + per_leaf):
-                g = _gap2(p, boxes[r, 0], boxes[r, 1], boxes[r, 2], boxes[r, 3], boxes[r, 4], boxes[r, 5])
+                q = b0 + r
+                g = _gap2(p, geo[q, 0], geo[q, 1], geo[q, 2], geo[q, 3], geo[q, 4], geo[q, 5])
                 # ties go to the lower original index, so the answer does not depend on the tree
                 if not g < np.inf or (found == k and (g > dist2[k - 1] or
                                                       (g == dist2[k - 1] and index[r] > index[rows[k - 1]]))):

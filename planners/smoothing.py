@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.collision import checker_arrays, nearest_boxes, point_distance, segment_free_kernel
+from planners.collision import checker_arrays, nearest_boxes, point_distance, segment_free_kernel, tree_box
 from planners.problem import Deadline, check_number
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
@@ -156,7 +156,7 @@ def _candidates(a, p, b, tree, masks, steps, out):
     side = np.empty(3)
     sign = np.empty(3)
     for r in range(nearest_boxes(tree, p, EDGE_BOXES, near, near_d)):
-        box = tree.boxes[near[r]]
+        box = tree_box(tree, near[r])
         for d in range(3):
             use_hi = abs(p[d] - box[d + 3]) < abs(p[d] - box[d])
             side[d] = box[d + 3] if use_hi else box[d]
