@@ -199,6 +199,24 @@ def _node_bounds(rows, per_leaf, leaves, guard):
     return nodes
 
 
+@numba.njit(cache=True, nogil=True)
+def _gather_rows(boxes, order, out):
+    """out[r] = boxes[order[r]] (padding rows, order >= len(boxes) or < 0, empty); returns the
+    index of each row (-1 for padding)."""
+    index = np.empty(order.shape[0], dtype=np.int64)
+    n = boxes.shape[0]
+    for r in range(order.shape[0]):
+        o = order[r]
+        if 0 <= o < n:
+            out[r] = boxes[o]
+            index[r] = o
+        else:
+            out[r, :3] = np.inf
+            out[r, 3:] = -np.inf
+            index[r] = -1
+    return index
+
+
 def _layout(n: int) -> tuple[int, int]:
     """(boxes per leaf, leaves) for n boxes."""
     per_leaf = max(n, 1) if n <= SMALL_WORLD_BOXES else LEAF_BOXES
@@ -227,16 +245,15 @@ def build_tree(boxes, order: np.ndarray | None = None) -> BoxTree:
         order = _kd_order(centre, per_leaf)
     else:
         order = np.arange(rows)
-    real = (order >= 0) & (order < n)
-    sorted_boxes = np.empty((rows, 6))
-    sorted_boxes[:, :3], sorted_boxes[:, 3:] = np.inf, -np.inf
-    sorted_boxes[real] = boxes[order[real]]
-    index = np.where(real, order, -1)
-    nodes = _node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M)
+    n_nodes = 2 * leaves - 1
+    geo = np.empty((1 + n_nodes + rows, 6))
+    sorted_boxes = geo[1 + n_nodes:]
+    index = _gather_rows(boxes, np.asarray(order, dtype=np.int64), sorted_boxes)
+    geo[1:1 + n_nodes] = _node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M)
     grid_f, grid = _build_grid(sorted_boxes, n)
-    header = np.array([[*grid_f, len(nodes), per_leaf]], dtype=np.float64)
+    geo[0] = [*grid_f, n_nodes, per_leaf]
     ints = np.concatenate([[rows], grid[:6], index, grid[6:]]).astype(np.int64)
-    return BoxTree(np.ascontiguousarray(np.vstack([header, nodes, sorted_boxes])), ints)
+    return BoxTree(geo, ints)
 
 
 GRID_MIN_BOXES = 256      # below this the tree alone is as fast

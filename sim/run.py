@@ -293,6 +293,8 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
     from sim.render import make_renderer
 
     frames_dir = staging.subdir("frames")
+    if len(world_map.blocks) > 10_000:
+        progress(f"rendering: merging the faces of {len(world_map.blocks)} boxes into one surface ...")
     renderer = make_renderer(world, result.path)
     picks = np.unique(np.linspace(0, len(rollout.positions) - 1, N_FRAMES).round().astype(int))
     names, images = [], []

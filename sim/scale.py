@@ -1,0 +1,194 @@
+"""Scale benchmark: how each link of the chain costs as the box count grows.
+
+Two families: the maze with every block split k x k x k (the same free space at every k, so
+A* must return the same length) and a random forest at constant density whose area grows with
+the count (there plan time may grow with the area; the checker's throughput should not).
+Each size runs in a process of its own (``measure``), so its peak RSS is its own.
+"""
+from __future__ import annotations
+
+import json
+import math
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+MAZE_SPLITS = (1, 2, 4, 8, 16, 32)
+FOREST_SIZES = (100, 1000, 10_000, 100_000)
+FOREST_RESOLUTION_M = 1.0   # A* lattice on the forests (their area reaches 1.4 km x 1.4 km)
+BIRRT_SEEDS = 3
+COLUMNS = ["family", "size", "boxes", "parse_s", "astar_plan_s", "astar_length", "birrt_plan_s", "birrt_length",
+           "checks_per_s", "pybullet_build_s", "pybullet_check_s", "rollout_check_s", "peak_rss_mb", "verified"]
+
+
+def _world(family: str, size: int):
+    import maps
+    from maps.generate import random_forest, split_map
+
+    if family == "maze":
+        m = split_map(maps.load_map("maze"), size)
+        start, goal = maps.scenario("maze")
+        return m, start, goal, 0.1
+    m = random_forest(size, np.random.default_rng(size))
+    side = m.boundary[3]
+    return m, np.array([0.5, 0.5, 0.5]), np.array([side - 0.5, side - 0.5, 0.5]), FOREST_RESOLUTION_M
+
+
+def _free_point(m, p, rng):
+    """p, or the nearest of random nudges of it, that keeps 0.05 m from every box."""
+    from planners.collision import BoxChecker
+
+    checker = BoxChecker(m, 0.05)
+    q = np.array(p, dtype=float)
+    while not checker.point_free(q):
+        q = np.clip(p + rng.normal(0, 1.0, 3), m.boundary[:3] + 0.1, m.boundary[3:] - 0.1)
+    return q
+
+
+def _throughput(checker, m, rng, count: int = 100_000) -> float:
+    """Checks per second of 1 m segments whose ends are free."""
+    lo, hi = m.boundary[:3], m.boundary[3:]
+    a = rng.uniform(lo, hi, (count * 2, 3))
+    d = rng.normal(size=a.shape)
+    b = np.clip(a + d / np.linalg.norm(d, axis=1)[:, None], lo, hi)
+    free = checker.segments_free(a, a) & checker.segments_free(b, b)
+    a, b = a[free][:count], b[free][:count]
+    checker.segments_free(a[:100], b[:100])
+    t = time.perf_counter()
+    checker.segments_free(a, b)
+    return len(a) / (time.perf_counter() - t)
+
+
+def measure(family: str, size: int) -> dict:
+    """One row: parse, plan (A*, Bi-RRT median), checker throughput, PyBullet, peak RSS."""
+    import maps
+    from planners.collision import world_tree
+    from planners.problem import Problem
+    from planners.registry import make_planner
+    from planners.warmup import warm_up
+    from sim.rollout import execute
+    from sim.run import verify
+    from sim.trajectory import Limits, time_polyline
+    from sim.world import World
+
+    warm_up()
+    m, start, goal, resolution = _world(family, size)
+    rng = np.random.default_rng(0)
+    start, goal = _free_point(m, start, rng), _free_point(m, goal, rng)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "world.txt"
+        path.write_text(maps.format_map(m))
+        t = time.perf_counter()
+        m = maps.load_map(str(path))
+        parse_s = time.perf_counter() - t
+    world_tree(m)
+    row = {"family": family, "size": size, "boxes": len(m.blocks), "parse_s": parse_s}
+    problem = Problem(m, start, goal, time_limit_s=120)
+    astar = make_planner("astar", resolution_m=resolution).solve(problem)
+    row.update(astar_plan_s=astar.plan_time_s, astar_length=astar.length if astar.ok else math.nan)
+    runs = [make_planner("birrt").solve(Problem(m, start, goal, time_limit_s=120), rng=np.random.default_rng(s))
+            for s in range(BIRRT_SEEDS)]
+    row.update(birrt_plan_s=float(np.median([r.plan_time_s for r in runs])),
+               birrt_length=float(np.median([r.length for r in runs if r.ok])) if any(r.ok for r in runs) else math.nan)
+    row["checks_per_s"] = _throughput(problem.checker(), m, rng)
+    best = astar if astar.ok else next((r for r in runs if r.ok), None)
+    row["verified"] = False
+    if best is not None:
+        t = time.perf_counter()
+        with World(m) as world:
+            row["pybullet_build_s"] = time.perf_counter() - t
+            t = time.perf_counter()
+            v = verify(world, m, best.path)
+            row["pybullet_check_s"] = time.perf_counter() - t
+            trajectory = time_polyline(best.path, Limits())
+            t = time.perf_counter()
+            rollout = execute(world, trajectory, 0.01)
+            row["rollout_check_s"] = time.perf_counter() - t
+            row["verified"] = bool(v["exact_ok"] and v["ray_hits"] == 0 and rollout.collisions == 0)
+    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
+def sizes() -> list[tuple[str, int]]:
+    return [("maze", k) for k in MAZE_SPLITS] + [("forest", n) for n in FOREST_SIZES]
+
+
+def run_all(jobs: list[tuple[str, int]], progress=None) -> list[dict]:
+    """Each size in a fresh interpreter (its own peak RSS); rows in order."""
+    rows = []
+    for family, size in jobs:
+        if progress is not None:
+            progress(f"{family} {size} ...")
+        r = subprocess.run([sys.executable, "-c", "import json, sys; from sim.scale import measure; "
+                            f"print(json.dumps(measure({family!r}, {size})))"], capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"{family} {size} failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
+        rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    return rows
+
+
+def slope(rows: list[dict], family: str, key: str) -> float:
+    """Fitted exponent of ``key`` against the box count (log-log least squares)."""
+    pts = [(r["boxes"], r[key]) for r in rows if r["family"] == family and r.get(key) and r[key] > 0]
+    if len(pts) < 2:
+        return math.nan
+    x, y = np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+TIMES = [("parse_s", "parse"), ("astar_plan_s", "A* plan"), ("birrt_plan_s", "Bi-RRT plan (median)"),
+         ("pybullet_build_s", "PyBullet build"), ("pybullet_check_s", "PyBullet path check"),
+         ("rollout_check_s", "rollout check")]
+
+
+def markdown(rows: list[dict]) -> str:
+    head = ("| family | size | boxes | parse s | A* plan s | A* length m | Bi-RRT plan s | Bi-RRT length m "
+            "| checks/s | PyBullet build s | path check s | rollout check s | peak RSS MB | verified |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        f = lambda k, spec=".3g": "–" if r.get(k) is None or (isinstance(r[k], float) and math.isnan(r[k])) \
+            else format(r[k], spec)
+        lines.append(f"| {r['family']} | {r['size']} | {r['boxes']} | {f('parse_s')} | {f('astar_plan_s')} "
+                     f"| {f('astar_length', '.3f')} | {f('birrt_plan_s')} | {f('birrt_length', '.3f')} "
+                     f"| {f('checks_per_s', '.3g')} | {f('pybullet_build_s')} | {f('pybullet_check_s')} "
+                     f"| {f('rollout_check_s')} | {f('peak_rss_mb', '.0f')} | {r['verified']} |")
+    slopes = ["", "Fitted log-log slopes against the box count (0 = independent of it, 1 = linear):", ""]
+    for family in ("maze", "forest"):
+        parts = [f"{label} {slope(rows, family, key):.2f}" for key, label in TIMES + [("checks_per_s", "checks/s")]]
+        slopes.append(f"- {family}: " + ", ".join(parts))
+    return head + "\n".join(lines) + "\n" + "\n".join(slopes) + "\n"
+
+
+def figure(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    for ax, family in zip(axes, ("maze", "forest")):
+        rs = [r for r in rows if r["family"] == family]
+        n = [r["boxes"] for r in rs]
+        for key, label in TIMES:
+            y = [r.get(key) for r in rs]
+            if any(v for v in y):
+                ax.loglog(n, y, "o-", label=f"{label} (slope {slope(rows, family, key):.2f})")
+        ax2 = ax.twinx()
+        ax2.semilogx(n, [r["checks_per_s"] for r in rs], "k--", label="checks/s (right)")
+        ax2.set_ylabel("checker throughput [checks/s]")
+        ax2.set_ylim(0, None)
+        ax.set_xlabel("boxes")
+        ax.set_ylabel("seconds")
+        ax.set_title("maze split k x k x k (same free space)" if family == "maze"
+                     else "random forest (constant density)")
+        ax.legend(fontsize=7, loc="upper left")
+        ax2.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
