@@ -44,9 +44,12 @@ class Planner:
 def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing: SmoothingParams) -> Result:
     """Smooth a raw result's path and re-check it exactly before anyone sees it.
 
-    ``plan_time_s`` covers the search and the smoothing. A path that fails the exact closed-box
-    re-check on the original map is never returned: the result becomes ``no_path`` with
-    ``stats['rejected_path']`` set (that would be a planner bug, and is logged as an error).
+    ``plan_time_s`` covers the search and the smoothing. Smoothing stops at the deadline and
+    keeps the best valid path it has (every path it holds is valid), so a path found inside the
+    limit is returned even when smoothing is cut short (``stats['smoothing_cut_short']``). A
+    path that fails the exact closed-box re-check on the original map is never returned: the
+    result is ``invalid`` with ``stats['rejected_path']`` set, logged as an error (a planner or
+    checker bug).
     """
     stats = dict(raw.stats)
     stats["search_time_s"] = deadline.elapsed()
@@ -59,14 +62,13 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     stats["smoothing_checks"] = checker.checks - before
     stats["collision_checks"] = stats.get("collision_checks", 0) + stats["smoothing_checks"]
     elapsed = deadline.elapsed()
-    if elapsed > problem.time_limit_s:
-        return Result(Status.TIMEOUT, plan_time_s=elapsed, stats=stats)
     path = np.asarray(path, dtype=float)
     path[0], path[-1] = problem.start, problem.goal
     ok_exact = bool(np.all(segments_free(problem.map, path[:-1], path[1:])))
     ok_planner = bool(np.all(checker.segments_free(path[:-1], path[1:])))
     if not (ok_exact and ok_planner):
-        log.error("planner produced a path that fails the exact re-check; rejected")
+        log.error("planner produced a path that fails the exact re-check (%s); rejected as invalid",
+                  "the map's boxes" if not ok_exact else "the inflated boxes")
         stats["rejected_path"] = True
-        return Result(Status.NO_PATH, plan_time_s=elapsed, stats=stats)
+        return Result(Status.INVALID, plan_time_s=elapsed, stats=stats)
     return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)

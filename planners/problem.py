@@ -18,6 +18,7 @@ class Status(enum.Enum):
     SOLVED = "solved"
     NO_PATH = "no_path"      # the search space was exhausted (resolution-complete planners)
     TIMEOUT = "timeout"      # the time limit or iteration budget ran out first
+    INVALID = "invalid"      # a path was found but failed the final exact re-check: a bug, never used
 
 
 class InvalidProblem(ValueError):

@@ -250,12 +250,17 @@ def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingPa
     raw_length = _length(path)
     stats = {"raw_length": raw_length, "raw_vertices": int(len(path))}
     rounds = 0
-    if params.enabled and len(path) > 2:
+    stats["smoothing_cut_short"] = False
+    if params.enabled and len(path) > 2 and deadline is not None and deadline.expired():
+        stats["smoothing_cut_short"] = True
+    elif params.enabled and len(path) > 2:
         boundary, tree = checker_arrays(checker)
         path, checks = _shortcut_kernel(path, boundary, tree)
         length = stats["shortcut_length"] = _length(path)
         for rounds in range(1, params.max_rounds + 1):
             if deadline is not None and deadline.expired():
+                stats["smoothing_cut_short"] = True
+                rounds -= 1
                 break
             path, more = _round_kernel(path, boundary, tree, _MASKS, params.max_sweeps, params.tolerance,
                                        params.steps)

@@ -350,3 +350,60 @@ def test_map_like_objects_are_validated_as_maps():
 
     with pytest.raises(InvalidProblem, match="min > max"):
         Problem(Bad(), [1, 1, 1], [9, 9, 1])
+
+
+# ----------------------------------------------------------------------------------------
+# honest statuses
+
+
+class LyingChecker:
+    """Calls every segment free and knows no boxes: a planner given it walks through walls."""
+
+    def __init__(self, m):
+        self.boundary = np.asarray(m.boundary, dtype=float)
+        self.boxes = np.zeros((0, 6))
+        self.checks = 0
+
+    def segments_free(self, p0, p1):
+        self.checks += len(np.atleast_2d(p0))
+        return np.ones(len(np.atleast_2d(p0)), dtype=bool)
+
+    def segment_free(self, a, b):
+        self.checks += 1
+        return True
+
+    def point_free(self, p):
+        return True
+
+
+@pytest.mark.parametrize("name", ["astar", "birrt"])
+def test_a_path_through_a_wall_is_invalid_not_solved(name, caplog):
+    from planners.problem import Status
+
+    problem = Problem(ROOM, START, GOAL, time_limit_s=10)
+    result = make_planner(name).solve(problem, checker=LyingChecker(ROOM), rng=np.random.default_rng(0))
+    assert result.status is Status.INVALID and not result.ok and len(result.path) == 0
+    assert result.stats["rejected_path"]
+    assert any("fails the exact re-check" in r.message for r in caplog.records)
+
+
+def test_smoothing_cut_short_by_the_deadline_keeps_the_path():
+    from planners.pipeline import finish
+    from planners.problem import Deadline, Result, Status
+    from planners.smoothing import SmoothingParams
+
+    problem = Problem(ROOM, START, GOAL, time_limit_s=10)
+    checker = problem.checker()
+    raw = make_planner("astar").search(problem, checker, None, Deadline(10))
+    assert raw.ok
+    expired = Deadline(0.0)
+    result = finish(problem, checker, raw, expired, SmoothingParams())
+    assert result.status is Status.SOLVED and result.stats["smoothing_cut_short"]
+    assert np.array_equal(result.path, raw.path)
+    assert collision_free(result.path)
+
+
+def collision_free(path) -> bool:
+    from planners.collision import segments_free
+
+    return bool(segments_free(ROOM, path[:-1], path[1:]).all())
