@@ -1,10 +1,14 @@
 """The seven bundled ECE276B maps and their start/goal scenarios."""
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
+
+from maps.format import Map, MapError, parse_map, read_map_file
 
 SCENARIOS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
     "single_cube": ((2.3, 2.3, 1.3), (7.0, 7.0, 5.5)),
@@ -24,8 +28,6 @@ def names() -> list[str]:
 
 def scenario(name: str) -> tuple[np.ndarray, np.ndarray]:
     """Bundled (start, goal), each an (3,) array in metres."""
-    from maps.format import MapError
-
     if name not in SCENARIOS:
         raise MapError(f"{name}: no bundled scenario (bundled maps: {', '.join(SCENARIOS)})")
     start, goal = SCENARIOS[name]
@@ -33,8 +35,17 @@ def scenario(name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=None)
-def load_bundled(name: str):
-    from maps.format import parse_map
-
+def load_bundled(name: str) -> Map:
     text = resources.files("maps").joinpath("data", f"{name}.txt").read_text(encoding="utf-8")
     return parse_map(text, source=f"{name}.txt", name=name)
+
+
+def load_map(name_or_path: str | os.PathLike) -> Map:
+    """A bundled map by name (see ``maps.names()``) or a map file by path."""
+    key = str(name_or_path)
+    if key in SCENARIOS:
+        return load_bundled(key)
+    path = Path(key)
+    if path.exists() or os.sep in key or key.endswith(".txt"):
+        return read_map_file(path)
+    raise MapError(f"{key}: neither a bundled map ({', '.join(names())}) nor an existing file")

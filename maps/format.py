@@ -241,16 +241,3 @@ def read_map_file(path: str | os.PathLike, name: str | None = None) -> Map:
         lineno = data[: exc.start].count(b"\n") + 1
         raise MapError(f"{path}:{lineno}: undecodable bytes (not UTF-8 text)") from None
     return parse_map(text, source=str(path), name=name)
-
-
-def load_map(name_or_path: str | os.PathLike) -> Map:
-    """A bundled map by name (see ``maps.names()``) or a map file by path."""
-    from maps import bundled
-
-    key = str(name_or_path)
-    if key in bundled.SCENARIOS:
-        return bundled.load_bundled(key)
-    path = Path(key)
-    if path.exists() or os.sep in key or key.endswith(".txt"):
-        return read_map_file(path)
-    raise MapError(f"{key}: neither a bundled map ({', '.join(bundled.names())}) nor an existing file")

@@ -220,12 +220,10 @@ class AStar(Planner):
     """
 
     name = "astar"
+    reported = {"weight": "weight", "resolution": "resolution_m"}
 
     def __init__(self, params: AStarParams = AStarParams()):
         super().__init__(params)
-
-    def describe(self) -> dict:
-        return {"weight": self.params.weight, "resolution": self.params.resolution_m}
 
     def preflight(self, problem: Problem) -> None:
         """Raise ResourceLimit if the grid for ``problem`` would not fit, before anything is allocated."""

@@ -573,12 +573,10 @@ class BiRRT(Planner):
     """
 
     name = "birrt"
+    reported = {"step": "step_m", "goal_bias": "goal_bias"}
 
     def __init__(self, params: BiRRTParams = BiRRTParams()):
         super().__init__(params)
-
-    def describe(self) -> dict:
-        return {"step": self.params.step_m, "goal_bias": self.params.goal_bias}
 
     def preflight(self, problem: Problem) -> None:
         """Refuse a boundary so large that squared distances between samples would overflow."""

@@ -20,9 +20,14 @@ class Planner:
     """
 
     name = "planner"
+    reported: dict = {}   # report key -> parameter field, e.g. {"weight": "weight"}
 
     def __init__(self, params):
         self.params = params
+
+    def describe(self) -> dict:
+        """The parameters a report shows, under their report names."""
+        return {key: getattr(self.params, attr) for key, attr in self.reported.items()}
 
     def preflight(self, problem: Problem) -> None:
         """Refuse, before anything is allocated, work that would not fit (default: nothing to refuse)."""

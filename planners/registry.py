@@ -1,29 +1,93 @@
-"""The one place that knows the planners: name -> (planner class, parameter class)."""
+"""The one place that knows the planners: name -> what to build and how it is driven.
+
+Adding a planner: write its module (a ``Planner`` subclass and a frozen parameter dataclass)
+and add one ``Entry`` below; ``run_sim.py --planner``, the benchmark and its figures pick it up.
+"""
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, field, fields
 
 from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
+from planners.problem import InvalidProblem
+from planners.smoothing import SmoothingParams
 
-PLANNERS = {
-    "astar": (AStar, AStarParams),
-    "birrt": (BiRRT, BiRRTParams),
-}
+NO_SMOOTHING = SmoothingParams(enabled=False)
 
 
-class UnknownPlanner(ValueError):
-    pass
+@dataclass(frozen=True)
+class Entry:
+    """One registered planner.
+
+    ``options``: command-line option (without ``--``) -> parameter field it sets;
+    ``sweep``: the parameter fields a benchmark sweep varies (weights, resolutions);
+    ``seeded``: randomised, so the run's seed matters (and is reported);
+    ``overrides``: parameter values that make this entry a variant of ``planner``'s defaults
+    (e.g. with post-processing off, for like-for-like comparisons with peers).
+    """
+
+    name: str
+    planner: type
+    params: type
+    options: dict = field(default_factory=dict)
+    sweep: tuple = ()
+    seeded: bool = False
+    overrides: dict = field(default_factory=dict)
+    summary: str = ""
+
+
+_ENTRIES = [
+    Entry("astar", AStar, AStarParams, options={"weight": "weight", "resolution": "resolution_m"},
+          sweep=("weight", "resolution_m"), summary="weighted A* on a 26-connected lattice"),
+    Entry("birrt", BiRRT, BiRRTParams, seeded=True, summary="bidirectional RRT (RRT-Connect) with re-route"),
+    Entry("astar_raw", AStar, AStarParams, options={"weight": "weight", "resolution": "resolution_m"},
+          sweep=("weight", "resolution_m"), overrides={"smoothing": NO_SMOOTHING}, summary="A* without smoothing"),
+    Entry("birrt_raw", BiRRT, BiRRTParams, seeded=True, overrides={"smoothing": NO_SMOOTHING, "roadmap_radius_m": 0.0},
+          summary="plain RRT-Connect: no re-route, no smoothing"),
+]
+PLANNERS: dict[str, Entry] = {e.name: e for e in _ENTRIES}
+
+
+class UnknownPlanner(InvalidProblem):
+    """A planner name that is not registered."""
+
+
+def register(e: Entry) -> None:
+    """Add (or replace) a planner; it then shows up wherever planners are listed."""
+    PLANNERS[e.name] = e
 
 
 def names() -> list[str]:
+    """Every registered planner, in registration order."""
     return list(PLANNERS)
 
 
-def make_planner(name: str, **options):
-    """A planner by name; ``options`` are fields of its parameter dataclass (others ignored)."""
+def entry(name: str) -> Entry:
     if name not in PLANNERS:
         raise UnknownPlanner(f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})")
-    cls, params_cls = PLANNERS[name]
-    allowed = {f.name for f in fields(params_cls)}
-    return cls(params_cls(**{k: v for k, v in options.items() if k in allowed and v is not None}))
+    return PLANNERS[name]
+
+
+def variants(names_: list[str]) -> list[str]:
+    """The registered variants (same planner class, other defaults) of the planners named."""
+    chosen = [entry(n) for n in names_]
+    return [e.name for e in PLANNERS.values() if e.overrides and e.name not in names_
+            and any(c.planner is e.planner and not c.overrides for c in chosen)]
+
+
+def owners(option: str) -> list[str]:
+    """The planners that take command-line ``option``."""
+    return [e.name for e in PLANNERS.values() if option in e.options and not e.overrides]
+
+
+def make_planner(name: str, **options):
+    """A planner by name; ``options`` are fields of its parameter dataclass (anything else is
+    refused with an ``InvalidProblem`` naming the fields it has)."""
+    e = entry(name)
+    allowed = {f.name for f in fields(e.params)}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise InvalidProblem(f"{name} has no option {', '.join(unknown)} (its options: {', '.join(sorted(allowed))})")
+    planner = e.planner(e.params(**{**e.overrides, **options}))
+    planner.name = name
+    return planner

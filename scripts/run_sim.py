@@ -32,20 +32,33 @@ def _number(text: str) -> float:
 
 
 def parse_args(argv=None):
+    # the defaults live in the dataclasses; the help texts quote them
+    from planners import registry
+    from planners.astar import AStarParams
+    from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
+    from sim.run import DEFAULT_PERIOD_S
+    from sim.trajectory import Limits
+
     p = _Parser(description=__doc__)
     p.add_argument("--map", required=True, help="bundled map name or path to a map file")
     p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"))
     p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
-    p.add_argument("--planner", default="astar", help="astar (default) or birrt")
-    p.add_argument("--weight", type=_number, default=1.0, help="A* heuristic weight w >= 1 (default 1)")
-    p.add_argument("--resolution", type=_number, default=0.1, help="A* lattice spacing in m (default 0.1)")
-    p.add_argument("--seed", type=int, default=0, help="Bi-RRT random seed (default 0)")
-    p.add_argument("--time-limit", type=_number, default=60.0, help="planning budget in s (default 60)")
-    p.add_argument("--clearance", type=_number, default=0.01, help="distance kept from boxes in m (default 0.01)")
-    p.add_argument("--v-max", type=_number, default=2.0, help="trajectory speed limit, m/s")
-    p.add_argument("--a-max", type=_number, default=2.0, help="trajectory acceleration limit, m/s^2")
-    p.add_argument("--j-max", type=_number, default=10.0, help="trajectory jerk limit, m/s^3")
-    p.add_argument("--control-period", type=_number, default=0.01, help="rollout sampling period in s (default 0.01)")
+    p.add_argument("--planner", default="astar",
+                   help="one of " + ", ".join(registry.names()) + " (default astar)")
+    p.add_argument("--weight", type=_number, help=f"A* heuristic weight w >= 1 (default {AStarParams.weight:g})")
+    p.add_argument("--resolution", type=_number,
+                   help=f"A* lattice spacing in m (default {AStarParams.resolution_m:g})")
+    p.add_argument("--seed", type=int, help="random seed of the randomised planners (Bi-RRT; default 0)")
+    p.add_argument("--time-limit", type=_number, default=DEFAULT_TIME_LIMIT_S,
+                   help=f"planning budget in s (default {DEFAULT_TIME_LIMIT_S:g})")
+    p.add_argument("--clearance", type=_number, default=DEFAULT_CLEARANCE_M,
+                   help=f"distance kept from boxes in m (default {DEFAULT_CLEARANCE_M:g})")
+    p.add_argument("--v-max", type=_number, default=Limits.v_max, help=f"speed limit, m/s (default {Limits.v_max:g})")
+    p.add_argument("--a-max", type=_number, default=Limits.a_max,
+                   help=f"acceleration limit, m/s^2 (default {Limits.a_max:g})")
+    p.add_argument("--j-max", type=_number, default=Limits.j_max, help=f"jerk limit, m/s^3 (default {Limits.j_max:g})")
+    p.add_argument("--control-period", type=_number, default=DEFAULT_PERIOD_S,
+                   help=f"rollout sampling period in s (default {DEFAULT_PERIOD_S:g})")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")

@@ -22,10 +22,6 @@ log = logging.getLogger(__name__)
 
 COLUMNS = ["map", "planner", "weight", "resolution", "seed", "status", "length", "plan_time_s",
            "expansions", "nodes", "collision_checks", "verified", "search_time_s", "raw_length"]
-OURS = ("astar", "birrt")
-# Our planners with their post-processing off (A* without smoothing, plain RRT-Connect), for
-# like-for-like comparisons with peers that do no post-processing.
-RAW = {"astar_raw": "astar", "birrt_raw": "birrt"}
 PEERS = {"ompl": ("ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar"), "skimage": ("skimage_mcp",)}
 
 
@@ -44,13 +40,15 @@ class Job:
 def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], resolutions: list[float],
               runs: int, peers: list[str], time_limit: float, clearance: float, bitstar_time: float,
               raw: bool = False) -> list[Job]:
+    from planners import registry
+
     jobs = []
-    if raw:
-        planners_ = list(planners_) + [name for name, base in RAW.items() if base in planners_]
+    if raw:  # our planners with their post-processing off, like for like with the peers
+        planners_ = list(planners_) + registry.variants(planners_)
     for m in maps_:
         for seed in range(runs):
             for planner in planners_:
-                if RAW.get(planner, planner) == "astar":
+                if registry.entry(planner).sweep:
                     for w in weights:
                         for r in resolutions:
                             jobs.append(Job(m, planner, w, r, seed, time_limit, clearance))
@@ -84,14 +82,12 @@ def run_job(job: Job) -> dict:
     row.update(map=job.map, planner=job.planner, seed=job.seed,
                weight="" if job.weight is None else job.weight,
                resolution="" if job.resolution is None else job.resolution)
-    if job.planner in OURS or job.planner in RAW:
-        extra = {}
-        if job.planner in RAW:
-            from planners.smoothing import SmoothingParams
-            extra = {"smoothing": SmoothingParams(enabled=False), "roadmap_radius_m": 0.0}
-        opts = RunOptions(map=job.map, planner=RAW.get(job.planner, job.planner), weight=job.weight or 1.0,
-                          resolution=job.resolution or 0.1, seed=job.seed, time_limit=job.time_limit,
-                          clearance=job.clearance, render=False, execute=False, write_report=False, extra=extra)
+    from planners import registry
+
+    if job.planner in registry.names():
+        opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution=job.resolution,
+                          seed=job.seed if registry.entry(job.planner).seeded else None, time_limit=job.time_limit,
+                          clearance=job.clearance, render=False, execute=False, write_report=False)
         report, status = run(opts)
         st = report["stats"]
         row.update(status=report["status"], length=report["length"], plan_time_s=report["plan_time_s"],
@@ -212,9 +208,11 @@ def summarize(rows: list[dict]) -> list[dict]:
     med_time = {k: float(np.median([_num(r["plan_time_s"]) for r in v])) for k, v in by_key.items()}
     import maps as maps_pkg
 
+    from planners import registry
+
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     out = []
-    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in OURS and k[1] not in RAW,
+    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in registry.names(),
                                              k[1], k[2], k[3])):
         group = by_key[key]
         solved = [r for r in group if r["status"] == "solved"]
@@ -230,7 +228,7 @@ def summarize(rows: list[dict]) -> list[dict]:
         for peer in ("ompl_rrtconnect", "skimage_mcp"):
             res = key[3] if peer == "skimage_mcp" else ""
             pk = (key[0], peer, "", res)
-            ours = key[1] in OURS or key[1] in RAW
+            ours = key[1] in registry.names()
             row[f"time_vs_{peer}"] = (row["time_med"] / med_time[pk]) if pk in med_time and ours else math.nan
         out.append(row)
     return out
@@ -270,13 +268,17 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
     import maps as maps_pkg
     from sim.plot import plot_map
 
+    from planners import registry
+
     out = Path(out)
     made = []
     solved = [r for r in rows if r["status"] == "solved"]
+    ours = [n for n in registry.names() if not registry.entry(n).overrides]
+    weighted = [n for n in ours if "weight" in registry.entry(n).sweep]
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     map_names = sorted({r["map"] for r in rows}, key=lambda m: (order.get(m, len(order)), m))
     # 1. length and plan time against weight, per map (A*)
-    astar = [r for r in solved if r["planner"] == "astar"]
+    astar = [r for r in solved if r["planner"] in weighted]
     if astar:
         fig, (ax_l, ax_t) = plt.subplots(1, 2, figsize=(11, 4.2))
         for m in map_names:
@@ -304,8 +306,8 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
         plt.close(fig)
         made.append(p)
     # 2. planners side by side per map
-    planners_ = [p for p in ["astar", "birrt", "birrt_raw", "ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar", "skimage_mcp"]
-                 if any(r["planner"] == p for r in rows)]
+    everyone = registry.names() + [name for peer in PEERS.values() for name in peer]
+    planners_ = [p for p in everyone if any(r["planner"] == p for r in rows)]
     if planners_:
         fig, (ax_t, ax_l) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
         width = 0.8 / len(planners_)
@@ -313,7 +315,8 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
             T, L = [], []
             for m in map_names:
                 rs = [r for r in solved if r["map"] == m and r["planner"] == pl
-                      and (pl != "astar" or _num(r["weight"]) == min(_num(x["weight"]) for x in astar))]
+                      and (r["weight"] == "" or _num(r["weight"]) == min(_num(x["weight"]) for x in solved
+                                                                         if x["planner"] == pl))]
                 T.append(np.median([_num(r["plan_time_s"]) for r in rs]) if rs else np.nan)
                 L.append(np.median([_num(r["length"]) for r in rs]) if rs else np.nan)
             x = np.arange(len(map_names)) + i * width
@@ -336,7 +339,7 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
     # 3. one 3-D plot per map with a path of each of our planners
     for m in map_names:
         paths = {}
-        for pl in OURS:
+        for pl in ours:
             rs = [r for r in solved if r["map"] == m and r["planner"] == pl]
             rs = [r for r in rs if r.get("_path")]
             if rs:

@@ -13,14 +13,15 @@ import numpy as np
 
 import maps
 from planners.collision import segments_free, world_tree
-from planners.problem import DEFAULT_CLEARANCE_M, InvalidProblem, Problem, Result
-from planners.registry import make_planner
+from planners import registry
+from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result
 from sim.outputs import OutputError, Staging, check_dir, check_file
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
 
 N_FRAMES = 40
+DEFAULT_PERIOD_S = 0.01   # rollout sampling (control) period
 MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
 
 
@@ -34,20 +35,20 @@ class RunOptions:
     start: tuple | None = None
     goal: tuple | None = None
     planner: str = "astar"
-    weight: float = 1.0
-    resolution: float = 0.1
-    seed: int = 0
-    time_limit: float = 60.0
+    weight: float | None = None       # A*'s; None: the planner's default
+    resolution: float | None = None   # A*'s, metres
+    seed: int | None = None           # randomised planners'; None: 0
+    time_limit: float = DEFAULT_TIME_LIMIT_S
     clearance: float = DEFAULT_CLEARANCE_M
     out: str | None = None
     report: str | None = None
     render: bool = True
     execute: bool = True
     write_report: bool = True
-    v_max: float = 2.0
-    a_max: float = 2.0
-    j_max: float = 10.0
-    period: float = 0.01
+    v_max: float = Limits.v_max
+    a_max: float = Limits.a_max
+    j_max: float = Limits.j_max
+    period: float = DEFAULT_PERIOD_S
     extra: dict = field(default_factory=dict)
 
 
@@ -114,7 +115,7 @@ def prepare(opts: RunOptions, progress=None):
         if "clearance of" in msg:
             msg += " (--clearance)"
         raise BadInput(msg) from None
-    if not _seed_ok(opts.seed):
+    if opts.seed is not None and not _seed_ok(opts.seed):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if progress is not None and len(world_map.blocks) > 100_000:
         progress(f"indexing {len(world_map.blocks)} boxes ...")
@@ -122,7 +123,7 @@ def prepare(opts: RunOptions, progress=None):
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
     try:
-        planner = make_planner(opts.planner, weight=opts.weight, resolution_m=opts.resolution, **opts.extra)
+        planner = registry.make_planner(opts.planner, **planner_options(opts), **opts.extra)
         planner.preflight(problem)
         limits = Limits(opts.v_max, opts.a_max, opts.j_max)
         if opts.execute:
@@ -131,6 +132,27 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(str(exc)) from None
     outputs = plan_outputs(opts, world_map.name, planner.name)
     return world_map, problem, planner, limits, outputs
+
+
+def planner_options(opts: RunOptions) -> dict:
+    """The parameter fields set by the command-line options that belong to ``opts.planner``."""
+    e = registry.entry(opts.planner)
+    return {attr: getattr(opts, option) for option, attr in e.options.items() if getattr(opts, option) is not None}
+
+
+def ignored_options(opts: RunOptions) -> list[str]:
+    """One line for each given option that ``opts.planner`` does not take (it is ignored)."""
+    e = registry.entry(opts.planner)
+    lines = []
+    for option in ("weight", "resolution"):
+        if getattr(opts, option) is not None and option not in e.options:
+            lines.append(f"warning: --{option} is an option of {', '.join(registry.owners(option))}; "
+                         f"{opts.planner} ignores it")
+    if opts.seed is not None and not e.seeded:
+        seeded = [n for n in registry.names() if registry.entry(n).seeded and not registry.entry(n).overrides]
+        lines.append(f"warning: --seed only matters for randomised planners ({', '.join(seeded)}); "
+                     f"{opts.planner} ignores it")
+    return lines
 
 
 def clearance_warning(problem: Problem) -> str | None:
@@ -204,19 +226,20 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     world_map, problem, planner, limits, outputs = prepare(opts, progress)
     heartbeat = progress
     progress = progress or (lambda msg: None)
-    warning = clearance_warning(problem)
-    if warning:
+    warnings = ignored_options(opts) + [w for w in [clearance_warning(problem)] if w]
+    for warning in warnings:
         progress(warning)
+    seed = opts.seed if opts.seed is not None else 0
     params = dict(planner.describe())
-    if planner.name == "birrt":
-        params["seed"] = opts.seed
+    if registry.entry(opts.planner).seeded:
+        params["seed"] = seed
     params["clearance"] = problem.clearance
     params["time_limit_s"] = problem.time_limit_s
     report = {"map": world_map.name, "planner": planner.name, "params": params,
               "start": problem.start.tolist(), "goal": problem.goal.tolist()}
-    if warning:
-        report["warnings"] = [warning]
-    result = plan(problem, planner, opts.seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
+    if warnings:
+        report["warnings"] = warnings
+    result = plan(problem, planner, seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
     report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
                    "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
     ok = result.ok
