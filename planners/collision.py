@@ -364,6 +364,15 @@ def _build_grid(rows: np.ndarray, n: int):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _next_subtree(i):
+    """The node after the subtree of node i in a stackless walk of a heap-ordered tree: up while
+    i is a right child, then over to its right sibling; 0 when the walk is over."""
+    while i > 0 and (i & 1) == 0:
+        i = (i - 1) >> 1
+    return i + 1 if i > 0 else 0
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
     """True when the closed segment a-b touches any box of ``tree`` (guarded, as ``_hits``).
 
@@ -429,12 +438,9 @@ def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
             for r in range(r0, r0 + per_leaf):
                 if _hits(ax, ay, az, bx, by, bz, geo[r, 0], geo[r, 1], geo[r, 2], geo[r, 3], geo[r, 4], geo[r, 5]):
                     return True
-        # next subtree: up while this is a right child, then over to the right sibling
-        while i > 0 and (i & 1) == 0:
-            i = (i - 1) >> 1
+        i = _next_subtree(i)
         if i == 0:
             return False
-        i += 1
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -480,33 +486,29 @@ def nearest_boxes(tree, p, k, rows, dist2) -> int:
                     slot -= 1
                 rows[slot], dist2[slot] = r, g
                 found = min(found + 1, k)
-        while i > 0 and (i & 1) == 0:
-            i = (i - 1) >> 1
+        i = _next_subtree(i)
         if i == 0:
             return found
-        i += 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ends_inside(boundary, ax, ay, az, bx, by, bz) -> bool:
+    """Both ends inside the closed boundary."""
+    return (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4] and boundary[2] <= az <= boundary[5]
+            and boundary[0] <= bx <= boundary[3] and boundary[1] <= by <= boundary[4]
+            and boundary[2] <= bz <= boundary[5])
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def segment_free_kernel(boundary, tree, ax, ay, az, bx, by, bz) -> bool:
     """Both ends inside the closed boundary and no closed box of ``tree`` touched."""
-    if not (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4]
-            and boundary[2] <= az <= boundary[5]):
-        return False
-    if not (boundary[0] <= bx <= boundary[3] and boundary[1] <= by <= boundary[4]
-            and boundary[2] <= bz <= boundary[5]):
-        return False
-    return not tree_hits(tree, ax, ay, az, bx, by, bz)
+    return _ends_inside(boundary, ax, ay, az, bx, by, bz) and not tree_hits(tree, ax, ay, az, bx, by, bz)
 
 
 @numba.njit(cache=True, nogil=True)
 def segment_free_brute(boundary, boxes, ax, ay, az, bx, by, bz) -> bool:
     """``segment_free_kernel`` by testing every box in turn: the oracle for the tree."""
-    if not (boundary[0] <= ax <= boundary[3] and boundary[1] <= ay <= boundary[4]
-            and boundary[2] <= az <= boundary[5]):
-        return False
-    if not (boundary[0] <= bx <= boundary[3] and boundary[1] <= by <= boundary[4]
-            and boundary[2] <= bz <= boundary[5]):
+    if not _ends_inside(boundary, ax, ay, az, bx, by, bz):
         return False
     for i in range(boxes.shape[0]):
         if _hits(ax, ay, az, bx, by, bz, boxes[i, 0], boxes[i, 1], boxes[i, 2],

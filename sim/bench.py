@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.tables import cell, markdown_table
+
 log = logging.getLogger(__name__)
 
 COLUMNS = ["map", "planner", "weight", "resolution", "seed", "status", "length", "plan_time_s",
@@ -235,24 +237,19 @@ def summarize(rows: list[dict]) -> list[dict]:
 
 
 def summary_markdown(summary: list[dict]) -> str:
-    head = ("| map | planner | w | r | runs | success | plan time s (median ± IQR) | length m (median ± IQR) "
-            "| length / best | verified | time / OMPL RRTConnect | time / skimage MCP |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|\n")
-    lines = []
-    for s in summary:
-        def f(x, spec):
-            return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
-        lines.append(f"| {s['map']} | {s['planner']} | {s['weight'] or '–'} | {s['resolution'] or '–'} | {s['runs']} "
-                     f"| {s['success']:.0%} | {f(s['time_med'], '.4f')} ± {f(s['time_iqr'], '.4f')} "
-                     f"| {f(s['length_med'], '.3f')} ± {f(s['length_iqr'], '.3f')} | {f(s['vs_best'], '.4f')} "
-                     f"| {s['verified']}/{s['runs']} | {f(s['time_vs_ompl_rrtconnect'], '.2f')} "
-                     f"| {f(s['time_vs_skimage_mcp'], '.2f')} |")
+    header = ["map", "planner", "w", "r", "runs", "success", "plan time s (median ± IQR)", "length m (median ± IQR)",
+              "length / best", "verified", "time / OMPL RRTConnect", "time / skimage MCP"]
+    body = [[s["map"], s["planner"], s["weight"] or "–", s["resolution"] or "–", str(s["runs"]), f"{s['success']:.0%}",
+             f"{cell(s['time_med'], '.4f')} ± {cell(s['time_iqr'], '.4f')}",
+             f"{cell(s['length_med'], '.3f')} ± {cell(s['length_iqr'], '.3f')}", cell(s["vs_best"], ".4f"),
+             f"{s['verified']}/{s['runs']}", cell(s["time_vs_ompl_rrtconnect"], ".2f"),
+             cell(s["time_vs_skimage_mcp"], ".2f")] for s in summary]
     notes = ("\nlength / best: median length over the shortest verified length any planner found on that map. "
              "time / peer: our median plan time (search and smoothing) over the peer's median in the same sweep "
              "(below 1 is faster). astar_raw and birrt_raw are ours with smoothing (and the Bi-RRT re-route) off, the like-for-like rows for peers without post-processing. ompl_rrtconnect is OMPL's RRT-Connect alone, _simplify adds its path "
              "simplifier, ompl_bitstar runs a fixed time budget; skimage_mcp times MCP_Geometric's search on "
              "our lattice's voxel grid (it checks cells, not edges, so its paths can clip corners: see verified).\n")
-    return head + "\n".join(lines) + "\n" + notes
+    return markdown_table(header, body) + notes
 
 
 # ----------------------------------------------------------------------------------------

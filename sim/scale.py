@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.tables import cell, markdown_table
+
 MAZE_SPLITS = (1, 2, 4, 8, 16, 32)
 FOREST_SIZES = (100, 1000, 10_000, 100_000)
 FOREST_RESOLUTION_M = 1.0   # A* lattice on the forests (their area reaches 1.4 km x 1.4 km)
@@ -147,22 +149,18 @@ TIMES = [("parse_s", "parse"), ("astar_plan_s", "A* plan"), ("birrt_plan_s", "Bi
 
 
 def markdown(rows: list[dict]) -> str:
-    head = ("| family | size | boxes | parse s | A* plan s | A* length m | Bi-RRT plan s | Bi-RRT length m "
-            "| checks/s | PyBullet build s | path check s | rollout check s | peak RSS MB | verified |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
-    lines = []
-    for r in rows:
-        f = lambda k, spec=".3g": "–" if r.get(k) is None or (isinstance(r[k], float) and math.isnan(r[k])) \
-            else format(r[k], spec)
-        lines.append(f"| {r['family']} | {r['size']} | {r['boxes']} | {f('parse_s')} | {f('astar_plan_s')} "
-                     f"| {f('astar_length', '.3f')} | {f('birrt_plan_s')} | {f('birrt_length', '.3f')} "
-                     f"| {f('checks_per_s', '.3g')} | {f('pybullet_build_s')} | {f('pybullet_check_s')} "
-                     f"| {f('rollout_check_s')} | {f('peak_rss_mb', '.0f')} | {r['verified']} |")
+    header = ["family", "size", "boxes", "parse s", "A* plan s", "A* length m", "Bi-RRT plan s", "Bi-RRT length m",
+              "checks/s", "PyBullet build s", "path check s", "rollout check s", "peak RSS MB", "verified"]
+    keys = [("parse_s", ".3g"), ("astar_plan_s", ".3g"), ("astar_length", ".3f"), ("birrt_plan_s", ".3g"),
+            ("birrt_length", ".3f"), ("checks_per_s", ".3g"), ("pybullet_build_s", ".3g"),
+            ("pybullet_check_s", ".3g"), ("rollout_check_s", ".3g"), ("peak_rss_mb", ".0f")]
+    body = [[r["family"], str(r["size"]), str(r["boxes"])] + [cell(r.get(k), spec) for k, spec in keys]
+            + [str(r["verified"])] for r in rows]
     slopes = ["", "Fitted log-log slopes against the box count (0 = independent of it, 1 = linear):", ""]
     for family in ("maze", "forest"):
         parts = [f"{label} {slope(rows, family, key):.2f}" for key, label in TIMES + [("checks_per_s", "checks/s")]]
         slopes.append(f"- {family}: " + ", ".join(parts))
-    return head + "\n".join(lines) + "\n" + "\n".join(slopes) + "\n"
+    return markdown_table(header, body) + "\n".join(slopes) + "\n"
 
 
 def figure(rows: list[dict], path: Path) -> None:
