@@ -1,30 +1,91 @@
-"""Other people's planners, given the same problem and the same exact segment check.
+"""Other people's planners as registered planners: same Problem, same exact segment check,
+same Result, same exact re-check before a path is reported.
 
-Optional: OMPL (``ompl`` on PyPI) and scikit-image; ``available()`` says which import. Each
-peer returns a ``planners.problem.Result`` like ours, so the benchmark treats all alike.
+Optional dependencies: OMPL (``ompl`` on PyPI) and scikit-image (``pip install -e '.[peers]'``);
+``available()`` says which import. Each peer times itself, around its own solve call, so
+the benchmark's time ratios compare searches, not our set-up around them.
 """
 from __future__ import annotations
 
+import importlib.util
 import logging
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from planners.astar import build_lattice
-from planners.problem import Problem, Result, Status
+from planners.pipeline import Planner, recheck
+from planners.problem import Deadline, InvalidProblem, Problem, Result, Status, check_number
 
 log = logging.getLogger(__name__)
 
+PEER_MODULES = {"ompl": "ompl", "skimage": "skimage.graph"}
+
 
 def available() -> dict[str, bool]:
+    """Which optional peer packages import here."""
     out = {}
-    for name, module in (("ompl", "ompl"), ("skimage", "skimage.graph")):
+    for name, module in PEER_MODULES.items():
         try:
-            __import__(module)
-            out[name] = True
+            out[name] = importlib.util.find_spec(module.split(".")[0]) is not None and bool(__import__(module))
         except Exception:
             out[name] = False
     return out
+
+
+class PeerPlanner(Planner):
+    """A peer: ``search`` returns its raw result, timed by itself; no smoothing of ours."""
+
+    package = ""   # the key of PEER_MODULES it needs
+
+    def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
+        if not available().get(self.package):
+            raise InvalidProblem(f"{self.name} needs the optional package {self.package}: pip install -e '.[peers]'")
+        checker = checker if checker is not None else problem.checker()
+        rng = rng if rng is not None else np.random.default_rng()
+        raw = self.search(problem, checker, rng, Deadline(problem.time_limit_s))
+        raw.stats.setdefault("search_time_s", raw.plan_time_s)
+        raw.stats.setdefault("raw_length", raw.length if raw.ok else 0.0)
+        return recheck(problem, checker, raw)
+
+
+# ----------------------------------------------------------------------------------------
+# OMPL
+
+
+@dataclass(frozen=True)
+class OMPLParams:
+    """``algorithm``: an OMPL geometric planner (RRTConnect, BITstar); ``simplify``: run OMPL's
+    path simplifier after the first solution; ``time_budget_s``: how long it may plan (None:
+    the problem's time limit; BIT* plans for its whole budget)."""
+
+    algorithm: str = "RRTConnect"
+    simplify: bool = False
+    time_budget_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ("RRTConnect", "BITstar"):
+            raise InvalidProblem(f"OMPL algorithm must be RRTConnect or BITstar, got {self.algorithm!r}")
+        if self.time_budget_s is not None:
+            check_number(self.time_budget_s, "OMPL time budget", "s", above=0)
+
+
+_OMPL_SEED: list[int] = []
+
+
+def _seed_ompl(seed: int) -> bool:
+    """Seed OMPL's process-global RNG; True when it took (it can be seeded only once, before
+    its first use: the benchmark runs every OMPL job in a fresh process for that reason)."""
+    from ompl import util as ou
+
+    if _OMPL_SEED:
+        if _OMPL_SEED[0] != seed:
+            log.warning("OMPL's RNG was seeded with %d in this process; seed %d cannot take effect",
+                        _OMPL_SEED[0], seed)
+        return _OMPL_SEED[0] == seed
+    ou.RNG.setSeed(int(seed))
+    _OMPL_SEED.append(seed)
+    return True
 
 
 def _ompl_problem(problem: Problem, checker):
@@ -59,80 +120,94 @@ def _ompl_problem(problem: Problem, checker):
     return ob, si, pdef, (space, validator, start, goal)
 
 
-def _ompl_path(pdef) -> np.ndarray:
-    path = pdef.getSolutionPath()
-    return np.array([[path.getState(i)[j] for j in range(3)] for i in range(path.getStateCount())])
+class OMPLPlanner(PeerPlanner):
+    """OMPL's RRTConnect (optionally simplified) or BIT*, with our exact segment check."""
 
+    name = "ompl_rrtconnect"
+    package = "ompl"
+    reported = {"algorithm": "algorithm", "simplify": "simplify", "time_budget": "time_budget_s"}
 
-_OMPL_SEEDED = []
+    def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
+        from ompl import geometric as og
 
-
-def _seed_ompl_once(seed: int) -> None:
-    """OMPL's RNG is process-global and can be seeded only before its first use."""
-    from ompl import util as ou
-
-    if not _OMPL_SEEDED:
-        ou.RNG.setSeed(int(seed) + 1)  # 0 is not accepted
-        _OMPL_SEEDED.append(seed)
-
-
-def ompl_solve(problem: Problem, checker, seed: int, planner: str = "RRTConnect",
-               time_budget_s: float | None = None, simplify: bool = False) -> Result:
-    """OMPL's ``planner`` (RRTConnect or BITstar) on ``problem``; BIT* runs its whole budget."""
-    from ompl import geometric as og
-    from ompl import util as ou
-
-    _seed_ompl_once(seed)
-    ob, si, pdef, keep = _ompl_problem(problem, checker)
-    if planner == "BITstar":
-        pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    algo = getattr(og, planner)(si)
-    algo.setProblemDefinition(pdef)
-    algo.setup()
-    budget = time_budget_s if time_budget_s is not None else problem.time_limit_s
-    checks0 = checker.checks
-    t0 = time.perf_counter()
-    status = algo.solve(float(budget))
-    elapsed = time.perf_counter() - t0
-    exact = pdef.hasExactSolution()
-    stats = {"collision_checks": checker.checks - checks0, "expansions": 0, "nodes": 0}
-    if not exact:
-        return Result(Status.TIMEOUT, plan_time_s=elapsed, stats=stats)
-    if simplify:
-        og.PathSimplifier(si).simplifyMax(pdef.getSolutionPath())
+        p = self.params
+        seeded = _seed_ompl(int(rng.integers(1, 2**31 - 1)))  # OMPL refuses seed 0
+        ob, si, pdef, keep = _ompl_problem(problem, checker)
+        if p.algorithm == "BITstar":
+            pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+        algo = getattr(og, p.algorithm)(si)
+        algo.setProblemDefinition(pdef)
+        algo.setup()
+        checks0 = checker.checks
+        t0 = time.perf_counter()
+        algo.solve(float(p.time_budget_s if p.time_budget_s is not None else problem.time_limit_s))
         elapsed = time.perf_counter() - t0
-    path = _ompl_path(pdef)
-    path[0], path[-1] = problem.start, problem.goal
-    del status, keep
-    return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
+        stats = {"expansions": 0, "nodes": 0, "seed_honoured": seeded}
+        if not pdef.hasExactSolution():
+            stats["collision_checks"] = checker.checks - checks0
+            return Result(Status.TIMEOUT, plan_time_s=elapsed, stats=stats)
+        if p.simplify:
+            og.PathSimplifier(si).simplifyMax(pdef.getSolutionPath())
+            elapsed = time.perf_counter() - t0
+        solution = pdef.getSolutionPath()
+        path = np.array([[solution.getState(i)[j] for j in range(3)] for i in range(solution.getStateCount())])
+        path[0], path[-1] = problem.start, problem.goal
+        stats["collision_checks"] = checker.checks - checks0
+        del keep
+        return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
 
 
-def skimage_mcp(problem: Problem, checker, resolution_m: float) -> Result:
+# ----------------------------------------------------------------------------------------
+# scikit-image
+
+
+@dataclass(frozen=True)
+class MCPParams:
+    """``resolution_m``: spacing of the voxel grid MCP searches (our A* lattice's points)."""
+
+    resolution_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        check_number(self.resolution_m, "resolution", "m", above=0)
+
+
+class SkimageMCP(PeerPlanner):
     """scikit-image's MCP_Geometric (26-connected Dijkstra) on our lattice's voxel grid.
 
     Only the search is timed (the grid is built as for our A*). MCP tests cells, not edges, so
-    its path may clip box corners; the benchmark's verification shows when it does.
+    its path may clip box corners: the exact re-check then calls it ``invalid``.
     """
-    from skimage.graph import MCP_Geometric
 
-    lat = build_lattice(checker.boundary, checker.boxes, resolution_m)
-    blocked = lat.blocked.reshape(lat.shape)[1:-1, 1:-1, 1:-1]
-    costs = np.where(blocked, np.inf, 1.0)
-    inner = [ax[1:-1] for ax in lat.axes]
+    name = "skimage_mcp"
+    package = "skimage"
+    reported = {"resolution": "resolution_m"}
 
-    def nearest_free(p):
-        idx = [int(np.argmin(np.abs(ax - c))) for ax, c in zip(inner, p)]
-        return tuple(idx)
+    def preflight(self, problem: Problem) -> None:
+        from planners.astar import AStar, AStarParams
 
-    s_idx, g_idx = nearest_free(problem.start), nearest_free(problem.goal)
-    t0 = time.perf_counter()
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cum, _ = mcp.find_costs([s_idx], [g_idx])
-    elapsed = time.perf_counter() - t0
-    stats = {"expansions": 0, "nodes": int((~blocked).sum()), "collision_checks": 0}
-    if not np.isfinite(cum[g_idx]) or blocked[s_idx] or blocked[g_idx]:
-        return Result(Status.NO_PATH, plan_time_s=elapsed, stats=stats)
-    cells = np.array(mcp.traceback(g_idx))
-    pts = np.stack([inner[a][cells[:, a]] for a in range(3)], axis=1)
-    path = np.vstack([problem.start, pts, problem.goal])
-    return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
+        AStar(AStarParams(resolution_m=self.params.resolution_m)).preflight(problem)
+
+    def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
+        from skimage.graph import MCP_Geometric
+
+        from planners.astar import build_lattice
+
+        lat = build_lattice(checker.boundary, checker.boxes, self.params.resolution_m)
+        blocked = lat.blocked.reshape(lat.shape)[1:-1, 1:-1, 1:-1]
+        costs = np.where(blocked, np.inf, 1.0)
+        inner = [ax[1:-1] for ax in lat.axes]
+
+        def nearest(p):
+            return tuple(int(np.argmin(np.abs(ax - c))) for ax, c in zip(inner, p))
+
+        s_idx, g_idx = nearest(problem.start), nearest(problem.goal)
+        t0 = time.perf_counter()
+        mcp = MCP_Geometric(costs, fully_connected=True)
+        cum, _ = mcp.find_costs([s_idx], [g_idx])
+        elapsed = time.perf_counter() - t0
+        stats = {"expansions": 0, "nodes": int((~blocked).sum()), "collision_checks": 0}
+        if not np.isfinite(cum[g_idx]) or blocked[s_idx] or blocked[g_idx]:
+            return Result(Status.NO_PATH, plan_time_s=elapsed, stats=stats)
+        cells = np.array(mcp.traceback(g_idx))
+        pts = np.stack([inner[a][cells[:, a]] for a in range(3)], axis=1)
+        return Result(Status.SOLVED, np.vstack([problem.start, pts, problem.goal]), plan_time_s=elapsed, stats=stats)

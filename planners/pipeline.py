@@ -66,8 +66,16 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     stats.update(smooth_stats)
     stats["smoothing_checks"] = checker.checks - before
     stats["collision_checks"] = stats.get("collision_checks", 0) + stats["smoothing_checks"]
-    elapsed = deadline.elapsed()
-    path = np.asarray(path, dtype=float)
+    return recheck(problem, checker, Result(Status.SOLVED, path, plan_time_s=deadline.elapsed(), stats=stats))
+
+
+def recheck(problem: Problem, checker, result: Result) -> Result:
+    """The final exact re-check of a solved result, on the map's boxes and on the checker's
+    (inflated) ones; a path failing either becomes ``invalid`` (logged as an error)."""
+    if not result.ok:
+        return result
+    stats = dict(result.stats)
+    path = np.array(result.path, dtype=float)
     path[0], path[-1] = problem.start, problem.goal
     ok_exact = bool(np.all(segments_free(problem.map, path[:-1], path[1:])))
     ok_planner = bool(np.all(checker.segments_free(path[:-1], path[1:])))
@@ -75,5 +83,5 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
         log.error("planner produced a path that fails the exact re-check (%s); rejected as invalid",
                   "the map's boxes" if not ok_exact else "the inflated boxes")
         stats["rejected_path"] = True
-        return Result(Status.INVALID, plan_time_s=elapsed, stats=stats)
-    return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
+        return Result(Status.INVALID, plan_time_s=result.plan_time_s, stats=stats)
+    return Result(Status.SOLVED, path, plan_time_s=result.plan_time_s, stats=stats)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, fields
 
 from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
+from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP, available
 from planners.problem import InvalidProblem
 from planners.smoothing import SmoothingParams
 
@@ -23,7 +24,10 @@ class Entry:
     ``sweep``: the parameter fields a benchmark sweep varies (weights, resolutions);
     ``seeded``: randomised, so the run's seed matters (and is reported);
     ``overrides``: parameter values that make this entry a variant of ``planner``'s defaults
-    (e.g. with post-processing off, for like-for-like comparisons with peers).
+    (e.g. with post-processing off, for like-for-like comparisons with peers);
+    ``peer``: another project's planner, from the optional package of that name;
+    ``fresh_process``: keeps process-global state (OMPL's RNG), so the benchmark runs each job
+    in a new process for its seed to mean what it says.
     """
 
     name: str
@@ -34,6 +38,8 @@ class Entry:
     seeded: bool = False
     overrides: dict = field(default_factory=dict)
     summary: str = ""
+    peer: str = ""
+    fresh_process: bool = False
 
 
 _ENTRIES = [
@@ -44,6 +50,14 @@ _ENTRIES = [
           sweep=("weight", "resolution_m"), overrides={"smoothing": NO_SMOOTHING}, summary="A* without smoothing"),
     Entry("birrt_raw", BiRRT, BiRRTParams, seeded=True, overrides={"smoothing": NO_SMOOTHING, "roadmap_radius_m": 0.0},
           summary="plain RRT-Connect: no re-route, no smoothing"),
+    Entry("ompl_rrtconnect", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,
+          summary="OMPL's RRTConnect, first solution"),
+    Entry("ompl_rrtconnect_simplify", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,
+          overrides={"simplify": True}, summary="OMPL's RRTConnect and its path simplifier"),
+    Entry("ompl_bitstar", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,
+          overrides={"algorithm": "BITstar", "time_budget_s": 2.0}, summary="OMPL's BIT*, a fixed time budget"),
+    Entry("skimage_mcp", SkimageMCP, MCPParams, options={"resolution": "resolution_m"}, peer="skimage",
+          summary="scikit-image's MCP_Geometric on our voxel grid"),
 ]
 PLANNERS: dict[str, Entry] = {e.name: e for e in _ENTRIES}
 
@@ -63,15 +77,27 @@ def names() -> list[str]:
 
 
 def entry(name: str) -> Entry:
-    if name not in PLANNERS:
+    """The entry of ``name`` (``ompl-rrtconnect`` and ``ompl_rrtconnect`` are the same name)."""
+    key = str(name).replace("-", "_")
+    if key not in PLANNERS:
         raise UnknownPlanner(f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})")
-    return PLANNERS[name]
+    return PLANNERS[key]
+
+
+def peers(package: str | None = None) -> list[str]:
+    """The registered peers (of one optional package, if given)."""
+    return [e.name for e in PLANNERS.values() if e.peer and (package is None or e.peer == package)]
+
+
+def ours() -> list[str]:
+    """Our own planners (no peers), variants included."""
+    return [e.name for e in PLANNERS.values() if not e.peer]
 
 
 def variants(names_: list[str]) -> list[str]:
-    """The registered variants (same planner class, other defaults) of the planners named."""
+    """The registered variants (same planner class, other defaults) of our planners named."""
     chosen = [entry(n) for n in names_]
-    return [e.name for e in PLANNERS.values() if e.overrides and e.name not in names_
+    return [e.name for e in PLANNERS.values() if e.overrides and not e.peer and e.name not in names_
             and any(c.planner is e.planner and not c.overrides for c in chosen)]
 
 
@@ -84,10 +110,12 @@ def make_planner(name: str, **options):
     """A planner by name; ``options`` are fields of its parameter dataclass (anything else is
     refused with an ``InvalidProblem`` naming the fields it has)."""
     e = entry(name)
+    if e.peer and not available().get(e.peer):
+        raise InvalidProblem(f"{e.name} needs the optional package {e.peer}: pip install -e '.[peers]'")
     allowed = {f.name for f in fields(e.params)}
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise InvalidProblem(f"{name} has no option {', '.join(unknown)} (its options: {', '.join(sorted(allowed))})")
     planner = e.planner(e.params(**{**e.overrides, **options}))
-    planner.name = name
+    planner.name = e.name
     return planner

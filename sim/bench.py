@@ -24,7 +24,6 @@ log = logging.getLogger(__name__)
 
 COLUMNS = ["map", "planner", "weight", "resolution", "seed", "status", "length", "plan_time_s",
            "expansions", "nodes", "collision_checks", "verified", "search_time_s", "raw_length"]
-PEERS = {"ompl": ("ompl_rrtconnect", "ompl_rrtconnect_simplify", "ompl_bitstar"), "skimage": ("skimage_mcp",)}
 
 
 @dataclass(frozen=True)
@@ -57,10 +56,9 @@ def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], reso
                 else:
                     jobs.append(Job(m, planner, None, None, seed, time_limit, clearance))
             for peer in peers:
-                for name in PEERS[peer]:
-                    res = [min(resolutions)] if name == "skimage_mcp" else [None]
-                    for r in res:
-                        jobs.append(Job(m, name, None, r, seed, time_limit, clearance, bitstar_time))
+                for name in registry.peers(peer):
+                    res = min(resolutions) if "resolution" in registry.entry(name).options else None
+                    jobs.append(Job(m, name, None, res, seed, time_limit, clearance, bitstar_time))
     return jobs
 
 
@@ -77,7 +75,7 @@ def worker_init() -> None:
 def run_job(job: Job) -> dict:
     """One benchmark row (a dict keyed by COLUMNS). Runs in a worker process."""
     from planners.warmup import warm_up
-    from sim.run import RunOptions, prepare, run, verify_path
+    from sim.run import RunOptions, run
 
     warm_up()
     row = {k: "" for k in COLUMNS}
@@ -86,39 +84,18 @@ def run_job(job: Job) -> dict:
                resolution="" if job.resolution is None else job.resolution)
     from planners import registry
 
-    if job.planner in registry.names():
-        opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution=job.resolution,
-                          seed=job.seed if registry.entry(job.planner).seeded else None, time_limit=job.time_limit,
-                          clearance=job.clearance, render=False, execute=False, write_report=False)
-        report, status = run(opts)
-        st = report["stats"]
-        row.update(status=report["status"], length=report["length"], plan_time_s=report["plan_time_s"],
-                   expansions=st.get("expansions", 0), nodes=st.get("nodes", 0),
-                   collision_checks=st.get("collision_checks", 0), verified=status == 0,
-                   search_time_s=st.get("search_time_s", ""), raw_length=st.get("raw_length", ""))
-        row["_path"] = report["path"]  # for the figures; not a CSV column
-        return row
-    from planners import peers
-
-    world_map, problem, _planner, _limits, _outputs = prepare(RunOptions(
-        map=job.map, time_limit=job.time_limit, clearance=job.clearance, render=False, execute=False,
-        write_report=False))
-    checker = problem.checker()
-    if job.planner == "skimage_mcp":
-        result = peers.skimage_mcp(problem, checker, job.resolution)
-    elif job.planner == "ompl_bitstar":
-        result = peers.ompl_solve(problem, checker, job.seed, "BITstar", time_budget_s=job.bitstar_time)
-    else:
-        result = peers.ompl_solve(problem, checker, job.seed, "RRTConnect",
-                                  simplify=job.planner.endswith("simplify"))
-    verified = False
-    if result.ok:
-        v = verify_path(world_map, result.path)
-        verified = v["exact_ok"] and v["ray_hits"] == 0
-    row.update(status=result.status.value, length=result.length if result.ok else "",
-               plan_time_s=result.plan_time_s, expansions=result.stats.get("expansions", 0),
-               nodes=result.stats.get("nodes", 0), collision_checks=result.stats.get("collision_checks", 0),
-               verified=verified, search_time_s=result.plan_time_s, raw_length=result.length if result.ok else "")
+    e = registry.entry(job.planner)
+    extra = {"time_budget_s": job.bitstar_time} if "time_budget_s" in e.overrides else {}
+    opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution=job.resolution,
+                      seed=job.seed if e.seeded else None, time_limit=job.time_limit, clearance=job.clearance,
+                      render=False, execute=False, write_report=False, extra=extra)
+    report, status = run(opts)
+    st = report["stats"]
+    row.update(status=report["status"], length=report["length"] if report["status"] == "solved" else "",
+               plan_time_s=report["plan_time_s"], expansions=st.get("expansions", 0), nodes=st.get("nodes", 0),
+               collision_checks=st.get("collision_checks", 0), verified=status == 0,
+               search_time_s=st.get("search_time_s", ""), raw_length=st.get("raw_length", ""))
+    row["_path"] = report["path"]  # for the figures; not a CSV column
     return row
 
 
@@ -155,8 +132,35 @@ def read_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def sweep(jobs: list[Job], sink: CsvSink, executor, progress=None) -> list[dict]:
-    """Run ``jobs`` on a concurrent.futures-style ``executor``; rows go to ``sink`` as they finish."""
+def fresh_process_executor():
+    """One process per job, for planners with process-global state (OMPL's RNG)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=worker_init, max_tasks_per_child=1)
+
+
+def sweep(jobs: list[Job], sink: CsvSink, executor, progress=None, fresh=None) -> list[dict]:
+    """Run ``jobs`` on a concurrent.futures-style ``executor``; the jobs of planners that need a
+    fresh process each (``Entry.fresh_process``) run afterwards on ``fresh`` (made when needed),
+    so the two groups never share the machine. Rows go to ``sink`` as they finish."""
+    from planners import registry
+
+    later = [j for j in jobs if registry.entry(j.planner).fresh_process]
+    rows = _run_on(executor, [j for j in jobs if j not in later], sink, progress)
+    if later:
+        own = fresh is None
+        fresh = fresh if fresh is not None else fresh_process_executor()
+        try:
+            rows += _run_on(fresh, later, sink, progress)
+        finally:
+            if own:
+                fresh.shutdown(wait=False, cancel_futures=True)
+    return rows
+
+
+def _run_on(executor, jobs: list[Job], sink: CsvSink, progress) -> list[dict]:
     from concurrent.futures import as_completed
 
     futures = {executor.submit(run_job, job): job for job in jobs}
@@ -214,7 +218,7 @@ def summarize(rows: list[dict]) -> list[dict]:
 
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     out = []
-    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in registry.names(),
+    for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in registry.ours(),
                                              k[1], k[2], k[3])):
         group = by_key[key]
         solved = [r for r in group if r["status"] == "solved"]
@@ -227,10 +231,10 @@ def summarize(rows: list[dict]) -> list[dict]:
                "length_iqr": float(np.subtract(*np.percentile(lengths, [75, 25]))) if solved else math.nan,
                "vs_best": float(np.median(lengths)) / best[key[0]] if key[0] in best and solved else math.nan,
                "verified": sum(str(r["verified"]) == "True" for r in group)}
-        for peer in ("ompl_rrtconnect", "skimage_mcp"):
+        for peer in ("ompl_rrtconnect", "skimage_mcp"):  # the reference peers of the time ratios
             res = key[3] if peer == "skimage_mcp" else ""
             pk = (key[0], peer, "", res)
-            ours = key[1] in registry.names()
+            ours = key[1] in registry.ours()
             row[f"time_vs_{peer}"] = (row["time_med"] / med_time[pk]) if pk in med_time and ours else math.nan
         out.append(row)
     return out
@@ -270,7 +274,7 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
     out = Path(out)
     made = []
     solved = [r for r in rows if r["status"] == "solved"]
-    ours = [n for n in registry.names() if not registry.entry(n).overrides]
+    ours = [n for n in registry.ours() if not registry.entry(n).overrides]
     weighted = [n for n in ours if "weight" in registry.entry(n).sweep]
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     map_names = sorted({r["map"] for r in rows}, key=lambda m: (order.get(m, len(order)), m))
@@ -303,8 +307,7 @@ def figures(rows: list[dict], out: Path) -> list[Path]:
         plt.close(fig)
         made.append(p)
     # 2. planners side by side per map
-    everyone = registry.names() + [name for peer in PEERS.values() for name in peer]
-    planners_ = [p for p in everyone if any(r["planner"] == p for r in rows)]
+    planners_ = [p for p in registry.names() if any(r["planner"] == p for r in rows)]
     if planners_:
         fig, (ax_t, ax_l) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
         width = 0.8 / len(planners_)

@@ -67,4 +67,43 @@ def test_an_option_of_another_planner_is_named_and_ignored(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "warning: --weight is an option of astar; birrt ignores it" in r.stderr
     r = run_sim("--map", "room", "--seed", "4", "--no-render", "--out", tmp_path / "o2")
-    assert r.returncode == 0 and "--seed only matters for randomised planners (birrt)" in r.stderr
+    assert r.returncode == 0 and "--seed only matters for randomised planners (birrt" in r.stderr
+    assert "astar ignores it" in r.stderr
+
+
+needs_ompl = pytest.mark.skipif(not __import__("planners.peers", fromlist=["available"]).available()["ompl"],
+                                reason="OMPL (the optional peers extra) is not installed")
+
+
+@needs_ompl
+def test_run_sim_plans_verifies_and_executes_an_ompl_path(tmp_path):
+    import json
+
+    from cli import run_sim
+
+    r = run_sim("--map", "room", "--planner", "ompl-rrtconnect", "--seed", "2", "--no-render", "--out", tmp_path / "o")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert rep["planner"] == "ompl_rrtconnect" and rep["params"]["seed"] == 2 and rep["stats"]["seed_honoured"]
+    assert rep["verification"]["ray_hits"] == 0 and rep["execution"]["collisions"] == 0
+
+
+@needs_ompl
+def test_ompl_seed_column_means_what_it_says_whatever_the_order(tmp_path):
+    from sim import bench
+
+    jobs = [j for j in bench.make_jobs(["room"], [], [1.0], [0.1], 3, ["ompl"], 30.0, 0.01, 0.1)
+            if j.planner == "ompl_rrtconnect"]
+    rows = []
+    for order in (jobs, jobs[::-1]):
+        sink = bench.CsvSink(tmp_path / f"r{len(rows)}.csv")
+        rows.append({r["seed"]: r["length"] for r in bench.sweep(order, sink, executor=None)})
+        sink.close()
+    assert rows[0] == rows[1]
+    assert len(set(rows[0].values())) > 1  # different seeds, different paths
+
+
+def test_a_missing_peer_package_is_one_clear_error(monkeypatch):
+    monkeypatch.setattr(registry, "available", lambda: {"ompl": False, "skimage": False})
+    with pytest.raises(InvalidProblem, match="needs the optional package ompl: pip install"):
+        registry.make_planner("ompl-rrtconnect")
