@@ -116,6 +116,11 @@ class Problem:
                     f"within the clearance of {self.clearance:g} m of a box"
                 raise InvalidProblem(f"{name} {_fmt(p)} is {touched}")
 
+    def build_index(self) -> None:
+        """Build the box tree of the inflated boxes now (O(N), reusing the map's own split);
+        otherwise the first ``solve`` builds it inside its time limit."""
+        self._checker.tree  # noqa: B018  (the property builds and caches it)
+
     def checker(self) -> BoxChecker:
         """The default collision check: the map's boxes inflated by the clearance (a fresh
         count each call; the box tree is built once, on first use, and shared)."""

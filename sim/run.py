@@ -119,7 +119,10 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if progress is not None and len(world_map.blocks) > 100_000:
         progress(f"indexing {len(world_map.blocks)} boxes ...")
-    world_tree(world_map)  # the map's box tree, once: each planner's checker reuses its split
+    # the map's box tree, then the problem's (its boxes inflated by the clearance): set-up of
+    # the world and the query, timed outside the planner as the peers' set-up is
+    world_tree(world_map)
+    problem.build_index()
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
     try:

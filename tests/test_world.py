@@ -77,3 +77,33 @@ def test_large_ray_batches_are_chunked():
     assert rays.shape == (len(p0),)
     assert not np.any(rays & ~exact)
     assert (rays == exact).mean() > 0.99
+
+
+@pytest.mark.parametrize("name", ["maze", "tower"])
+def test_lazy_world_keeps_the_guarantees_on_a_large_map(name, monkeypatch):
+    """Beyond EAGER_BOXES the world loads only boxes near the queries: same guarantees, and the
+    same answers as a world that holds every box."""
+    import sim.world
+    from maps.generate import split_map
+
+    m = split_map(maps.load_map(name), 8)          # 10,240-10,752 boxes: lazy
+    assert len(m.blocks) > sim.world.EAGER_BOXES
+    rng = np.random.default_rng(7)
+    p0, p1 = adversarial_segments(m, 3000, rng)
+    exact = collision.segments_free(m, p0, p1)
+    with World(m) as lazy:
+        rays = lazy.segments_free(p0, p1)
+        loaded = int(lazy._loaded.sum())
+    assert not np.any(rays & ~exact), "PyBullet called a colliding segment free"
+    over = np.flatnonzero(exact & ~rays)
+    if len(over):
+        assert segment_box_distance(p0[over], p1[over], m.blocks).max() <= MARGIN_M
+    # a short segment loads a small part of the map
+    with World(m) as lazy:
+        lazy.segments_free(p0[:1], p0[:1] + 0.1)
+        assert int(lazy._loaded.sum()) < len(m.blocks) / 10
+    assert loaded <= len(m.blocks)
+    monkeypatch.setattr(sim.world, "EAGER_BOXES", len(m.blocks))
+    with World(m) as eager:
+        assert int(eager._loaded.sum()) == len(m.blocks)
+        assert np.array_equal(eager.segments_free(p0, p1), rays)
