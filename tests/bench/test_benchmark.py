@@ -8,7 +8,7 @@ import pytest
 
 from sim import bench
 
-ROOT = Path(__file__).resolve().parents[1]
+from cli import ROOT
 
 
 def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):

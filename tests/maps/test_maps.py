@@ -21,7 +21,7 @@ def test_bundled_maps_and_scenarios():
 
 def test_bundled_map_matches_shared_seed(tmp_path):
     from pathlib import Path
-    seed = Path(__file__).resolve().parents[1].parent / "shared" / "seed-maps" / "room.txt"
+    seed = Path(__file__).resolve().parents[2].parent / "shared" / "seed-maps" / "room.txt"
     if not seed.exists():
         pytest.skip("shared/ not beside the checkout")
     assert np.array_equal(read_map_file(seed).blocks, maps.load_map("room").blocks)
