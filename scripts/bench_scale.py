@@ -20,7 +20,7 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="sizes up to 10,000 boxes only")
     p.add_argument("--results-md", help="also copy the table here (e.g. docs/SCALE.md) with the figure beside it")
     args = p.parse_args(argv)
-    from sim import scale
+    from sim.bench import scale
     from sim.outputs import OutputError, check_dir, write_atomic
 
     try:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.tables import cell, markdown_table
+from sim.bench.tables import cell, markdown_table
 
 MAZE_SPLITS = (1, 2, 4, 8, 16, 32)
 FOREST_SIZES = (100, 1000, 10_000, 100_000)
@@ -126,7 +126,7 @@ def run_all(jobs: list[tuple[str, int]], progress=None) -> list[dict]:
     for family, size in jobs:
         if progress is not None:
             progress(f"{family} {size} ...")
-        r = subprocess.run([sys.executable, "-c", "import json, sys; from sim.scale import measure; "
+        r = subprocess.run([sys.executable, "-c", "import json, sys; from sim.bench.scale import measure; "
                             f"print(json.dumps(measure({family!r}, {size})))"], capture_output=True, text=True)
         if r.returncode != 0:
             raise RuntimeError(f"{family} {size} failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
