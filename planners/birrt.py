@@ -30,10 +30,7 @@ most any seed map needed (37,000 on the maze).
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
 compiled loop in order, so a seed gives the same path every time. Nearest neighbours use a
-uniform spatial hash per tree (cells of half a step, searched in growing shells, with a
-linear scan for sparse trees). Measured with ``scripts/bench_nn.py`` on 30,000 RRT steps:
-0.055 s in monza and 0.016 s in the maze, against 1.1 s for a batched ``scipy.spatial.cKDTree``
-plus a linear buffer driven from Python and 0.65-0.70 s for a compiled linear scan.
+uniform spatial hash per tree (``planners.nearest``: cells of half a step).
 """
 from __future__ import annotations
 
@@ -45,6 +42,7 @@ import numba
 import numpy as np
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
+from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
 from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, ResourceLimit, Result, Status, check_number, path_length
 from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
@@ -52,7 +50,6 @@ from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 log = logging.getLogger(__name__)
 
 _FOUND, _OUT_OF_SAMPLES, _FULL, _PAUSED = 1, 2, 3, 4
-LINEAR_SCAN_BELOW = 64     # vertices: below this a linear scan beats the shell search
 MAX_HASH_CELLS = 1 << 20   # per tree
 KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash cells around a vertex
 ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
@@ -103,159 +100,6 @@ class BiRRTParams:
 
 
 @numba.njit(cache=True, nogil=True)
-def _cell(p, origin, inv_cell, dims):
-    i = min(max(int((p[0] - origin[0]) * inv_cell), 0), dims[0] - 1)
-    j = min(max(int((p[1] - origin[1]) * inv_cell), 0), dims[1] - 1)
-    k = min(max(int((p[2] - origin[2]) * inv_cell), 0), dims[2] - 1)
-    return i, j, k
-
-
-@numba.njit(cache=True, nogil=True)
-def _cell_index(p, origin, inv_cell, dims):
-    i, j, k = _cell(p, origin, inv_cell, dims)
-    return (i * dims[1] + j) * dims[2] + k
-
-
-@numba.njit(cache=True, nogil=True)
-def _hash_grid(boundary, cell, max_cells):
-    """Cells of at least ``cell`` metres over the boundary, made larger where more than
-    ``max_cells`` would be needed (axes shorter than a cell count once). Returns (cell, dims (3,))."""
-    ext = np.empty(3)
-    for d in range(3):
-        ext[d] = max(boundary[d + 3] - boundary[d], 1e-9)
-    for _ in range(3):
-        # spread max_cells over the axes longer than a cell (in logs: the volume may overflow)
-        log_volume = 0.0
-        count = 0
-        for d in range(3):
-            if ext[d] > cell:
-                log_volume += math.log(ext[d])
-                count += 1
-        if count == 0:
-            break
-        cell = max(cell, math.exp((log_volume - math.log(max_cells)) / count))
-    dims = np.empty(3, dtype=np.int64)
-    for d in range(3):
-        dims[d] = max(min(int(math.ceil(ext[d] / cell)), max_cells), 1)
-    return cell, dims
-
-
-@numba.njit(cache=True, nogil=True)
-def _group_by(keys, groups):
-    """Indices 0..len(keys)-1 grouped by key (keys < 0 left out), in CSR form: group g holds
-    members[start[g]:start[g + 1]]."""
-    start = np.zeros(groups + 1, dtype=np.int64)
-    for v in range(keys.shape[0]):
-        if keys[v] >= 0:
-            start[keys[v] + 1] += 1
-    for g in range(groups):
-        start[g + 1] += start[g]
-    fill = start[:-1].copy()
-    members = np.empty(max(start[groups], 1), dtype=np.int64)
-    for v in range(keys.shape[0]):
-        if keys[v] >= 0:
-            members[fill[keys[v]]] = v
-            fill[keys[v]] += 1
-    return start, members
-
-
-@numba.njit(cache=True, nogil=True)
-def _insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
-    n = N[t]
-    P[t, n, 0] = x
-    P[t, n, 1] = y
-    P[t, n, 2] = z
-    PAR[t, n] = parent
-    c = _cell_index(P[t, n], origin, inv_cell, dims)
-    NXT[t, n] = HEAD[t, c]
-    HEAD[t, c] = n
-    N[t] = n + 1
-    return n
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _scan(t, c, q, P, NXT, HEAD, best, best_d):
-    """The vertices of tree t hashed into cell c against the best so far."""
-    v = HEAD[t, c]
-    while v >= 0:
-        d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
-        if d < best_d:
-            best, best_d = v, d
-        v = NXT[t, v]
-    return best, best_d
-
-
-@numba.njit(cache=True, nogil=True)
-def _nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state):
-    """Nearest vertex of tree t to q, searching hash shells of growing radius r (cells).
-
-    Only the cells on a shell's surface (clipped to the grid) are visited, so a long, thin grid
-    costs O(r) a shell, not O(r^2). Adds the vertices and cells it looked at to ``state[8]``."""
-    n = N[t]
-    best = -1
-    best_d = np.inf
-    if n < LINEAR_SCAN_BELOW:
-        state[8] += n
-        for v in range(n):
-            d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
-            if d < best_d:
-                best, best_d = v, d
-        return best
-    ci, cj, ck = _cell(q, origin, inv_cell, dims)
-    d0, d1, d2 = dims[0], dims[1], dims[2]
-    rmax = max(d0, d1, d2)
-    visited = 0
-    for r in range(rmax + 1):
-        if visited > n:
-            # a sparse tree in a big hash: a linear scan is cheaper than more empty shells
-            state[8] += visited + n
-            for v in range(n):
-                d = (P[t, v, 0] - q[0]) ** 2 + (P[t, v, 1] - q[1]) ** 2 + (P[t, v, 2] - q[2]) ** 2
-                if d < best_d:
-                    best, best_d = v, d
-            return best
-        i_lo, i_hi = max(ci - r, 0), min(ci + r, d0 - 1)
-        j_lo, j_hi = max(cj - r, 0), min(cj + r, d1 - 1)
-        k_lo, k_hi = max(ck - r, 0), min(ck + r, d2 - 1)
-        k_faces = ck - r >= 0 or ck + r <= d2 - 1
-        jk_faces = cj - r >= 0 or cj + r <= d1 - 1 or k_faces
-        i = i_lo
-        while i <= i_hi:
-            if abs(i - ci) == r:  # an x face of the shell: the whole clipped square
-                for j in range(j_lo, j_hi + 1):
-                    for k in range(k_lo, k_hi + 1):
-                        best, best_d = _scan(t, (i * d1 + j) * d2 + k, q, P, NXT, HEAD, best, best_d)
-                        visited += 1
-            elif jk_faces:
-                j = j_lo
-                while j <= j_hi:
-                    if abs(j - cj) == r:
-                        for k in range(k_lo, k_hi + 1):
-                            best, best_d = _scan(t, (i * d1 + j) * d2 + k, q, P, NXT, HEAD, best, best_d)
-                            visited += 1
-                    else:
-                        if ck - r >= 0:
-                            best, best_d = _scan(t, (i * d1 + j) * d2 + ck - r, q, P, NXT, HEAD, best, best_d)
-                            visited += 1
-                        if ck + r <= d2 - 1:
-                            best, best_d = _scan(t, (i * d1 + j) * d2 + ck + r, q, P, NXT, HEAD, best, best_d)
-                            visited += 1
-                        if not k_faces:  # nothing more in this row until the far y face
-                            j = cj + r if j < cj + r else j_hi + 1
-                            continue
-                    j += 1
-            else:  # nothing between the two x faces lies on the shell inside the grid
-                i = ci + r if i < ci + r else i_hi + 1
-                continue
-            i += 1
-        # every vertex outside this shell is at least r cells away from q
-        if best >= 0 and best_d <= (r * cell) ** 2:
-            break
-    state[8] += visited
-    return best
-
-
-@numba.njit(cache=True, nogil=True)
 def _steer(a, q, step, out):
     dx, dy, dz = q[0] - a[0], q[1] - a[1], q[2] - a[2]
     dist = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -298,7 +142,7 @@ def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree,
         if not segment_free_kernel(boundary, tree, pc[0], pc[1], pc[2], q_new[0], q_new[1], q_new[2]):
             state[5] = 0
             return 0
-        cur = _insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+        cur = insert(b, q_new[0], q_new[1], q_new[2], cur, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -333,7 +177,7 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
             for d in range(3):
                 sample[d] = boundary[d] + uniforms[s, d] * (boundary[d + 3] - boundary[d])
             q = sample
-        near = _nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
+        near = nearest(a, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
         _steer(P[a, near], q, step, q_new)
         state[0] = b
         pa = P[a, near]
@@ -343,12 +187,12 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
         state[8] += WORK_PER_CHECK
         if not segment_free_kernel(boundary, tree, pa[0], pa[1], pa[2], q_new[0], q_new[1], q_new[2]):
             continue
-        new = _insert(a, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+        new = insert(a, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
         if explore:
             continue
         state[5] = 1
         state[6] = new
-        state[7] = _nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
+        state[7] = nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
         state[1] = s + 1
         code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
                         max_work)
@@ -356,45 +200,6 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
             return code
     state[1] = uniforms.shape[0]
     return _OUT_OF_SAMPLES
-
-
-@numba.njit(cache=True, nogil=True)
-def _k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d):
-    """The up to ``k`` vertices nearest to vertex u within ``radius`` among the cells at most
-    ``shells`` cells away (into best_v / best_d, squared distances, nearest first); returns
-    how many. Stops early once every vertex not yet seen is farther than the k-th found.
-
-    Approximate on purpose: the cells hold about k/8 vertices each, so the 27 around u usually
-    hold the true k nearest, and searching further out (as the exact search did) cost the
-    tower re-route 35 % more time for the same paths."""
-    pu = pts[u]
-    r2 = radius * radius
-    found = 0
-    ci, cj, cq = _cell(pu, lo, inv, dims)
-    for r in range(min(max(dims[0], dims[1], dims[2]), shells) + 1):
-        for i in range(max(ci - r, 0), min(ci + r, dims[0] - 1) + 1):
-            for j in range(max(cj - r, 0), min(cj + r, dims[1] - 1) + 1):
-                edge_ij = abs(i - ci) == r or abs(j - cj) == r
-                for q in range(max(cq - r, 0), min(cq + r, dims[2] - 1) + 1):
-                    if not edge_ij and abs(q - cq) != r:
-                        continue  # inside the shell: seen in an earlier one
-                    c = (i * dims[1] + j) * dims[2] + q
-                    for m in range(cell_start[c], cell_start[c + 1]):
-                        v = members[m]
-                        d2 = (pts[v, 0] - pu[0]) ** 2 + (pts[v, 1] - pu[1]) ** 2 + (pts[v, 2] - pu[2]) ** 2
-                        if v == u or d2 > r2 or (found == k and d2 >= best_d[k - 1]):
-                            continue
-                        slot = found
-                        while slot > 0 and best_d[slot - 1] > d2:
-                            slot -= 1
-                        for s in range(min(found, k - 1), slot, -1):
-                            best_v[s], best_d[s] = best_v[s - 1], best_d[s - 1]
-                        best_v[slot], best_d[slot] = v, d2
-                        found = min(found + 1, k)
-        reach = r * cell
-        if reach >= radius or (found == k and best_d[k - 1] <= reach * reach):
-            break
-    return found
 
 
 @numba.njit(cache=True, nogil=True)
@@ -410,20 +215,20 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius
     empty when the goal is unreachable.
     """
     n = pts.shape[0]
-    child_start, children = _group_by(par, n)
+    child_start, children = group_by(par, n)
     # vertices hashed into cells of about k/8 vertices each if they filled the boundary evenly,
     # never above the radius
     lo = boundary[:3].copy()
     volume = 1.0
     for d in range(3):
         volume *= max(boundary[d + 3] - boundary[d], 1e-9)
-    cell, dims = _hash_grid(boundary, min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius),
+    cell, dims = hash_grid(boundary, min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius),
                             max_cells)
     inv = 1.0 / cell
     cell_of = np.empty(n, dtype=np.int64)
     for v in range(n):
-        cell_of[v] = _cell_index(pts[v], lo, inv, dims)
-    cell_start, members = _group_by(cell_of, dims[0] * dims[1] * dims[2])
+        cell_of[v] = cell_index(pts[v], lo, inv, dims)
+    cell_start, members = group_by(cell_of, dims[0] * dims[1] * dims[2])
     # A* with the Euclidean distance to the goal (consistent, so no vertex is reopened)
     g = np.empty(n)
     pred = np.full(n, -1, dtype=np.int64)
@@ -459,7 +264,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius
                 pred[v] = u
                 size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + point_distance(pts[v], gp))
         # links, checked only when they would improve a vertex's cost
-        for s in range(_k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
+        for s in range(k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d)):
             v = best_v[s]
             if heap_pos[v] == CLOSED:
                 continue
@@ -492,7 +297,7 @@ def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity)
     """Empty trees rooted at start and goal, with a hash of cells of ``step / cells_per_step``
     (larger when the boundary would need more than ``max_cells``). Only the first N[t] entries
     of P, PAR and NXT are ever read (``_insert`` writes them), so they start uninitialised."""
-    cell, dims = _hash_grid(boundary, step / cells_per_step, max_cells)
+    cell, dims = hash_grid(boundary, step / cells_per_step, max_cells)
     P = np.empty((2, capacity, 3))
     PAR = np.empty((2, capacity), dtype=np.int64)
     NXT = np.empty((2, capacity), dtype=np.int64)
@@ -500,8 +305,8 @@ def _new_trees(start, goal, boundary, step, cells_per_step, max_cells, capacity)
     N = np.zeros(2, dtype=np.int64)
     origin = boundary[:3].copy()
     inv_cell = 1.0 / cell
-    _insert(0, start[0], start[1], start[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
-    _insert(1, goal[0], goal[1], goal[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+    insert(0, start[0], start[1], start[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+    insert(1, goal[0], goal[1], goal[2], -1, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
     return P, PAR, NXT, HEAD, N, origin, dims, cell
 
 
@@ -547,6 +352,8 @@ class _Trees:
                                  np.asarray(boundary, dtype=float), float(step), HASH_CELLS_PER_STEP,
                                  MAX_HASH_CELLS, INITIAL_CAPACITY)
         self.inv_cell = 1.0 / self.cell
+        # [active tree, sample cursor, join a, join b, checks, connecting, target, vertex, work]
+        self.state = np.zeros(9, dtype=np.int64)
 
     @property
     def capacity(self) -> int:
@@ -563,6 +370,39 @@ class _Trees:
     def branch(self, t: int, v: int) -> np.ndarray:
         """Vertices from v of tree t up to its root."""
         return _branch(self.P[t], self.PAR[t], v)
+
+    def grow(self, iterations: int, explore: bool, p: BiRRTParams, boundary, tree, rng: np.random.Generator,
+             deadline: Deadline, stats: dict) -> tuple[int, int]:
+        """Run up to ``iterations`` RRT-Connect iterations (or pure extensions when ``explore``);
+        returns (_FOUND or _OUT_OF_SAMPLES, iterations used). Samples come from ``rng`` in
+        batches; the deadline is checked between compiled calls of bounded work."""
+        state = self.state
+        done = 0
+        while done < iterations:
+            if deadline.expired():
+                return _OUT_OF_SAMPLES, done
+            count = min(p.batch, iterations - done)
+            uniforms = rng.random((count, 4))
+            state[1] = 0
+            while True:
+                code = _grow(self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.inv_cell, self.cell,
+                             self.dims, boundary, tree, p.step_m, p.goal_bias, uniforms, state, explore,
+                             int(state[8]) + WORK_PER_CALL)
+                if code == _FULL:
+                    if 2 * self.capacity > p.max_vertices_per_tree:
+                        log.info("Bi-RRT: a tree holds %d vertices (limit %d); giving up", self.capacity,
+                                 p.max_vertices_per_tree)
+                        stats["tree_full"] = True
+                        return _OUT_OF_SAMPLES, done
+                    self.grow_capacity()
+                elif code != _PAUSED:
+                    break
+                elif deadline.expired():
+                    return _OUT_OF_SAMPLES, done
+            if code == _FOUND:
+                return _FOUND, done + int(state[1])
+            done += count
+        return _OUT_OF_SAMPLES, done
 
 
 class BiRRT(Planner):
@@ -595,65 +435,38 @@ class BiRRT(Planner):
             stats["collision_checks"] = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
         trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
-        state = np.zeros(9, dtype=np.int64)
-
-        def run(iterations: int, explore: bool) -> tuple[int, int]:
-            done = 0
-            while done < iterations:
-                if deadline.expired():
-                    return _OUT_OF_SAMPLES, done
-                count = min(p.batch, iterations - done)
-                uniforms = rng.random((count, 4))
-                state[1] = 0
-                while True:
-                    budget = int(state[8]) + WORK_PER_CALL
-                    code = _grow(trees.P, trees.PAR, trees.NXT, trees.HEAD, trees.N, trees.origin,
-                                 trees.inv_cell, trees.cell, trees.dims, boundary, tree, p.step_m,
-                                 p.goal_bias, uniforms, state, explore, budget)
-                    if code == _FULL:
-                        if 2 * trees.capacity > p.max_vertices_per_tree:
-                            log.info("Bi-RRT: a tree holds %d vertices (limit %d); giving up",
-                                     trees.capacity, p.max_vertices_per_tree)
-                            stats["tree_full"] = True
-                            return _OUT_OF_SAMPLES, done
-                        trees.grow_capacity()
-                    elif code == _PAUSED:
-                        if deadline.expired():
-                            return _OUT_OF_SAMPLES, done
-                    else:
-                        break
-                if code == _FOUND:
-                    return _FOUND, done + int(state[1])
-                done += count
-            return _OUT_OF_SAMPLES, done
-
-        code, used = run(p.max_iterations, explore=False)
+        code, used = trees.grow(p.max_iterations, False, p, boundary, tree, rng, deadline, stats)
         stats["iterations"] = stats["expansions"] = used
-        status = Status.SOLVED if code == _FOUND else Status.TIMEOUT
         path = None
-        if status is Status.SOLVED:
-            first = trees.branch(0, int(state[2]))[::-1]
-            second = trees.branch(1, int(state[3]))
-            path = np.vstack([first, second[1:]])  # both branches end at the meeting point
-            if p.roadmap_radius_m > 0:
-                stats["tree_path_length"] = path_length(path)
-                if p.explore_factor > 0:
-                    extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
-                    _, stats["explore_iterations"] = run(extra, explore=True)
-                # the re-route runs in one compiled call: start it only if it fits in the limit
-                stats["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
-                if stats["rerouted"]:
-                    path = self._roadmap_path(trees, path, (int(state[2]), int(state[3])), checker, boundary, tree)
-                else:
-                    log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path",
-                             int(trees.N.sum()))
+        if code == _FOUND:
+            path = self._post_join(trees, used, checker, boundary, tree, rng, deadline, stats)
         stats["nodes"] = int(trees.N.sum())
-        checker.checks += int(state[4])
+        checker.checks += int(trees.state[4])
         stats["collision_checks"] = checker.checks - checks0
-        if status is not Status.SOLVED:
-            return Result(status, stats=stats)
+        if path is None:
+            return Result(Status.TIMEOUT, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
+
+    def _post_join(self, trees: _Trees, used: int, checker, boundary, tree, rng, deadline: Deadline,
+                   stats: dict) -> np.ndarray:
+        """The trees' path, explored further and re-routed through both trees when it fits."""
+        p = self.params
+        join = (int(trees.state[2]), int(trees.state[3]))
+        first = trees.branch(0, join[0])[::-1]
+        path = np.vstack([first, trees.branch(1, join[1])[1:]])  # both branches end at the meeting point
+        if p.roadmap_radius_m <= 0:
+            return path
+        stats["tree_path_length"] = path_length(path)
+        if p.explore_factor > 0:
+            extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
+            _, stats["explore_iterations"] = trees.grow(extra, True, p, boundary, tree, rng, deadline, stats)
+        # the re-route runs in one compiled call: start it only if it fits in the limit
+        stats["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
+        if not stats["rerouted"]:
+            log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path", int(trees.N.sum()))
+            return path
+        return self._roadmap_path(trees, path, join, checker, boundary, tree)
 
     def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker,
                       boundary: np.ndarray, tree: BoxTree) -> np.ndarray:

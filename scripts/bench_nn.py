@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import maps
-from planners import birrt
+from planners import birrt, nearest
 
 
 def kdtree_buffer(samples, root, step, rebuild=256):
@@ -49,9 +49,9 @@ def _hash_loop(samples, P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, step
     q_new = np.empty(3)
     work = np.zeros(9, dtype=np.int64)
     for s in range(samples.shape[0]):
-        near = birrt._nearest(0, samples[s], P, NXT, HEAD, N, origin, inv_cell, cell, dims, work)
+        near = nearest.nearest(0, samples[s], P, NXT, HEAD, N, origin, inv_cell, cell, dims, work)
         birrt._steer(P[0, near], samples[s], step, q_new)
-        birrt._insert(0, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
+        nearest.insert(0, q_new[0], q_new[1], q_new[2], near, P, PAR, NXT, HEAD, N, origin, inv_cell, dims)
     return N[0]
 
 
