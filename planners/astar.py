@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 
 BYTES_PER_CELL = 28  # g 8, heap key 8, heap node 4, heap position 4, parent, blocked, dirty and goal flag 1 each
 MAX_WEIGHT = 1e6   # beyond this, f = g + w*h orders nodes by h alone: greedy search already
-START_PARENT = 26
+START_PARENT = 26  # parent code of lattice nodes joined to the start (0-25 are the 26 move directions)
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
 
 

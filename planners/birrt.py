@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 _FOUND, _OUT_OF_SAMPLES, _FULL, _PAUSED = 1, 2, 3, 4
 MAX_HASH_CELLS = 1 << 20   # per tree
 KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash cells around a vertex
+MIN_LINK_CELL = 1.0 / 16   # re-route hash cells are at least this fraction of the link radius (dense trees)
 ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
 HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
@@ -222,7 +223,7 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius
     volume = 1.0
     for d in range(3):
         volume *= max(boundary[d + 3] - boundary[d], 1e-9)
-    cell, dims = hash_grid(boundary, min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius / 16.0), radius),
+    cell, dims = hash_grid(boundary, min(max(0.5 * (volume * k / n) ** (1.0 / 3.0), radius * MIN_LINK_CELL), radius),
                             max_cells)
     inv = 1.0 / cell
     cell_of = np.empty(n, dtype=np.int64)

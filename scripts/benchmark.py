@@ -41,6 +41,10 @@ def _list(kind):
 
 
 def parse_args(argv=None):
+    from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
+    from planners.registry import entry
+
+    bitstar_s = entry("ompl_bitstar").overrides["time_budget_s"]
     p = _Parser(description=__doc__)
     p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
     p.add_argument("--planners", type=_list(str), default=["astar", "birrt"])
@@ -51,9 +55,9 @@ def parse_args(argv=None):
                    help="comma list of ompl,skimage (default: those installed); 'none' for none")
     p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: timings stay clean)")
     p.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler")
-    p.add_argument("--time-limit", type=float, default=60.0)
-    p.add_argument("--clearance", type=float, default=0.01)
-    p.add_argument("--bitstar-time", type=float, default=2.0, help="BIT* time budget in s")
+    p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S, help="planning budget per run, s")
+    p.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE_M, help="distance kept from boxes, m")
+    p.add_argument("--bitstar-time", type=float, default=bitstar_s, help=f"BIT* time budget in s (default {bitstar_s:g})")
     p.add_argument("--raw", action="store_true",
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--out", default="runs/benchmark")
