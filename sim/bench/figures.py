@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bench.summary import _num
+from sim.bench.summary import as_number
 
 
 def _plt():
@@ -41,10 +41,10 @@ def weights_figure(rows: list[dict], path: Path) -> bool:
     for m in _map_order(rows):
         rs = [r for r in sweep if r["map"] == m]
         for res in sorted({r["resolution"] for r in rs}, key=float):
-            ws = sorted({_num(r["weight"]) for r in rs if r["resolution"] == res})
-            at = [[r for r in rs if _num(r["weight"]) == w and r["resolution"] == res] for w in ws]
-            lengths = [np.median([_num(r["length"]) for r in group]) for group in at]
-            times = [np.median([_num(r["plan_time_s"]) for r in group]) for group in at]
+            ws = sorted({as_number(r["weight"]) for r in rs if r["resolution"] == res})
+            at = [[r for r in rs if as_number(r["weight"]) == w and r["resolution"] == res] for w in ws]
+            lengths = [np.median([as_number(r["length"]) for r in group]) for group in at]
+            times = [np.median([as_number(r["plan_time_s"]) for r in group]) for group in at]
             ax_l.plot(ws, np.array(lengths) / min(lengths), "o-", label=f"{m} r={res}")
             ax_t.plot(ws, times, "o-", label=f"{m} r={res}")
     ax_l.set(xlabel="weight w", ylabel="length / shortest over weights", title="Weighted A*: path length")
@@ -66,18 +66,18 @@ def planners_figure(rows: list[dict], path: Path) -> bool:
         return False
     solved = _solved(rows)
     map_names = _map_order(rows)
-    best = np.array([min([_num(r["length"]) for r in solved if r["map"] == m] or [np.nan]) for m in map_names])
+    best = np.array([min([as_number(r["length"]) for r in solved if r["map"] == m] or [np.nan]) for m in map_names])
     plt = _plt()
     fig, (ax_t, ax_l) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     width = 0.8 / len(planners_)
     for i, pl in enumerate(planners_):
-        weights = [_num(x["weight"]) for x in solved if x["planner"] == pl]
+        weights = [as_number(x["weight"]) for x in solved if x["planner"] == pl]
         times, lengths = [], []
         for m in map_names:
             rs = [r for r in solved if r["map"] == m and r["planner"] == pl
-                  and (r["weight"] == "" or _num(r["weight"]) == min(weights))]
-            times.append(np.median([_num(r["plan_time_s"]) for r in rs]) if rs else np.nan)
-            lengths.append(np.median([_num(r["length"]) for r in rs]) if rs else np.nan)
+                  and (r["weight"] == "" or as_number(r["weight"]) == min(weights))]
+            times.append(np.median([as_number(r["plan_time_s"]) for r in rs]) if rs else np.nan)
+            lengths.append(np.median([as_number(r["length"]) for r in rs]) if rs else np.nan)
         x = np.arange(len(map_names)) + i * width
         ax_t.bar(x, times, width, label=pl)
         ax_l.bar(x, np.array(lengths) / best, width, label=pl)
@@ -103,7 +103,7 @@ def path_figure(rows: list[dict], map_name: str, path: Path) -> bool:
     for pl in [n for n in registry.ours() if not registry.entry(n).overrides]:
         rs = [r for r in _solved(rows) if r["map"] == map_name and r["planner"] == pl and r.get("_path")]
         if rs:
-            r = min(rs, key=lambda r: (_num(r["weight"]) if r["weight"] != "" else 0, int(r["seed"])))
+            r = min(rs, key=lambda r: (as_number(r["weight"]) if r["weight"] != "" else 0, int(r["seed"])))
             paths[pl] = np.array(r["_path"])
     if not paths:
         return False

@@ -14,7 +14,8 @@ from sim.bench.tables import cell, markdown_table
 from sim.outputs import write_atomic
 
 
-def _num(v):
+def as_number(v) -> float:
+    """A CSV cell as a float (NaN when it is empty or not a number)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
@@ -32,8 +33,8 @@ def summarize(rows: list[dict]) -> list[dict]:
     best = {}
     for r in rows:
         if r["status"] == "solved" and str(r["verified"]) == "True":
-            best[r["map"]] = min(best.get(r["map"], math.inf), _num(r["length"]))
-    med_time = {k: float(np.median([_num(r["plan_time_s"]) for r in v])) for k, v in by_key.items()}
+            best[r["map"]] = min(best.get(r["map"], math.inf), as_number(r["length"]))
+    med_time = {k: float(np.median([as_number(r["plan_time_s"]) for r in v])) for k, v in by_key.items()}
     import maps as maps_pkg
 
     from planners import registry
@@ -44,8 +45,8 @@ def summarize(rows: list[dict]) -> list[dict]:
                                              k[1], k[2], k[3])):
         group = by_key[key]
         solved = [r for r in group if r["status"] == "solved"]
-        times = np.array([_num(r["plan_time_s"]) for r in group])
-        lengths = np.array([_num(r["length"]) for r in solved]) if solved else np.array([math.nan])
+        times = np.array([as_number(r["plan_time_s"]) for r in group])
+        lengths = np.array([as_number(r["length"]) for r in solved]) if solved else np.array([math.nan])
         row = {"map": key[0], "planner": key[1], "weight": key[2], "resolution": key[3], "runs": len(group),
                "success": len(solved) / len(group),
                "time_med": float(np.median(times)), "time_iqr": float(np.subtract(*np.percentile(times, [75, 25]))),
