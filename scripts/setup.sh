@@ -37,3 +37,24 @@ if [ ! -f "$stamp" ]; then
     fi
     touch "$stamp"
 fi
+
+# Compile the numba kernels into their on-disk cache now, by running the real pipeline once per
+# planner on a small map, so that the first run_sim.py is as quick as the second. Redone when
+# the compiled sources change.
+kernels=".venv/.kernels-$(cat planners/*.py | sha1sum | cut -c1-12)"
+if [ ! -f "$kernels" ]; then
+    echo "setup: compiling the planning kernels (once, about half a minute) ..." >&2
+    tmp=$(mktemp -d)
+    for planner in astar birrt; do
+        if ! .venv/bin/python scripts/run_sim.py --map room --planner "$planner" --no-render --out "$tmp/$planner" \
+                >"$tmp/log" 2>&1; then
+            tail -n 20 "$tmp/log" >&2
+            echo "setup: the trial run with $planner failed (above)" >&2
+            rm -rf "$tmp"
+            exit 1
+        fi
+    done
+    rm -rf "$tmp"
+    rm -f .venv/.kernels-*
+    touch "$kernels"
+fi
