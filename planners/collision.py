@@ -72,12 +72,6 @@ def _hits(ax, ay, az, bx, by, bz, x0, y0, z0, x1, y1, z1) -> bool:
     return tmin <= tmax
 
 
-@numba.njit(cache=True, nogil=True)
-def segment_hits_box(ax, ay, az, bx, by, bz, box) -> bool:
-    """True when the closed segment a-b touches the closed box ``box`` (xmin..zmax)."""
-    return _hits(ax, ay, az, bx, by, bz, box[0], box[1], box[2], box[3], box[4], box[5])
-
-
 class BoxTree(NamedTuple):
     """Boxes in a flat bounding-volume hierarchy plus a uniform grid (see the module docstring).
 

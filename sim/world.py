@@ -186,10 +186,6 @@ class World:
         d = p1[seg] - p0[seg]
         return p0[seg] + t0 * d, p0[seg] + t1 * d
 
-    def load_all(self) -> None:
-        """Load every box (e.g. to render the whole map with PyBullet)."""
-        self._create(np.flatnonzero(~self._loaded))
-
     def add_marker(self, position, radius: float = 0.05, rgba=(0.9, 0.1, 0.1, 1.0)) -> int:
         """A visual-only sphere (no collision shape), e.g. the point robot."""
         c = self._client
