@@ -203,14 +203,6 @@ def plan(problem: Problem, planner, seed: int, progress=None, label: str = "plan
         done.set()
 
 
-def verify_path(world_map, path: np.ndarray) -> dict:
-    """``verify`` in a World of its own (for paths planned elsewhere, e.g. by a peer)."""
-    from sim.world import World
-
-    with World(world_map) as world:
-        return verify(world, world_map, np.asarray(path, dtype=float).reshape(-1, 3))
-
-
 def verify(world, world_map, path: np.ndarray) -> dict:
     """Re-check every segment exactly and with PyBullet ray tests."""
     if len(path) < 2:
