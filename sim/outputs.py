@@ -23,6 +23,7 @@ import threading
 from pathlib import Path
 
 _STAGING_PREFIX = ".boxplan-staging-"
+_COMMIT_LOCK = threading.Lock()   # held while a staged set is moved into place
 
 
 class OutputError(ValueError):
@@ -111,6 +112,15 @@ def _mode_for(target: Path) -> int:
         return 0o666 & ~_umask()
 
 
+def _temp_beside(path: str | os.PathLike) -> tuple[Path, Path]:
+    """(real target, a new empty temporary file in the target's directory) for ``path``."""
+    target = check_file(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    return target, Path(tmp)
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike):
     """Yield a temporary path beside ``path``; renamed onto it only when the block succeeds.
@@ -118,12 +128,9 @@ def atomic_output(path: str | os.PathLike):
     Whatever writes the file (json, Pillow, matplotlib), ``path`` is never left half-written,
     and a symlink at ``path`` is written through (its target is replaced).
     """
-    target = check_file(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
+    target, tmp = _temp_beside(path)
     try:
-        yield Path(tmp)
+        yield tmp
         os.chmod(tmp, _mode_for(target))
         os.replace(tmp, target)
     except BaseException:
@@ -191,16 +198,17 @@ class Staging:
         return self.path(name + "/.keep").parent
 
     def external(self, final: Path) -> Path:
-        final = check_file(final)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp")
-        os.close(fd)
-        self.externals.append((Path(tmp), final))
-        return Path(tmp)
+        target, tmp = _temp_beside(final)
+        self.externals.append((tmp, target))
+        return tmp
 
     def commit(self, last: Path | None = None) -> None:
-        """Move the staged set into place; ``last`` (a final path, e.g. the report) moves last."""
-        with signals_held():
+        """Move the staged set into place; ``last`` (a final path, e.g. the report) moves last.
+
+        Signals are held on the main thread; a hard exit from another thread (run_sim's)
+        waits for the commit through ``discard_all``."""
+        last = Path(os.path.realpath(last)) if last is not None else None
+        with _COMMIT_LOCK, signals_held():
             moves: list[tuple[Path, Path]] = []
             if self.dir is not None:
                 for name in self.dirs:
@@ -233,9 +241,11 @@ class Staging:
 
     @classmethod
     def discard_all(cls) -> None:
-        """Remove everything every live staging holds (before a hard exit on a signal)."""
-        for s in list(cls._live):
-            s.discard()
+        """Remove everything every live staging holds (before a hard exit on a signal), after
+        any commit in progress has finished: the old set or the new one, never a mixture."""
+        with _COMMIT_LOCK:
+            for s in list(cls._live):
+                s.discard()
 
     def __enter__(self) -> "Staging":
         return self

@@ -407,3 +407,18 @@ def collision_free(path) -> bool:
     from planners.collision import segments_free
 
     return bool(segments_free(ROOM, path[:-1], path[1:]).all())
+
+
+def test_the_report_is_committed_last_whatever_the_path_spelling(tmp_path, monkeypatch):
+    import sim.outputs
+    from sim.outputs import Staging
+
+    monkeypatch.chdir(tmp_path)
+    staging = Staging(tmp_path / "o")
+    for name in ("report.json", "a.gif", "z.png"):
+        staging.path(name).write_text(name)
+    order = []
+    real = os.replace
+    monkeypatch.setattr(sim.outputs.os, "replace", lambda a, b: (order.append(os.path.basename(b)), real(a, b)))
+    staging.commit(last=type(tmp_path)("o/report.json"))   # relative, as --out o gives it
+    assert order[-1] == "report.json" and sorted(order) == ["a.gif", "report.json", "z.png"]
