@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from maps.format import Map, MapError
 from planners.collision import BoxChecker, segments_free
 
 
@@ -18,7 +19,7 @@ class Status(enum.Enum):
     SOLVED = "solved"
     NO_PATH = "no_path"      # the search space was exhausted (resolution-complete planners)
     TIMEOUT = "timeout"      # the time limit or iteration budget ran out first
-    INVALID = "invalid"      # a path was found but failed the final exact re-check: a bug, never used
+    INVALID = "invalid"      # a path failed the final exact re-check (a bug): it is dropped, never reported
 
 
 class InvalidProblem(ValueError):
@@ -70,8 +71,6 @@ def _point(value, name: str) -> np.ndarray:
 
 
 def _as_map(value):
-    from maps.format import Map, MapError
-
     if isinstance(value, Map):
         return value
     if value is None or not (hasattr(value, "boundary") and hasattr(value, "blocks")):

@@ -117,12 +117,6 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(msg) from None
     if opts.seed is not None and not _seed_ok(opts.seed):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
-    if progress is not None and len(world_map.blocks) > 100_000:
-        progress(f"indexing {len(world_map.blocks)} boxes ...")
-    # the map's box tree, then the problem's (its boxes inflated by the clearance): set-up of
-    # the world and the query, timed outside the planner as the peers' set-up is
-    world_tree(world_map)
-    problem.build_index()
     if not (math.isfinite(opts.period) and opts.period > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
     try:
@@ -134,6 +128,12 @@ def prepare(opts: RunOptions, progress=None):
     except (ValueError, TrajectoryError) as exc:
         raise BadInput(str(exc)) from None
     outputs = plan_outputs(opts, world_map.name, planner.name)
+    # only now that all input is known good: the map's box tree, then the problem's (its boxes
+    # inflated by the clearance), set-up timed outside the planner as the peers' set-up is
+    if progress is not None and len(world_map.blocks) > 100_000:
+        progress(f"indexing {len(world_map.blocks)} boxes ...")
+    world_tree(world_map)
+    problem.build_index()
     return world_map, problem, planner, limits, outputs
 
 

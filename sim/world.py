@@ -150,7 +150,7 @@ class World:
         Runs of segments whose joint bounding box fits in LOAD_PIECE_M or is not much larger
         than their own are handled in one query; others are split in halves (consecutive
         samples of a motion stay together, scattered segments end up one by one)."""
-        if self._loaded.all():
+        if self._loaded.all() or not len(p0):
             return
         p0, p1 = self._pieces(np.asarray(p0, dtype=float).reshape(-1, 3), np.asarray(p1, dtype=float).reshape(-1, 3))
         lo = np.minimum(p0, p1)

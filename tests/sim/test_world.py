@@ -98,6 +98,9 @@ def test_lazy_world_keeps_the_guarantees_on_a_large_map(name, monkeypatch):
     over = np.flatnonzero(exact & ~rays)
     if len(over):
         assert segment_box_distance(p0[over], p1[over], m.blocks).max() <= MARGIN_M
+    with World(m) as lazy:  # no segments: no answers, no bodies
+        assert lazy.segments_free(np.zeros((0, 3)), np.zeros((0, 3))).shape == (0,)
+        assert lazy.points_free(np.zeros((0, 3))).shape == (0,) and not lazy._loaded.any()
     # a short segment loads a small part of the map
     with World(m) as lazy:
         lazy.segments_free(p0[:1], p0[:1] + 0.1)
