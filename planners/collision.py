@@ -22,6 +22,7 @@ many segments and boxes are checked.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import weakref
 from typing import NamedTuple
@@ -551,15 +552,20 @@ def _geometry(world) -> tuple[np.ndarray, np.ndarray]:
     return boundary, boxes
 
 
+def _cached_tree(world) -> BoxTree | None:
+    try:
+        return _TREES.get(world)
+    except TypeError:  # not weak-referenceable: never cached
+        return None
+
+
 def world_tree(world) -> BoxTree:
     """The ``BoxTree`` of a map's blocks, built once per map object (kept while the map lives)."""
-    try:
-        tree = _TREES.get(world)
-    except TypeError:  # not weak-referenceable: build every time
-        return build_tree(_geometry(world)[1])
+    tree = _cached_tree(world)
     if tree is None:
         tree = build_tree(_geometry(world)[1])
-        _TREES[world] = tree
+        with contextlib.suppress(TypeError):
+            _TREES[world] = tree
     return tree
 
 
@@ -617,11 +623,7 @@ def segments_free(world, p0, p1) -> np.ndarray:
     """
     boundary, boxes = _geometry(world)
     m = len(np.atleast_2d(np.asarray(p0)))
-    try:
-        have_tree = world in _TREES
-    except TypeError:
-        have_tree = False
-    if not have_tree and m * len(boxes) <= BRUTE_FORCE_TESTS:
+    if _cached_tree(world) is None and m * len(boxes) <= BRUTE_FORCE_TESTS:
         return segments_free_arrays(boundary, boxes, p0, p1)
     return segments_free_tree(boundary, world_tree(world), p0, p1)
 
