@@ -38,9 +38,12 @@ class PeerPlanner(Planner):
 
     package = ""   # the key of PEER_MODULES it needs
 
-    def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
+    def __init__(self, params):
         if not available().get(self.package):
-            raise InvalidProblem(f"{self.name} needs the optional package {self.package}: pip install -e '.[peers]'")
+            raise InvalidProblem(f"{type(self).__name__} needs the optional package {self.package}: pip install -e '.[peers]'")
+        super().__init__(params)
+
+    def solve(self, problem: Problem, checker=None, rng: np.random.Generator | None = None) -> Result:
         checker = checker if checker is not None else problem.checker()
         rng = rng if rng is not None else np.random.default_rng()
         raw = self.search(problem, checker, rng, Deadline(problem.time_limit_s))

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, fields
 
 from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
-from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP, available
+from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP
 from planners.problem import InvalidProblem
 from planners.smoothing import SmoothingParams
 
@@ -110,8 +110,6 @@ def make_planner(name: str, **options):
     """A planner by name; ``options`` are fields of its parameter dataclass (anything else is
     refused with an ``InvalidProblem`` naming the fields it has)."""
     e = entry(name)
-    if e.peer and not available().get(e.peer):
-        raise InvalidProblem(f"{e.name} needs the optional package {e.peer}: pip install -e '.[peers]'")
     allowed = {f.name for f in fields(e.params)}
     unknown = sorted(set(options) - allowed)
     if unknown:

@@ -104,6 +104,8 @@ def test_ompl_seed_column_means_what_it_says_whatever_the_order(tmp_path):
 
 
 def test_a_missing_peer_package_is_one_clear_error(monkeypatch):
-    monkeypatch.setattr(registry, "available", lambda: {"ompl": False, "skimage": False})
+    import planners.peers
+
+    monkeypatch.setattr(planners.peers, "available", lambda: {"ompl": False, "skimage": False})
     with pytest.raises(InvalidProblem, match="needs the optional package ompl: pip install"):
         registry.make_planner("ompl-rrtconnect")
