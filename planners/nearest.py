@@ -24,10 +24,12 @@ def cell_coords(p, origin, inv_cell, dims):
     k = min(max(int((p[2] - origin[2]) * inv_cell), 0), dims[2] - 1)
     return i, j, k
 
+
 @numba.njit(cache=True, nogil=True)
 def cell_index(p, origin, inv_cell, dims):
     i, j, k = cell_coords(p, origin, inv_cell, dims)
     return (i * dims[1] + j) * dims[2] + k
+
 
 @numba.njit(cache=True, nogil=True)
 def hash_grid(boundary, cell, max_cells):
@@ -52,6 +54,7 @@ def hash_grid(boundary, cell, max_cells):
         dims[d] = max(min(int(math.ceil(ext[d] / cell)), max_cells), 1)
     return cell, dims
 
+
 @numba.njit(cache=True, nogil=True)
 def group_by(keys, groups):
     """Indices 0..len(keys)-1 grouped by key (keys < 0 left out), in CSR form: group g holds
@@ -70,6 +73,7 @@ def group_by(keys, groups):
             fill[keys[v]] += 1
     return start, members
 
+
 @numba.njit(cache=True, nogil=True)
 def insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
     n = N[t]
@@ -83,6 +87,7 @@ def insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
     N[t] = n + 1
     return n
 
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _scan(t, c, q, P, NXT, HEAD, best, best_d):
     """The vertices of tree t hashed into cell c against the best so far."""
@@ -93,6 +98,7 @@ def _scan(t, c, q, P, NXT, HEAD, best, best_d):
             best, best_d = v, d
         v = NXT[t, v]
     return best, best_d
+
 
 @numba.njit(cache=True, nogil=True)
 def nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state):
@@ -162,6 +168,7 @@ def nearest(t, q, P, NXT, HEAD, N, origin, inv_cell, cell, dims, state):
             break
     state[8] += visited
     return best
+
 
 @numba.njit(cache=True, nogil=True)
 def k_nearest(u, pts, k, radius, shells, lo, inv, cell, dims, cell_start, members, best_v, best_d):

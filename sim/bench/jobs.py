@@ -26,6 +26,7 @@ class Job:
     clearance: float = 0.01
     bitstar_time: float = 2.0
 
+
 def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], resolutions: list[float],
               runs: int, peers: list[str], time_limit: float, clearance: float, bitstar_time: float,
               raw: bool = False) -> list[Job]:
@@ -49,6 +50,7 @@ def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], reso
                     jobs.append(Job(m, name, None, res, seed, time_limit, clearance, bitstar_time))
     return jobs
 
+
 def worker_init() -> None:
     """Pool workers leave Ctrl-C to the parent (which cancels the sweep) and warm up the kernels."""
     import signal
@@ -58,8 +60,10 @@ def worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warm_up()
 
+
 def run_job(job: Job) -> dict:
     """One benchmark row (a dict keyed by COLUMNS). Runs in a worker process."""
+    from planners import registry
     from planners.warmup import warm_up
     from sim.run import RunOptions, run
 
@@ -68,8 +72,6 @@ def run_job(job: Job) -> dict:
     row.update(map=job.map, planner=job.planner, seed=job.seed,
                weight="" if job.weight is None else job.weight,
                resolution="" if job.resolution is None else job.resolution)
-    from planners import registry
-
     e = registry.entry(job.planner)
     extra = {"time_budget_s": job.bitstar_time} if "time_budget_s" in e.overrides else {}
     opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution=job.resolution,
@@ -84,6 +86,7 @@ def run_job(job: Job) -> dict:
     row["_path"] = report["path"]  # for the figures; not a CSV column
     return row
 
+
 def fresh_process_executor():
     """One process per job, for planners with process-global state (OMPL's RNG)."""
     import multiprocessing
@@ -91,6 +94,7 @@ def fresh_process_executor():
 
     return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                initializer=worker_init, max_tasks_per_child=1)
+
 
 def sweep(jobs: list[Job], sink: CsvSink, executor, progress=None, fresh=None) -> list[dict]:
     """Run ``jobs`` on a concurrent.futures-style ``executor``; the jobs of planners that need a
@@ -109,6 +113,7 @@ def sweep(jobs: list[Job], sink: CsvSink, executor, progress=None, fresh=None) -
             if own:
                 fresh.shutdown(wait=False, cancel_futures=True)
     return rows
+
 
 def _run_on(executor, jobs: list[Job], sink: CsvSink, progress) -> list[dict]:
     from concurrent.futures import as_completed

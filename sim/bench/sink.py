@@ -30,10 +30,12 @@ class CsvSink:
     def close(self) -> None:
         self._fh.close()
 
+
 def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)
+
 
 def read_rows(path: Path) -> list[dict]:
     with open(path, newline="") as fh:

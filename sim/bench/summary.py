@@ -22,8 +22,10 @@ def as_number(v) -> float:
         return math.nan
     return x
 
+
 def _config_key(row: dict) -> tuple:
     return (row["map"], row["planner"], str(row["weight"]), str(row["resolution"]))
+
 
 def summarize(rows: list[dict]) -> list[dict]:
     """Per map and configuration: success, medians and spreads, ratios to best and to peers."""
@@ -62,6 +64,7 @@ def summarize(rows: list[dict]) -> list[dict]:
         out.append(row)
     return out
 
+
 def summary_markdown(summary: list[dict]) -> str:
     header = ["map", "planner", "w", "r", "runs", "success", "plan time s (median ± IQR)", "length m (median ± IQR)",
               "length / best", "verified", "time / OMPL RRTConnect", "time / skimage MCP"]
@@ -76,6 +79,7 @@ def summary_markdown(summary: list[dict]) -> str:
              "simplifier, ompl_bitstar runs a fixed time budget; skimage_mcp times MCP_Geometric's search on "
              "our lattice's voxel grid (it checks cells, not edges, so its paths can clip corners: see verified).\n")
     return markdown_table(header, body) + notes
+
 
 def machine_description() -> str:
     cpu = platform.processor() or platform.machine()
