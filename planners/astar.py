@@ -25,7 +25,7 @@ import numpy as np
 from planners.collision import ROUNDING_GUARD_M, checker_arrays, tree_hits
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, ResourceLimit, Result, Status, check_number
+from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number
 from planners.smoothing import SmoothingParams
 
 log = logging.getLogger(__name__)
@@ -240,17 +240,17 @@ class AStar(Planner):
         """The grid search alone: returns the raw (unsmoothed) path. ``rng`` is unused."""
         p = self.params
         start, goal = problem.start, problem.goal
-        stats = {"expansions": 0, "nodes": 0, "collision_checks": 0}
+        stats = Stats()
         self.preflight(problem)
         if checker.segment_free(start, goal):
-            stats["collision_checks"] = 1
+            stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
         boundary, tree = checker_arrays(checker)
         lat = build_lattice(boundary, checker.boxes, p.resolution_m, deadline)
         if lat is None or deadline.expired():
             return Result(Status.TIMEOUT, stats=stats)
         n = lat.blocked.shape[0]
-        stats["nodes"] = int(n - lat.blocked.sum())
+        stats.nodes = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)
         step_len = np.linalg.norm(_dirs, axis=1) * p.resolution_m
         g = np.empty(n + 1)                            # valid where heap_pos != 0
@@ -282,8 +282,8 @@ class AStar(Planner):
             outcome = _search(p.expansions_per_slice, p.weight, goal, xs, ys, zs, lat.shape[1], lat.shape[2],
                               lat.blocked, lat.dirty, tree, offset, cell_offset, step_len, g, parent,
                               heap_node, heap_key, heap_pos, state, goal_flag, goal_nodes, goal_costs)
-        stats["expansions"] = int(state[1])
-        stats["collision_checks"] += int(state[2])
+        stats.expansions = int(state[1])
+        stats.collision_checks += int(state[2])
         if outcome == _EXHAUSTED:
             return Result(Status.NO_PATH, stats=stats)
         if outcome == _SEARCHING:
@@ -293,7 +293,7 @@ class AStar(Planner):
             nodes.append(nodes[-1] - int(offset[parent[nodes[-1]]]))
         nodes.reverse()
         pts = np.array([self._coord(lat, v) for v in nodes])
-        stats["grid_cost"] = float(g[n])
+        stats.extra["grid_cost"] = float(g[n])  # the search's g of the goal
         return Result(Status.SOLVED, np.vstack([start, pts, goal]), stats=stats)
 
     @staticmethod
@@ -301,7 +301,7 @@ class AStar(Planner):
         ny, nz = lat.shape[1], lat.shape[2]
         return np.array([lat.axes[0][node // (ny * nz)], lat.axes[1][(node // nz) % ny], lat.axes[2][node % nz]])
 
-    def _connect(self, lat: Lattice, point: np.ndarray, checker, stats) -> tuple[np.ndarray, np.ndarray]:
+    def _connect(self, lat: Lattice, point: np.ndarray, checker, stats: Stats) -> tuple[np.ndarray, np.ndarray]:
         """Free lattice points joined to ``point`` by checked segments: the 3x3x3 block around it
         first, then blocks twice as wide (up to 65 points across) until some are visible."""
         idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(lat.axes, point)]
@@ -316,7 +316,7 @@ class AStar(Planner):
             pts = np.stack([lat.axes[0][I], lat.axes[1][J], lat.axes[2][K]], axis=1)[open_]
             if len(nodes):
                 free = checker.segments_free(np.broadcast_to(point, pts.shape), pts)
-                stats["collision_checks"] += len(pts)
+                stats.collision_checks += len(pts)
                 if free.any():
                     return nodes[free].astype(np.int64), np.linalg.norm(pts[free] - point, axis=1)
             if radius >= 32 or radius >= max(lat.shape):

@@ -44,7 +44,7 @@ from planners.collision import BoxTree, checker_arrays, point_distance, segment_
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, ResourceLimit, Result, Status, check_number, path_length
+from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number, path_length
 from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 
 log = logging.getLogger(__name__)
@@ -373,7 +373,7 @@ class _Trees:
         return _branch(self.P[t], self.PAR[t], v)
 
     def grow(self, iterations: int, explore: bool, p: BiRRTParams, boundary, tree, rng: np.random.Generator,
-             deadline: Deadline, stats: dict) -> tuple[int, int]:
+             deadline: Deadline, stats: Stats) -> tuple[int, int]:
         """Run up to ``iterations`` RRT-Connect iterations (or pure extensions when ``explore``);
         returns (_FOUND or _OUT_OF_SAMPLES, iterations used). Samples come from ``rng`` in
         batches; the deadline is checked between compiled calls of bounded work."""
@@ -393,7 +393,7 @@ class _Trees:
                     if 2 * self.capacity > p.max_vertices_per_tree:
                         log.info("Bi-RRT: a tree holds %d vertices (limit %d); giving up", self.capacity,
                                  p.max_vertices_per_tree)
-                        stats["tree_full"] = True
+                        stats.extra["tree_full"] = True
                         return _OUT_OF_SAMPLES, done
                     self.grow_capacity()
                 elif code != _PAUSED:
@@ -429,28 +429,28 @@ class BiRRT(Planner):
     def search(self, problem: Problem, checker, rng: np.random.Generator, deadline: Deadline) -> Result:
         p = self.params
         boundary, tree = checker_arrays(checker)
-        stats = {"expansions": 0, "nodes": 2, "collision_checks": 0, "iterations": 0}
+        stats = Stats(nodes=2)
         self.preflight(problem)
         checks0 = checker.checks
         if checker.segment_free(problem.start, problem.goal):
-            stats["collision_checks"] = 1
+            stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
         trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
         code, used = trees.grow(p.max_iterations, False, p, boundary, tree, rng, deadline, stats)
-        stats["iterations"] = stats["expansions"] = used
+        stats.expansions = used
         path = None
         if code == _FOUND:
             path = self._post_join(trees, used, checker, boundary, tree, rng, deadline, stats)
-        stats["nodes"] = int(trees.N.sum())
+        stats.nodes = int(trees.N.sum())
         checker.checks += int(trees.state[4])
-        stats["collision_checks"] = checker.checks - checks0
+        stats.collision_checks = checker.checks - checks0
         if path is None:
             return Result(Status.TIMEOUT, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
 
     def _post_join(self, trees: _Trees, used: int, checker, boundary, tree, rng, deadline: Deadline,
-                   stats: dict) -> np.ndarray:
+                   stats: Stats) -> np.ndarray:
         """The trees' path, explored further and re-routed through both trees when it fits."""
         p = self.params
         join = (int(trees.state[2]), int(trees.state[3]))
@@ -458,13 +458,13 @@ class BiRRT(Planner):
         path = np.vstack([first, trees.branch(1, join[1])[1:]])  # both branches end at the meeting point
         if p.roadmap_radius_m <= 0:
             return path
-        stats["tree_path_length"] = path_length(path)
+        stats.extra["tree_path_length"] = path_length(path)
         if p.explore_factor > 0:
             extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
-            _, stats["explore_iterations"] = trees.grow(extra, True, p, boundary, tree, rng, deadline, stats)
+            _, stats.extra["explore_iterations"] = trees.grow(extra, True, p, boundary, tree, rng, deadline, stats)
         # the re-route runs in one compiled call: start it only if it fits in the limit
-        stats["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
-        if not stats["rerouted"]:
+        stats.extra["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
+        if not stats.extra["rerouted"]:
             log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path", int(trees.N.sum()))
             return path
         return self._roadmap_path(trees, path, join, checker, boundary, tree)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.pipeline import Planner, recheck
-from planners.problem import Deadline, InvalidProblem, Problem, Result, Status, check_number
+from planners.problem import Deadline, InvalidProblem, Problem, Result, Stats, Status, check_number
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +47,9 @@ class PeerPlanner(Planner):
         checker = checker if checker is not None else problem.checker()
         rng = rng if rng is not None else np.random.default_rng()
         raw = self.search(problem, checker, rng, Deadline(problem.time_limit_s))
-        raw.stats.setdefault("search_time_s", raw.plan_time_s)
-        raw.stats.setdefault("raw_length", raw.length if raw.ok else 0.0)
+        raw.stats.search_time_s = raw.plan_time_s
+        raw.stats.raw_length = raw.stats.final_length = raw.length if raw.ok else 0.0
+        raw.stats.raw_vertices = raw.stats.final_vertices = len(raw.path)
         return recheck(problem, checker, raw)
 
 
@@ -145,9 +146,9 @@ class OMPLPlanner(PeerPlanner):
         t0 = time.perf_counter()
         algo.solve(float(p.time_budget_s if p.time_budget_s is not None else problem.time_limit_s))
         elapsed = time.perf_counter() - t0
-        stats = {"expansions": 0, "nodes": 0, "seed_honoured": seeded}
+        stats = Stats(extra={"seed_honoured": seeded})
         if not pdef.hasExactSolution():
-            stats["collision_checks"] = checker.checks - checks0
+            stats.collision_checks = checker.checks - checks0
             return Result(Status.TIMEOUT, plan_time_s=elapsed, stats=stats)
         if p.simplify:
             og.PathSimplifier(si).simplifyMax(pdef.getSolutionPath())
@@ -155,7 +156,7 @@ class OMPLPlanner(PeerPlanner):
         solution = pdef.getSolutionPath()
         path = np.array([[solution.getState(i)[j] for j in range(3)] for i in range(solution.getStateCount())])
         path[0], path[-1] = problem.start, problem.goal
-        stats["collision_checks"] = checker.checks - checks0
+        stats.collision_checks = checker.checks - checks0
         del keep
         return Result(Status.SOLVED, path, plan_time_s=elapsed, stats=stats)
 
@@ -208,7 +209,7 @@ class SkimageMCP(PeerPlanner):
         mcp = MCP_Geometric(costs, fully_connected=True)
         cum, _ = mcp.find_costs([s_idx], [g_idx])
         elapsed = time.perf_counter() - t0
-        stats = {"expansions": 0, "nodes": int((~blocked).sum()), "collision_checks": 0}
+        stats = Stats(nodes=int((~blocked).sum()))
         if not np.isfinite(cum[g_idx]) or blocked[s_idx] or blocked[g_idx]:
             return Result(Status.NO_PATH, plan_time_s=elapsed, stats=stats)
         cells = np.array(mcp.traceback(g_idx))

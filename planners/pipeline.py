@@ -1,6 +1,7 @@
 """What every planner does after its search: smoothing and the exact re-check."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -51,21 +52,19 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
 
     ``plan_time_s`` covers the search and the smoothing. Smoothing stops at the deadline and
     keeps the best valid path it has (every path it holds is valid), so a path found inside the
-    limit is returned even when smoothing is cut short (``stats['smoothing_cut_short']``). A
+    limit is returned even when smoothing is cut short (``stats.smoothing_cut_short``). A
     path that fails the exact closed-box re-check on the original map is never returned: the
-    result is ``invalid`` with ``stats['rejected_path']`` set, logged as an error (a planner or
+    result is ``invalid`` with ``stats.rejected_path`` set, logged as an error (a planner or
     checker bug).
     """
-    stats = dict(raw.stats)
-    stats["search_time_s"] = deadline.elapsed()
+    stats = dataclasses.replace(raw.stats, extra=dict(raw.stats.extra))
+    stats.search_time_s = deadline.elapsed()
     if not raw.ok:
-        stats.setdefault("raw_length", 0.0)
         return Result(raw.status, plan_time_s=deadline.elapsed(), stats=stats)
     before = checker.checks
-    path, smooth_stats = smooth_path(raw.path, checker, smoothing, deadline)
-    stats.update(smooth_stats)
-    stats["smoothing_checks"] = checker.checks - before
-    stats["collision_checks"] = stats.get("collision_checks", 0) + stats["smoothing_checks"]
+    path = smooth_path(raw.path, checker, smoothing, deadline, stats)
+    stats.smoothing_checks = checker.checks - before
+    stats.collision_checks += stats.smoothing_checks
     return recheck(problem, checker, Result(Status.SOLVED, path, plan_time_s=deadline.elapsed(), stats=stats))
 
 
@@ -74,7 +73,7 @@ def recheck(problem: Problem, checker, result: Result) -> Result:
     (inflated) ones; a path failing either becomes ``invalid`` (logged as an error)."""
     if not result.ok:
         return result
-    stats = dict(result.stats)
+    stats = dataclasses.replace(result.stats, extra=dict(result.stats.extra))
     path = np.array(result.path, dtype=float)
     path[0], path[-1] = problem.start, problem.goal
     ok_exact = bool(np.all(segments_free(problem.map, path[:-1], path[1:])))
@@ -82,6 +81,6 @@ def recheck(problem: Problem, checker, result: Result) -> Result:
     if not (ok_exact and ok_planner):
         log.error("planner produced a path that fails the exact re-check (%s); rejected as invalid",
                   "the map's boxes" if not ok_exact else "the inflated boxes")
-        stats["rejected_path"] = True
+        stats.rejected_path = True
         return Result(Status.INVALID, plan_time_s=result.plan_time_s, stats=stats)
     return Result(Status.SOLVED, path, plan_time_s=result.plan_time_s, stats=stats)

@@ -131,13 +131,55 @@ def _fmt(p) -> str:
 
 
 @dataclass
+class Stats:
+    """What one plan cost: the report's ``stats`` (``as_dict``). Lengths in metres, times in
+    seconds, the rest plain counts."""
+
+    expansions: int = 0              # A*: cells popped; Bi-RRT: extend/connect iterations
+    nodes: int = 0                   # A*: free lattice cells; Bi-RRT: vertices of both trees
+    collision_checks: int = 0        # segment and point checks, smoothing included
+    search_time_s: float = 0.0       # the search alone, before smoothing
+    raw_length: float = 0.0          # m, the search's path before smoothing
+    raw_vertices: int = 0
+    shortcut_length: float = 0.0     # m, after the first shortcut pass
+    final_length: float = 0.0        # m, the returned path
+    final_vertices: int = 0
+    smoothing_rounds: int = 0
+    smoothing_checks: int = 0        # part of collision_checks
+    smoothing_cut_short: bool = False  # the deadline stopped smoothing; the path is still valid
+    rejected_path: bool = False      # the final exact re-check failed (status invalid)
+    extra: dict = field(default_factory=dict)  # planner-specific, e.g. Bi-RRT's ``rerouted``
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Stats":
+        """Known keys to fields, the rest to ``extra``."""
+        names = {f for f in cls.__dataclass_fields__ if f != "extra"}
+        st = cls(**{k: v for k, v in d.items() if k in names})
+        st.extra.update({k: v for k, v in d.items() if k not in names})
+        return st
+
+    def as_dict(self) -> dict:
+        """Flat JSON-ready dict: the fields, then ``extra``."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "extra"}
+        out.update(self.extra)
+        return {k: (float(v) if isinstance(v, np.floating) else int(v) if isinstance(v, np.integer)
+                    else bool(v) if isinstance(v, np.bool_) else v) for k, v in out.items()}
+
+
+@dataclass
 class Result:
-    """What every planner returns. ``path`` is (K, 3), start first and goal last, when solved."""
+    """What every planner returns. ``path`` is (K, 3), start first and goal last, when solved.
+
+    ``stats`` may be given as a dict (known keys become fields, the rest ``extra``)."""
 
     status: Status
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     plan_time_s: float = 0.0
-    stats: dict = field(default_factory=dict)
+    stats: Stats = field(default_factory=Stats)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.stats, dict):
+            self.stats = Stats.from_dict(self.stats)
 
     @property
     def ok(self) -> bool:

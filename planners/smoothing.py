@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from planners.collision import checker_arrays, nearest_boxes, point_distance, segment_free_kernel, tree_box
-from planners.problem import Deadline, check_number
+from planners.problem import Deadline, Stats, check_number
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
 _MASKS = np.array([[1, 1, 1], [0, 1, 1], [1, 0, 1], [1, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
@@ -241,25 +241,27 @@ def _round_kernel(path, boundary, tree, masks, max_sweeps, tolerance, steps):
 
 
 def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingParams(),
-                deadline: Deadline | None = None) -> tuple[np.ndarray, dict]:
-    """Shortcut, then rounds of subdivide-refine-shortcut. Returns the path and its statistics.
+                deadline: Deadline | None = None, stats: Stats | None = None) -> np.ndarray:
+    """Shortcut, then rounds of subdivide-refine-shortcut; returns the smoothed path and fills
+    the smoothing fields of ``stats`` (lengths in metres).
 
     The deadline is checked between rounds; a round on a seed-map path takes milliseconds.
     """
+    stats = stats if stats is not None else Stats()
     path = np.ascontiguousarray(path, dtype=float).reshape(-1, 3)
-    raw_length = _length(path)
-    stats = {"raw_length": raw_length, "raw_vertices": int(len(path))}
+    stats.raw_length = _length(path)
+    stats.raw_vertices = int(len(path))
     rounds = 0
-    stats["smoothing_cut_short"] = False
+    stats.smoothing_cut_short = False
     if params.enabled and len(path) > 2 and deadline is not None and deadline.expired():
-        stats["smoothing_cut_short"] = True
+        stats.smoothing_cut_short = True
     elif params.enabled and len(path) > 2:
         boundary, tree = checker_arrays(checker)
         path, checks = _shortcut_kernel(path, boundary, tree)
-        length = stats["shortcut_length"] = _length(path)
+        length = stats.shortcut_length = _length(path)
         for rounds in range(1, params.max_rounds + 1):
             if deadline is not None and deadline.expired():
-                stats["smoothing_cut_short"] = True
+                stats.smoothing_cut_short = True
                 rounds -= 1
                 break
             path, more = _round_kernel(path, boundary, tree, _MASKS, params.max_sweeps, params.tolerance,
@@ -269,7 +271,7 @@ def smooth_path(path: np.ndarray, checker, params: SmoothingParams = SmoothingPa
             if before - length <= params.round_tolerance * before:
                 break
         checker.checks += int(checks)
-    stats["smoothing_rounds"] = rounds
-    stats["final_length"] = _length(path)
-    stats["final_vertices"] = int(len(path))
-    return path, stats
+    stats.smoothing_rounds = rounds
+    stats.final_length = _length(path)
+    stats.final_vertices = int(len(path))
+    return path

@@ -236,7 +236,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
         report["warnings"] = warnings
     result = plan(problem, planner, seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
     report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
-                   "plan_time_s": result.plan_time_s, "stats": _jsonable(result.stats)})
+                   "plan_time_s": result.plan_time_s, "stats": result.stats.as_dict()})
     ok = result.ok
     report["verification"] = {"segments": 0, "ray_hits": 0, "exact_ok": False}
     report["execution"] = None
@@ -332,8 +332,3 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
     plot_map(world_map, {"path": result.path, "executed": rollout.positions}, staging.path("plot.png"),
              title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
     return renderer.name, names
-
-
-def _jsonable(d: dict) -> dict:
-    return {k: (float(v) if isinstance(v, (np.floating,)) else int(v) if isinstance(v, np.integer) else v)
-            for k, v in d.items()}

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.pipeline import Planner
-from planners.problem import Result, Status
+from planners.problem import Result, Stats, Status
 from planners.smoothing import SmoothingParams
 
 
@@ -27,5 +27,5 @@ class Straight(Planner):
         mid = (s + g) / 2 + [0, 0, self.params.detour_m]
         for path in (np.array([s, g]), np.array([s, mid, g])):
             if checker.segments_free(path[:-1], path[1:]).all():
-                return Result(Status.SOLVED, path, stats={"collision_checks": checker.checks})
-        return Result(Status.NO_PATH, stats={"collision_checks": checker.checks})
+                return Result(Status.SOLVED, path, stats=Stats(collision_checks=checker.checks))
+        return Result(Status.NO_PATH, stats=Stats(collision_checks=checker.checks))

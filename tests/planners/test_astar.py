@@ -163,7 +163,7 @@ def test_seed_maps_default_settings(name):
     assert np.array_equal(res.path[0], s) and np.array_equal(res.path[-1], g)
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
     assert np.all(BoxChecker(m, 0.01).segments_free(res.path[:-1], res.path[1:]))
-    assert res.length <= res.stats["raw_length"] + 1e-9
+    assert res.length <= res.stats.raw_length + 1e-9
 
 
 def test_injected_checker_is_the_one_used():

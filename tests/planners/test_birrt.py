@@ -59,7 +59,7 @@ def test_injected_checker_is_the_one_used():
     res = BiRRT(BiRRTParams(max_iterations=20_000)).solve(problem, checker=BoxChecker(walled, 0.0),
                                                           rng=np.random.default_rng(0))
     assert res.status is Status.TIMEOUT and len(res.path) == 0
-    assert res.stats["collision_checks"] > 0
+    assert res.stats.collision_checks > 0
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -122,8 +122,8 @@ def test_reroute_skipped_when_it_would_not_fit_in_the_limit(monkeypatch):
     m = maps.load_map("room")
     s, g = maps.scenario("room")
     res = BiRRT().solve(Problem(m, s, g), rng=np.random.default_rng(0))
-    assert res.ok and res.stats["rerouted"] is True
+    assert res.ok and res.stats.extra["rerouted"] is True
     monkeypatch.setattr(birrt_module, "ROUTE_SECONDS_PER_VERTEX", 1e9)
     res = BiRRT().solve(Problem(m, s, g), rng=np.random.default_rng(0))
-    assert res.ok and res.stats["rerouted"] is False
+    assert res.ok and res.stats.extra["rerouted"] is False
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))

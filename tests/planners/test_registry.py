@@ -1,4 +1,6 @@
 """The registry is the one truth about planners: a new one needs one file and one entry."""
+import json
+
 import numpy as np
 import pytest
 
@@ -109,3 +111,14 @@ def test_a_missing_peer_package_is_one_clear_error(monkeypatch):
     monkeypatch.setattr(planners.peers, "available", lambda: {"ompl": False, "skimage": False})
     with pytest.raises(InvalidProblem, match="needs the optional package ompl: pip install"):
         registry.make_planner("ompl-rrtconnect")
+
+
+def test_stats_are_typed_and_serialise_flat():
+    from planners.problem import Result, Stats, Status
+
+    st = Stats.from_dict({"expansions": np.int64(3), "collision_checks": 7, "rerouted": np.bool_(True)})
+    assert st.expansions == 3 and st.collision_checks == 7 and st.extra == {"rerouted": True}
+    d = st.as_dict()
+    assert d["expansions"] == 3 and type(d["expansions"]) is int and d["rerouted"] is True
+    assert json.loads(json.dumps(d)) == d
+    assert Result(Status.NO_PATH, stats={"nodes": 5}).stats.nodes == 5

@@ -383,7 +383,7 @@ def test_a_path_through_a_wall_is_invalid_not_solved(name, caplog):
     problem = Problem(ROOM, START, GOAL, time_limit_s=10)
     result = make_planner(name).solve(problem, checker=LyingChecker(ROOM), rng=np.random.default_rng(0))
     assert result.status is Status.INVALID and not result.ok and len(result.path) == 0
-    assert result.stats["rejected_path"]
+    assert result.stats.rejected_path
     assert any("fails the exact re-check" in r.message for r in caplog.records)
 
 
@@ -398,7 +398,7 @@ def test_smoothing_cut_short_by_the_deadline_keeps_the_path():
     assert raw.ok
     expired = Deadline(0.0)
     result = finish(problem, checker, raw, expired, SmoothingParams())
-    assert result.status is Status.SOLVED and result.stats["smoothing_cut_short"]
+    assert result.status is Status.SOLVED and result.stats.smoothing_cut_short
     assert np.array_equal(result.path, raw.path)
     assert collision_free(result.path)
 
