@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numba
@@ -34,6 +35,13 @@ BYTES_PER_CELL = 28  # g 8, heap key 8, heap node 4, heap position 4, parent, bl
 MAX_WEIGHT = 1e6   # beyond this, f = g + w*h orders nodes by h alone: greedy search already
 START_PARENT = 26  # parent code of lattice nodes joined to the start (0-25 are the 26 move directions)
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
+
+# The compiled search takes its arrays in named bundles, so two cannot be swapped unnoticed.
+# numba compiles the field access away: the call costs the same as with flat arguments.
+GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded axes (m), flat uint8 flags
+Moves = namedtuple("Moves", "offset cell_offset step_len")  # per direction: node step, cell step, length (m)
+OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state")  # g in m; see _search for state
+GoalLinks = namedtuple("GoalLinks", "point flag nodes costs")  # goal (m), lattice nodes that see it, their costs (m)
 
 
 @dataclass(frozen=True)
@@ -153,13 +161,17 @@ def _edge_free(u, v, xs, ys, zs, ny, nz, tree):
 
 
 @numba.njit(cache=True, nogil=True)
-def _search(budget, weight, goal, xs, ys, zs, ny, nz, blocked, dirty, tree, offset, cell_offset, step_len,
-            g, parent, heap_node, heap_key, heap_pos, state, goal_flag, goal_nodes, goal_costs):
-    """Run up to ``budget`` expansions. ``state``: [heap size, expansions, checks, best goal node].
+def _search(budget, weight, grid, moves, open_set, goal_links, tree):
+    """Run up to ``budget`` expansions. ``open_set.state``: [heap size, expansions, checks, best
+    goal node].
 
     Node ``len(blocked)`` is the virtual goal; it is reached from the lattice nodes in
-    ``goal_nodes`` at the extra cost ``goal_costs``.
+    ``goal_links.nodes`` at the extra cost ``goal_links.costs``.
     """
+    xs, ys, zs, ny, nz, blocked, dirty = grid
+    offset, cell_offset, step_len = moves
+    g, parent, heap_node, heap_key, heap_pos, state = open_set
+    goal, goal_flag, goal_nodes, goal_costs = goal_links
     size = state[0]
     expansions = state[1]
     checks = state[2]
@@ -274,14 +286,15 @@ class AStar(Planner):
         state[0] = size
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1
-        xs, ys, zs = lat.axes
+        grid = GridArrays(*lat.axes, lat.shape[1], lat.shape[2], lat.blocked, lat.dirty)
+        moves = Moves(offset, cell_offset, step_len)
+        open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
+        links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs)
         outcome = _SEARCHING
         while outcome == _SEARCHING:
             if deadline.expired():
                 break
-            outcome = _search(p.expansions_per_slice, p.weight, goal, xs, ys, zs, lat.shape[1], lat.shape[2],
-                              lat.blocked, lat.dirty, tree, offset, cell_offset, step_len, g, parent,
-                              heap_node, heap_key, heap_pos, state, goal_flag, goal_nodes, goal_costs)
+            outcome = _search(p.expansions_per_slice, p.weight, grid, moves, open_set, links, tree)
         stats.expansions = int(state[1])
         stats.collision_checks += int(state[2])
         if outcome == _EXHAUSTED:

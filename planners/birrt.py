@@ -36,10 +36,12 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -99,6 +101,11 @@ class BiRRTParams:
 # ----------------------------------------------------------------------------------------
 # compiled core: two trees in stacked arrays, tree t in P[t, :N[t]]
 
+# The compiled loop takes the trees as one named bundle (numba compiles the field access away).
+# P (2, cap, 3) vertices in m, PAR/NXT (2, cap) parent and hash-chain links, HEAD (2, cells)
+# chain heads, N (2,) vertex counts; origin (m), inv_cell (1/m), cell (m) and dims: the hash grid.
+Forest = namedtuple("Forest", "P PAR NXT HEAD N origin inv_cell cell dims")
+
 
 @numba.njit(cache=True, nogil=True)
 def _steer(a, q, step, out):
@@ -112,7 +119,7 @@ def _steer(a, q, step, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state, max_work):
+def _connect(forest, boundary, tree, step, state, max_work):
     """Greedily connect tree ``state[0]`` toward vertex ``state[6]`` of the other tree, from its
     vertex ``state[7]``, one checked step at a time (resumable: ``state[5]`` is 1 while it runs).
 
@@ -120,6 +127,7 @@ def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree,
     _FULL when the tree has no room for the next vertex, _PAUSED when the work ``state[8]``
     reached ``max_work``.
     """
+    P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims = forest
     b = state[0]
     a = 1 - b
     new = state[6]
@@ -147,8 +155,7 @@ def _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree,
 
 
 @numba.njit(cache=True, nogil=True)
-def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, goal_bias,
-          uniforms, state, explore, max_work):
+def _grow(forest, boundary, tree, step, goal_bias, uniforms, state, explore, max_work):
     """Consume ``uniforms`` (count, 4) from ``state[1]``: columns 0-2 become a sample in the
     boundary, column 3 decides the goal bias. ``state``: [active tree, cursor, join a, join b,
     checks, connecting, connect target, connect vertex, work] (see ``_connect``); work counts
@@ -158,12 +165,12 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
     0 and 1), _OUT_OF_SAMPLES, _FULL when a tree needs more room, or _PAUSED once the work
     reaches ``max_work``; a call after _FULL or _PAUSED resumes exactly where it stopped.
     """
+    P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims = forest
     cap = P.shape[1]
     q_new = np.empty(3)
     sample = np.empty(3)
     if state[5]:
-        code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
-                        max_work)
+        code = _connect(forest, boundary, tree, step, state, max_work)
         if code != 0:
             return code
     for s in range(state[1], uniforms.shape[0]):
@@ -195,8 +202,7 @@ def _grow(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, st
         state[6] = new
         state[7] = nearest(b, P[a, new], P, NXT, HEAD, N, origin, inv_cell, cell, dims, state)
         state[1] = s + 1
-        code = _connect(P, PAR, NXT, HEAD, N, origin, inv_cell, cell, dims, boundary, tree, step, state,
-                        max_work)
+        code = _connect(forest, boundary, tree, step, state, max_work)
         if code != 0:
             return code
     state[1] = uniforms.shape[0]
@@ -368,6 +374,9 @@ class _Trees:
             new[:, : old.shape[1]] = old
             setattr(self, name, new)
 
+    def forest(self) -> Forest:
+        return Forest(self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.inv_cell, self.cell, self.dims)
+
     def branch(self, t: int, v: int) -> np.ndarray:
         """Vertices from v of tree t up to its root."""
         return _branch(self.P[t], self.PAR[t], v)
@@ -386,8 +395,7 @@ class _Trees:
             uniforms = rng.random((count, 4))
             state[1] = 0
             while True:
-                code = _grow(self.P, self.PAR, self.NXT, self.HEAD, self.N, self.origin, self.inv_cell, self.cell,
-                             self.dims, boundary, tree, p.step_m, p.goal_bias, uniforms, state, explore,
+                code = _grow(self.forest(), boundary, tree, p.step_m, p.goal_bias, uniforms, state, explore,
                              int(state[8]) + WORK_PER_CALL)
                 if code == _FULL:
                     if 2 * self.capacity > p.max_vertices_per_tree:
