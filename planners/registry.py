@@ -101,6 +101,15 @@ def variants(names_: list[str]) -> list[str]:
             and any(c.planner is e.planner and not c.overrides for c in chosen)]
 
 
+def planner_options() -> dict[str, str]:
+    """Every planner-specific command-line option (e.g. ``resolution``) and the parameter field
+    it sets (``resolution_m``)."""
+    out: dict[str, str] = {}
+    for e in PLANNERS.values():
+        out.update(e.options)
+    return out
+
+
 def owners(option: str) -> list[str]:
     """The planners that take command-line ``option``."""
     return [e.name for e in PLANNERS.values() if option in e.options and not e.overrides]

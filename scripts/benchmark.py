@@ -97,8 +97,8 @@ def validate(args):
     for m in args.maps:  # the same validation as run_sim, before any run: exit 2, one line
         for planner in args.planners:
             try:
-                prepare(RunOptions(map=m, planner=planner, weight=min(args.weights), resolution=min(args.resolutions),
-                                   time_limit=args.time_limit, clearance=args.clearance, render=False,
+                prepare(RunOptions(map=m, planner=planner, weight=min(args.weights), resolution_m=min(args.resolutions),
+                                   time_limit_s=args.time_limit, clearance=args.clearance, render=False,
                                    execute=False, write_report=False))
             except BadInput as exc:
                 raise SystemExit(_bad(f"{m}: {exc}" if not str(exc).startswith(m) else str(exc)))

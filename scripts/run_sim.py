@@ -126,10 +126,10 @@ def _run(args, progress) -> tuple[int, str]:
     from sim.run import BadInput, RunOptions, run
 
     opts = RunOptions(map=args.map, start=args.start, goal=args.goal, planner=args.planner,
-                      weight=args.weight, resolution=args.resolution, seed=args.seed,
-                      time_limit=args.time_limit, clearance=args.clearance, out=args.out,
+                      weight=args.weight, resolution_m=args.resolution, seed=args.seed,
+                      time_limit_s=args.time_limit, clearance=args.clearance, out=args.out,
                       report=args.report, render=not args.no_render,
-                      v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period=args.control_period)
+                      v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period)
     try:
         report, status = run(opts, progress)
     except BadInput as exc:

@@ -36,9 +36,9 @@ class RunOptions:
     goal: tuple | None = None
     planner: str = "astar"
     weight: float | None = None       # A*'s; None: the planner's default
-    resolution: float | None = None   # A*'s, metres
+    resolution_m: float | None = None  # A*'s lattice spacing
     seed: int | None = None           # randomised planners'; None: 0
-    time_limit: float = DEFAULT_TIME_LIMIT_S
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
     clearance: float = DEFAULT_CLEARANCE_M
     out: str | None = None
     report: str | None = None
@@ -48,7 +48,7 @@ class RunOptions:
     v_max: float = Limits.v_max
     a_max: float = Limits.a_max
     j_max: float = Limits.j_max
-    period: float = DEFAULT_PERIOD_S
+    period_s: float = DEFAULT_PERIOD_S  # control period
     extra: dict = field(default_factory=dict)
 
 
@@ -106,10 +106,10 @@ def prepare(opts: RunOptions, progress=None):
         start, goal = maps.scenario(opts.map)
     else:
         start, goal = np.array(opts.start, float), np.array(opts.goal, float)
-    if not (math.isfinite(opts.time_limit) and opts.time_limit > 0):
-        raise BadInput(f"--time-limit must be > 0 s, got {opts.time_limit}")
+    if not (math.isfinite(opts.time_limit_s) and opts.time_limit_s > 0):
+        raise BadInput(f"--time-limit must be > 0 s, got {opts.time_limit_s}")
     try:
-        problem = Problem(world_map, start, goal, clearance=opts.clearance, time_limit_s=opts.time_limit)
+        problem = Problem(world_map, start, goal, clearance=opts.clearance, time_limit_s=opts.time_limit_s)
     except InvalidProblem as exc:
         msg = str(exc)
         if "clearance of" in msg:
@@ -117,14 +117,14 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(msg) from None
     if opts.seed is not None and not _seed_ok(opts.seed):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
-    if not (math.isfinite(opts.period) and opts.period > 0):
-        raise BadInput(f"--control-period must be > 0 s, got {opts.period}")
+    if not (math.isfinite(opts.period_s) and opts.period_s > 0):
+        raise BadInput(f"--control-period must be > 0 s, got {opts.period_s}")
     try:
         planner = registry.make_planner(opts.planner, **planner_options(opts), **opts.extra)
         planner.preflight(problem)
         limits = Limits(opts.v_max, opts.a_max, opts.j_max)
         if opts.execute:
-            check_limits(limits, problem.start, problem.goal, opts.period, MAX_SAMPLES)
+            check_limits(limits, problem.start, problem.goal, opts.period_s, MAX_SAMPLES)
     except (ValueError, TrajectoryError) as exc:
         raise BadInput(str(exc)) from None
     outputs = plan_outputs(opts, world_map.name, planner.name)
@@ -140,15 +140,15 @@ def prepare(opts: RunOptions, progress=None):
 def planner_options(opts: RunOptions) -> dict:
     """The parameter fields set by the command-line options that belong to ``opts.planner``."""
     e = registry.entry(opts.planner)
-    return {attr: getattr(opts, option) for option, attr in e.options.items() if getattr(opts, option) is not None}
+    return {attr: getattr(opts, attr) for attr in e.options.values() if getattr(opts, attr) is not None}
 
 
 def ignored_options(opts: RunOptions) -> list[str]:
     """One line for each given option that ``opts.planner`` does not take (it is ignored)."""
     e = registry.entry(opts.planner)
     lines = []
-    for option in ("weight", "resolution"):
-        if getattr(opts, option) is not None and option not in e.options:
+    for option, attr in registry.planner_options().items():
+        if getattr(opts, attr) is not None and option not in e.options:
             lines.append(f"warning: --{option} is an option of {', '.join(registry.owners(option))}; "
                          f"{opts.planner} ignores it")
     if opts.seed is not None and not e.seeded:
@@ -267,11 +267,11 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             trajectory = time_polyline(result.path, limits)
         except TrajectoryError as exc:  # limits ruckig refuses for this path
             raise BadInput(str(exc)) from None
-        samples = trajectory.duration / opts.period
+        samples = trajectory.duration / opts.period_s
         if samples > MAX_SAMPLES:
-            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period:g} s "
+            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period_s:g} s "
                            f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
-        rollout = execute(world, trajectory, opts.period)
+        rollout = execute(world, trajectory, opts.period_s)
         report["execution"] = rollout.report()
         ok = ok and rollout.collisions == 0
         if opts.write_report:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
 from sim.bench.sink import COLUMNS, CsvSink
 
 log = logging.getLogger(__name__)
@@ -20,11 +21,11 @@ class Job:
     map: str
     planner: str
     weight: float | None
-    resolution: float | None
+    resolution_m: float | None
     seed: int
-    time_limit: float = 60.0
-    clearance: float = 0.01
-    bitstar_time: float = 2.0
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
+    clearance: float = DEFAULT_CLEARANCE_M
+    bitstar_time_s: float = 2.0
 
 
 def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], resolutions: list[float],
@@ -71,11 +72,11 @@ def run_job(job: Job) -> dict:
     row = {k: "" for k in COLUMNS}
     row.update(map=job.map, planner=job.planner, seed=job.seed,
                weight="" if job.weight is None else job.weight,
-               resolution="" if job.resolution is None else job.resolution)
+               resolution="" if job.resolution_m is None else job.resolution_m)
     e = registry.entry(job.planner)
-    extra = {"time_budget_s": job.bitstar_time} if "time_budget_s" in e.overrides else {}
-    opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution=job.resolution,
-                      seed=job.seed if e.seeded else None, time_limit=job.time_limit, clearance=job.clearance,
+    extra = {"time_budget_s": job.bitstar_time_s} if "time_budget_s" in e.overrides else {}
+    opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution_m=job.resolution_m,
+                      seed=job.seed if e.seeded else None, time_limit_s=job.time_limit_s, clearance=job.clearance,
                       render=False, execute=False, write_report=False, extra=extra)
     report, status = run(opts)
     st = report["stats"]
