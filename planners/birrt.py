@@ -11,21 +11,9 @@ Once the trees join, the path is by default re-routed through both trees used as
 the trees keep growing for ``explore_factor`` times the iterations the join took, then A*
 searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
 vertices within ``roadmap_radius_m`` (a link is checked only when it would shorten a route),
-so the path takes the shortest way among everything the trees explored. RRT-Connect's first
-path often takes a long way round (in a maze, a different corridor), which no amount of
-smoothing can undo. The re-route can only use what the trees explored: on the maze 6 of seeds
-0-20 still end in the other corridor (1.27x the best length), on the room 3 of 21 go round
-(1.4x). Use A* when the shortest path matters more than the time.
-
-Defaults, measured on the seven seed maps over seeds 0-4 and 0-10 (``scripts/benchmark.py``,
-see docs/RESULTS.md): ``step_m`` 2 m reached the first join fastest (1.5 m and 3 m were
-10-50 % slower on maze or monza); a quarter more iterations of exploration (at least 100) and
-links to 24 neighbours within 3 m keep the median length within 4 % of the best known on every
-map (room, whose trees join after a hundred iterations, needs the minimum); the quick smoothing
-preset ``QUICK_SMOOTHING`` costs 0.05-0.3 ms where the thorough default costs 0.3-10 ms, for
-paths 0-3 % longer. ``goal_bias`` 0-0.1 made no difference beyond noise (11 seeds; 0.2 was 30 %
-slower on the maze), so it stays at 0.05; ``max_iterations`` is far above the
-most any seed map needed (37,000 on the maze).
+so the path takes the shortest way among everything the trees explored: RRT-Connect's first
+path often takes a long way round, which no smoothing can undo. How the defaults were chosen:
+docs/RESULTS.md, "Bi-RRT defaults".
 
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
@@ -55,8 +43,8 @@ _FOUND, _OUT_OF_SAMPLES, _FULL, _PAUSED = 1, 2, 3, 4
 MAX_HASH_CELLS = 1 << 20   # per tree
 KNN_SHELLS = 1             # re-route links: the k nearest within the 3x3x3 hash cells around a vertex
 MIN_LINK_CELL = 1.0 / 16   # re-route hash cells are at least this fraction of the link radius (dense trees)
-ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost (measured 2-4 us a vertex)
-HASH_CELLS_PER_STEP = 2    # hash cells per step; measured on the seed maps: 2-3 beat 1 (monza 0.33 s vs 0.51 s)
+ROUTE_SECONDS_PER_VERTEX = 2e-5  # generous bound on the re-route's cost per vertex (5-10x the measured)
+HASH_CELLS_PER_STEP = 2    # hash cells per step (2-3 beat 1: docs/RESULTS.md)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
 WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
 WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances

@@ -3,9 +3,8 @@ tree (linked lists per cell, searched in growing shells, with a linear scan for 
 and a CSR cell index for k-nearest queries in a fixed point set.
 
 Why a hash and not a k-d tree: the RRT inserts one vertex at a time and asks for the nearest
-after every insertion; measured with ``scripts/bench_nn.py`` on 30,000 RRT steps, the hash took
-0.055 s in monza and 0.016 s in the maze against 1.1 s for a batched ``scipy.spatial.cKDTree``
-plus a linear buffer and 0.65-0.70 s for a compiled linear scan.
+after every insertion, which a static tree cannot serve; ``scripts/bench_nn.py`` compares
+them (docs/RESULTS.md, "Nearest neighbours").
 """
 from __future__ import annotations
 

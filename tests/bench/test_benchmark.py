@@ -81,3 +81,15 @@ def test_interrupted_sweep_keeps_whole_rows(tmp_path):
         rows = list(csv.DictReader(fh))
     assert len(rows) >= 3
     assert all(len(r) == len(bench.COLUMNS) and r["status"] and r["verified"] in ("True", "False") for r in rows)
+
+
+def test_results_page_keeps_the_hand_written_notes(tmp_path):
+    from sim.bench.summary import HAND_WRITTEN, results_page
+
+    page = tmp_path / "RESULTS.md"
+    results_page(page, "cmd one", "| a |\n|---|\n| 1 |", [], 1, 1.0)
+    page.write_text(page.read_text() + "\n" + HAND_WRITTEN + "\n## Notes\nstep 2 m was fastest\n")
+    results_page(page, "cmd two", "| b |\n|---|\n| 2 |", [], 1, 1.0)
+    text = page.read_text()
+    assert "cmd two" in text and "cmd one" not in text and "| 2 |" in text
+    assert text.count(HAND_WRITTEN) == 1 and text.endswith("step 2 m was fastest\n")
