@@ -486,6 +486,46 @@ def nearest_boxes(tree, p, k, rows, dist2) -> int:
             return found
 
 
+@numba.njit(cache=True, nogil=True)
+def _overlapping(tree, lo, hi, out) -> int:
+    """Rows of ``tree.boxes`` whose closed bounds meet the closed box [lo, hi], into ``out``
+    (sized to the tree's rows); returns how many."""
+    geo = tree.geo
+    n_nodes = int(geo[0, 4])
+    b0 = 1 + n_nodes
+    first_leaf = n_nodes // 2
+    per_leaf = int(geo[0, 5]) if first_leaf > 0 else geo.shape[0] - b0
+    found = 0
+    i = 0
+    while True:
+        n = 1 + i
+        if first_leaf == 0 or not (geo[n, 0] > hi[0] or geo[n, 3] < lo[0] or geo[n, 1] > hi[1]
+                                   or geo[n, 4] < lo[1] or geo[n, 2] > hi[2] or geo[n, 5] < lo[2]):
+            if i < first_leaf:
+                i = 2 * i + 1
+                continue
+            r0 = b0 + (i - first_leaf) * per_leaf
+            for r in range(r0, min(r0 + per_leaf, geo.shape[0])):
+                if not (geo[r, 0] > hi[0] or geo[r, 3] < lo[0] or geo[r, 1] > hi[1] or geo[r, 4] < lo[1]
+                        or geo[r, 2] > hi[2] or geo[r, 5] < lo[2]):
+                    out[found] = r - b0
+                    found += 1
+        if first_leaf == 0:
+            return found
+        i = _next_subtree(i)
+        if i == 0:
+            return found
+
+
+def boxes_overlapping(tree: BoxTree, lo, hi) -> np.ndarray:
+    """The boxes (M, 6) of ``tree`` whose closed bounds meet the closed box [lo, hi] (metres)."""
+    lo = np.ascontiguousarray(lo, dtype=float).reshape(3)
+    hi = np.ascontiguousarray(hi, dtype=float).reshape(3)
+    rows = np.empty(max(len(tree.boxes), 1), dtype=np.int64)
+    count = _overlapping(tree, lo, hi, rows)
+    return tree.boxes[rows[:count]].copy()
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _ends_inside(boundary, ax, ay, az, bx, by, bz) -> bool:
     """Both ends inside the closed boundary."""

@@ -36,7 +36,7 @@ def parse_args(argv=None):
     from planners import registry
     from planners.astar import AStarParams
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
-    from sim.run import DEFAULT_PERIOD_S
+    from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, RunOptions
     from sim.trajectory import Limits
 
     p = _Parser(description=__doc__)
@@ -59,6 +59,9 @@ def parse_args(argv=None):
     p.add_argument("--j-max", type=_number, default=Limits.j_max, help=f"jerk limit, m/s^3 (default {Limits.j_max:g})")
     p.add_argument("--control-period", type=_number, default=DEFAULT_PERIOD_S,
                    help=f"rollout sampling period in s (default {DEFAULT_PERIOD_S:g})")
+    p.add_argument("--execution", choices=EXECUTION_MODES, default=RunOptions.execution,
+                   help="blend: pass corners without stopping where a certified blend is faster; "
+                        f"stop: rest-to-rest at every vertex (default {RunOptions.execution})")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
@@ -129,7 +132,8 @@ def _run(args, progress) -> tuple[int, str]:
                       weight=args.weight, resolution_m=args.resolution, seed=args.seed,
                       time_limit_s=args.time_limit, clearance=args.clearance, out=args.out,
                       report=args.report, render=not args.no_render,
-                      v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period)
+                      v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period,
+                      execution=args.execution)
     try:
         report, status = run(opts, progress)
     except BadInput as exc:
@@ -160,8 +164,13 @@ def summary(report: dict, status: int) -> str:
                      f"exact re-check {'ok' if v['exact_ok'] else 'FAILED'}")
     e = report.get("execution")
     if e:
-        lines.append(f"  execution: {e['duration_s']:.2f} s, {e['samples']} samples, {e['collisions']} collisions, "
+        lines.append(f"  execution ({e['mode']}): {e['duration_s']:.2f} s (rest-to-rest {e['rest_to_rest_duration_s']:.2f} s, "
+                     f"lower bound {e['lower_bound_s']:.2f} s), {e['samples']} samples, {e['collisions']} collisions, "
                      f"min clearance {e['min_clearance']:.4f} m, max deviation {e['max_deviation']:.2e} m")
+        if e["mode"] == "blend":
+            lines.append(f"  blend: {e['blended_corners']} corners passed without stopping in {e['corridor_boxes']} "
+                         f"certified boxes, {e['fallback_corners']} fell back to a stop; corridor violation "
+                         f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}")
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), rollout.gif, plot.png in {out}/")

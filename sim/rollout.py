@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.collision import distance_to_boxes, world_tree
-from sim.trajectory import PolylineTrajectory, polyline_deviation
+from planners.collision import distance_to_boxes, segments_free, world_tree
+from sim.trajectory import polyline_deviation
 from sim.world import World
 
 
@@ -14,25 +14,31 @@ from sim.world import World
 class Rollout:
     times: np.ndarray          # (T,) seconds
     positions: np.ndarray      # (T, 3) metres
-    collisions: int            # sample-to-sample steps (or samples) PyBullet calls blocked
+    collisions: int            # steps between check points that PyBullet rays or the exact test call blocked
     min_clearance: float       # metres, smallest distance of any sample to any box
     max_deviation: float       # metres, largest distance of any sample from the polyline
+    blocked_times: np.ndarray  # (C,) start times (s) of the blocked steps
+    max_speed: float = 0.0         # m/s, sampled norms
+    max_acceleration: float = 0.0  # m/s^2
+    max_jerk: float = 0.0          # m/s^3, from sample-to-sample acceleration differences
 
     def report(self) -> dict:
         return {"duration_s": float(self.times[-1]) if len(self.times) else 0.0,
                 "samples": int(len(self.times)), "collisions": int(self.collisions),
-                "min_clearance": float(self.min_clearance), "max_deviation": float(self.max_deviation)}
+                "min_clearance": float(self.min_clearance), "max_deviation": float(self.max_deviation),
+                "max_speed": float(self.max_speed), "max_acceleration": float(self.max_acceleration),
+                "max_jerk": float(self.max_jerk)}
 
 
-def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01,
-            robot_radius: float = 0.05) -> Rollout:
-    """Drive a visual-only robot marker along ``trajectory`` every ``period_s`` seconds.
+def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: float = 0.05) -> Rollout:
+    """Drive a visual-only robot marker along ``trajectory`` (a ``PolylineTrajectory`` or a
+    ``sim.blend.BlendedTrajectory``) every ``period_s`` seconds.
 
-    Continuous check: the motion is checked at the samples and at every vertex of the polyline
-    (the times where one straight segment ends and the next begins), and every step between
-    consecutive check points is a PyBullet ray test plus point queries. Between two such points
-    the motion runs along one straight segment, so the steps are the motion itself whatever the
-    control period, and a wall thinner than one step is still caught.
+    The motion is checked at the samples and at every piece boundary (for rest-to-rest motion,
+    the polyline's vertices), and every step between consecutive check points is a PyBullet ray
+    test plus point queries and an exact closed-box test on the map. On a straight piece the
+    steps are the motion itself whatever the period; on a blended corner they are chords of a
+    curve whose certificate (its free box) is the proof, and these checks its independent test.
     """
     times, positions = trajectory.sample(period_s)
     marker = world.add_marker(positions[0], radius=robot_radius)
@@ -43,9 +49,16 @@ def execute(world: World, trajectory: PolylineTrajectory, period_s: float = 0.01
     check_times = check_times[check_times <= times[-1]]
     checked = trajectory.positions(check_times)
     if len(checked) > 1:
-        free = world.segments_free(checked[:-1], checked[1:])
+        free = world.segments_free(checked[:-1], checked[1:]) & segments_free(world.map, checked[:-1], checked[1:])
+        blocked = check_times[:-1][~free]
     else:
-        free = world.points_free(checked)
+        free = world.points_free(checked) & segments_free(world.map, checked, checked)
+        blocked = check_times[~free]
     clearance = distance_to_boxes(positions, world_tree(world.map))
     deviation = polyline_deviation(positions, trajectory.points)
-    return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()))
+    _, vel, acc = trajectory.states(times)
+    dt = np.diff(times)
+    jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(dt) else np.zeros(1)
+    return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()), blocked,
+                   float(np.linalg.norm(vel, axis=1).max()), float(np.linalg.norm(acc, axis=1).max()),
+                   float(jerk.max()) if len(jerk) else 0.0)

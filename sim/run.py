@@ -6,6 +6,7 @@ import logging
 import math
 import numbers
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +23,8 @@ log = logging.getLogger(__name__)
 
 N_FRAMES = 40
 DEFAULT_PERIOD_S = 0.01   # rollout sampling (control) period
+EXECUTION_MODES = ("blend", "stop")
+MAX_BLEND_ROUNDS = 4      # a corner whose blend fails the rollout checks stops; then the rest is re-timed
 MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
 
 
@@ -49,6 +52,7 @@ class RunOptions:
     a_max: float = Limits.a_max
     j_max: float = Limits.j_max
     period_s: float = DEFAULT_PERIOD_S  # control period
+    execution: str = "blend"           # blend | stop (see sim.blend)
     extra: dict = field(default_factory=dict)
 
 
@@ -119,6 +123,8 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period_s) and opts.period_s > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period_s}")
+    if opts.execution not in EXECUTION_MODES:
+        raise BadInput(f"--execution must be one of {', '.join(EXECUTION_MODES)}, got {opts.execution!r}")
     try:
         planner = registry.make_planner(opts.planner, **planner_options(opts), **opts.extra)
         planner.preflight(problem)
@@ -262,17 +268,9 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         ok = report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
         if not opts.execute:
             return ok
-        progress("timing the path with ruckig and executing it ...")
-        try:
-            trajectory = time_polyline(result.path, limits)
-        except TrajectoryError as exc:  # limits ruckig refuses for this path
-            raise BadInput(str(exc)) from None
-        samples = trajectory.duration / opts.period_s
-        if samples > MAX_SAMPLES:
-            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period_s:g} s "
-                           f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
-        rollout = execute(world, trajectory, opts.period_s)
-        report["execution"] = rollout.report()
+        progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
+        rollout, info = _time_and_execute(opts, world, problem, result.path, limits)
+        report["execution"] = {"mode": opts.execution, **rollout.report(), **info}
         ok = ok and rollout.collisions == 0
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
@@ -280,6 +278,57 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
                                                                   staging, progress)
     return ok
+
+
+def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits: Limits):
+    """Time ``path`` (rest-to-rest, or blended inside certified corner boxes) and execute it;
+    a blended corner whose steps fail the rollout's checks falls back to a stop."""
+    from sim.blend import time_blended
+    from sim.rollout import execute
+    from sim.trajectory import lower_bound_s, time_polyline
+
+    def timed(force_stop):
+        try:
+            if opts.execution == "stop":
+                return time_polyline(path, limits)
+            checker = problem.checker()
+            return time_blended(path, limits, checker.tree, checker.boundary, force_stop=frozenset(force_stop))
+        except TrajectoryError as exc:  # limits ruckig refuses for this path
+            raise BadInput(str(exc)) from None
+
+    t0 = time.perf_counter()
+    force_stop: set[int] = set()
+    for _round in range(MAX_BLEND_ROUNDS + 1):
+        trajectory = timed(force_stop)
+        samples = trajectory.duration / opts.period_s
+        if samples > MAX_SAMPLES:
+            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period_s:g} s "
+                           f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
+        rollout = execute(world, trajectory, opts.period_s)
+        failed = _blended_corners_at(trajectory, rollout.blocked_times) - force_stop
+        if not failed:
+            break
+        log.warning("blended corners %s failed the rollout checks; stopping there instead", sorted(failed))
+        force_stop |= failed
+    info = {"rest_to_rest_duration_s": float(getattr(trajectory, "rest_to_rest_s", trajectory.duration)),
+            "lower_bound_s": lower_bound_s(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()), limits),
+            "corridor_boxes": len(getattr(trajectory, "corridor", [])),
+            "blended_corners": len(getattr(trajectory, "blended", [])),
+            "fallback_corners": len(force_stop),
+            "timing_s": time.perf_counter() - t0}
+    if opts.execution == "blend":
+        info["max_corridor_violation"] = float(trajectory.corridor_violation(rollout.times, rollout.positions).max())
+    else:
+        info["max_corridor_violation"] = 0.0   # the verified polyline itself is the corridor
+    return rollout, info
+
+
+def _blended_corners_at(trajectory, times: np.ndarray) -> set[int]:
+    """The corners whose blend pieces contain any of ``times``."""
+    if not hasattr(trajectory, "pieces") or not len(times):
+        return set()
+    which = trajectory.piece_of(times)
+    return {trajectory.pieces[i].corner for i in which if trajectory.pieces[i].kind == "loop"}
 
 
 def _finish_report(report: dict, outputs: OutputPlan, staging: Staging, ok: bool) -> tuple[dict, int]:

@@ -65,6 +65,23 @@ class PolylineTrajectory:
             times = np.append(times, total)
         return times, self.positions(times)
 
+    def states(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations (T, 3) at ``times`` (s)."""
+        times = np.asarray(times, dtype=float)
+        pos = self.positions(times)
+        vel, acc = np.zeros((len(times), 3)), np.zeros((len(times), 3))
+        if not self.segments:
+            return pos, vel, acc
+        which = np.clip(np.searchsorted(self.t0, times, side="right") - 1, 0, len(self.segments) - 1)
+        for i, (a, b, length, traj) in enumerate(self.segments):
+            sel = np.flatnonzero(which == i)
+            if len(sel):
+                local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
+                q = np.array([[traj.at_time(float(t))[1][0], traj.at_time(float(t))[2][0]] for t in local])
+                u = (b - a) / length
+                vel[sel], acc[sel] = q[:, :1] * u, q[:, 1:] * u
+        return pos, vel, acc
+
     def positions(self, times: np.ndarray) -> np.ndarray:
         times = np.asarray(times, dtype=float)
         out = np.empty((len(times), 3))
@@ -146,6 +163,16 @@ def check_limits(limits: Limits, start, goal, period_s: float, max_samples: floa
         raise TrajectoryError(f"even the straight line from start to goal takes {fastest:.3g} s at --v-max "
                               f"{limits.v_max:g}: at --control-period {period_s:g} s that is more than "
                               f"{max_samples:.0e} samples; use a longer period or a higher --v-max")
+
+
+def lower_bound_s(length_m: float, limits: Limits) -> float:
+    """The fastest rest-to-rest motion over ``length_m`` metres under the v and a limits alone
+    (no jerk limit, no corners): no motion of that length can be faster."""
+    if length_m <= 0:
+        return 0.0
+    if length_m >= limits.v_max ** 2 / limits.a_max:
+        return length_m / limits.v_max + limits.v_max / limits.a_max
+    return 2.0 * math.sqrt(length_m / limits.a_max)
 
 
 def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:

@@ -20,7 +20,14 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert rep["path"][0] == rep["start"] and rep["path"][-1] == rep["goal"]
     assert rep["verification"]["ray_hits"] == 0 and rep["verification"]["segments"] == len(rep["path"]) - 1
     ex = rep["execution"]
-    assert ex["collisions"] == 0 and ex["max_deviation"] <= 1e-6 and ex["samples"] > 100
+    assert ex["mode"] == "blend" and ex["collisions"] == 0 and ex["samples"] > 100
+    # blended: off the polyline only inside the certified corner boxes, never slower than stopping
+    assert ex["max_corridor_violation"] == 0 and ex["max_deviation"] < 1.0
+    assert ex["lower_bound_s"] < ex["duration_s"] <= ex["rest_to_rest_duration_s"] + 1e-9
+    assert ex["max_speed"] <= 2.0 + 1e-9 and ex["max_acceleration"] <= 2.0 + 1e-9 and ex["max_jerk"] <= 10.0 + 1e-6
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(rows[0, 1:], rep["start"]) and np.array_equal(rows[-1, 1:], rep["goal"])
+    assert rows[0, 0] == 0 and abs(rows[-1, 0] - ex["duration_s"]) < 1e-12
     assert rep["params"]["clearance"] == 0.01
     assert len(rep["frames"]) >= 10
     assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
@@ -33,6 +40,15 @@ def test_room_end_to_end_with_osmesa(tmp_path):
         return np.array([xs.mean(), ys.mean()])
     assert np.linalg.norm(robot_px(imgs[0]) - robot_px(imgs[-1])) > 20
     assert "verdict: OK" in r.stdout
+
+
+def test_stop_execution_stays_on_the_polyline(tmp_path):
+    rep_path = tmp_path / "r.json"
+    r = run("--map", "room", "--execution", "stop", "--no-render", "--report", str(rep_path), "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    ex = json.loads(rep_path.read_text())["execution"]
+    assert ex["mode"] == "stop" and ex["collisions"] == 0 and ex["max_deviation"] <= 1e-12
+    assert ex["duration_s"] == ex["rest_to_rest_duration_s"] and ex["blended_corners"] == 0
 
 
 def test_window_birrt_no_render(tmp_path):

@@ -1,0 +1,34 @@
+"""Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
+
+    python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--out FILE.md]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(argv=None) -> int:
+    import maps
+    from sim.bench.execution import execution_rows, execution_table
+    from sim.outputs import write_atomic
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--maps", default=",".join(maps.names()))
+    p.add_argument("--planners", default="astar,birrt")
+    p.add_argument("--out", help="also write the table to this Markdown file")
+    args = p.parse_args(argv)
+    rows = execution_rows(args.maps.split(","), args.planners.split(","),
+                          progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    table = execution_table(rows)
+    print(table)
+    if args.out:
+        write_atomic(args.out, table + "\n")
+    return 0 if all(r["free"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
