@@ -36,7 +36,7 @@ def parse_args(argv=None):
     from planners import registry
     from planners.astar import AStarParams
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
-    from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, RunOptions
+    from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, VIDEO_CHOICES, RunOptions
     from sim.trajectory import Limits
 
     p = _Parser(description=__doc__)
@@ -62,6 +62,8 @@ def parse_args(argv=None):
     p.add_argument("--execution", choices=EXECUTION_MODES, default=RunOptions.execution,
                    help="blend: pass corners without stopping where a certified blend is faster; "
                         f"stop: rest-to-rest at every vertex (default {RunOptions.execution})")
+    p.add_argument("--video", choices=VIDEO_CHOICES, default=RunOptions.video,
+                   help=f"rollout animations: rollout.gif, rollout.mp4 (H.264) or both (default {RunOptions.video})")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
@@ -133,7 +135,7 @@ def _run(args, progress) -> tuple[int, str]:
                       time_limit_s=args.time_limit, clearance=args.clearance, out=args.out,
                       report=args.report, render=not args.no_render,
                       v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period,
-                      execution=args.execution)
+                      execution=args.execution, video=args.video)
     try:
         report, status = run(opts, progress)
     except BadInput as exc:
@@ -173,7 +175,8 @@ def summary(report: dict, status: int) -> str:
                          f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}")
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
-        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), rollout.gif, plot.png in {out}/")
+        anims = ", ".join(report.get("animations", []))
+        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), {anims}, plot.png in {out}/")
     if "report_path" in report:
         lines.append(f"  report: {report['report_path']}")
     verdict = ("OK: path found, verified and executed without collision" if status == 0

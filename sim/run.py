@@ -24,6 +24,8 @@ log = logging.getLogger(__name__)
 N_FRAMES = 40
 DEFAULT_PERIOD_S = 0.01   # rollout sampling (control) period
 EXECUTION_MODES = ("blend", "stop")
+VIDEO_CHOICES = ("gif", "mp4", "both")
+VIDEO_FPS = 10
 MAX_BLEND_ROUNDS = 4      # a corner whose blend fails the rollout checks stops; then the rest is re-timed
 MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
 
@@ -53,6 +55,7 @@ class RunOptions:
     j_max: float = Limits.j_max
     period_s: float = DEFAULT_PERIOD_S  # control period
     execution: str = "blend"           # blend | stop (see sim.blend)
+    video: str = "both"                # gif | mp4 | both: the rollout animations written
     extra: dict = field(default_factory=dict)
 
 
@@ -80,13 +83,19 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
             check_file(out / "trajectory.csv")
         if opts.render:
             check_dir(out / "frames", "frames directory")
-            for name in ("rollout.gif", "plot.png"):
+            for name in ["plot.png"] + animation_files(opts.video):
                 check_file(out / name)
         if report is not None:
             check_file(report, "report (--report)" if opts.report else "report")
     except OutputError as exc:
         raise BadInput(str(exc)) from None
     return OutputPlan(out, report, report_in_out)
+
+
+def animation_files(video: str) -> list[str]:
+    """The rollout animations ``--video`` asks for."""
+    return [name for name, kinds in (("rollout.gif", ("gif", "both")), ("rollout.mp4", ("mp4", "both")))
+            if video in kinds]
 
 
 def _seed_ok(seed) -> bool:
@@ -123,6 +132,8 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period_s) and opts.period_s > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period_s}")
+    if opts.video not in VIDEO_CHOICES:
+        raise BadInput(f"--video must be one of {', '.join(VIDEO_CHOICES)}, got {opts.video!r}")
     if opts.execution not in EXECUTION_MODES:
         raise BadInput(f"--execution must be one of {', '.join(EXECUTION_MODES)}, got {opts.execution!r}")
     try:
@@ -276,7 +287,8 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         if opts.render:
             report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
-                                                                  staging, progress)
+                                                                  staging, progress, opts.video)
+            report["animations"] = animation_files(opts.video)
     return ok
 
 
@@ -352,8 +364,9 @@ def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -
         np.savetxt(fh, np.column_stack([times, positions]), fmt="%.17g", delimiter=",")
 
 
-def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress):
-    """Frames (PNG), an animation (GIF) and a 3-D plot, staged; returns (renderer name, frame paths)."""
+def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress, video: str = "both"):
+    """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``) and a 3-D plot, staged;
+    returns (renderer name, frame paths)."""
     from PIL import Image
 
     from sim.plot import plot_map
@@ -364,10 +377,11 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
         progress(f"rendering: merging the faces of {len(world_map.blocks)} boxes into one surface ...")
     renderer = make_renderer(world, result.path)
     picks = np.unique(np.linspace(0, len(rollout.positions) - 1, N_FRAMES).round().astype(int))
-    names, images = [], []
+    names, images, rgb = [], [], []
     try:
         for k, i in enumerate(picks):
             img = Image.fromarray(renderer.frame(rollout.positions[i], rollout.positions[: i + 1]))
+            rgb.append(np.ascontiguousarray(np.asarray(img.convert("RGB"))))
             img.save(frames_dir / f"{k:04d}.png")
             names.append(f"frames/{k:04d}.png")
             images.append(img.convert("P", palette=Image.Palette.ADAPTIVE))
@@ -375,9 +389,34 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
                 progress(f"rendering frame {k + 1}/{len(picks)} ({renderer.name})")
     finally:
         renderer.close()
-    images[0].save(staging.path("rollout.gif"), format="GIF", save_all=True, append_images=images[1:],
-                   duration=100, loop=0)
+    if "rollout.gif" in animation_files(video):
+        images[0].save(staging.path("rollout.gif"), format="GIF", save_all=True, append_images=images[1:],
+                       duration=1000 // VIDEO_FPS, loop=0)
+    if "rollout.mp4" in animation_files(video):
+        progress("encoding rollout.mp4 (H.264) ...")
+        write_mp4(staging.path("rollout.mp4"), rgb, VIDEO_FPS)
     progress("plotting the map, path and executed trajectory ...")
     plot_map(world_map, {"path": result.path, "executed": rollout.positions}, staging.path("plot.png"),
              title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
     return renderer.name, names
+
+
+def write_mp4(path: Path, frames: list, fps: int) -> None:
+    """H.264 MP4 of RGB frames (H, W, 3) through imageio-ffmpeg, whose wheel ships ffmpeg (no
+    system ffmpeg needed). Odd sizes are padded by one pixel (yuv420p needs even sizes)."""
+    import imageio_ffmpeg
+
+    h, w = frames[0].shape[:2]
+    H, W = h + h % 2, w + w % 2
+    writer = imageio_ffmpeg.write_frames(str(path), (W, H), fps=fps, codec="libx264", pix_fmt_in="rgb24",
+                                         pix_fmt_out="yuv420p", macro_block_size=1, output_params=["-movflags", "+faststart"],
+                                         ffmpeg_log_level="error")
+    writer.send(None)
+    try:
+        for f in frames:
+            if (H, W) != (h, w):
+                f = np.pad(f, ((0, H - h), (0, W - w), (0, 0)), mode="edge")
+            writer.send(np.ascontiguousarray(f, dtype=np.uint8))
+    finally:
+        writer.close()
+

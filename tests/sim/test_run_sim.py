@@ -31,6 +31,9 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert rep["params"]["clearance"] == 0.01
     assert len(rep["frames"]) >= 10
     assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
+    mp4 = (out / "rollout.mp4").read_bytes()
+    assert mp4[4:8] == b"ftyp" and b"avc1" in mp4 and len(mp4) > 5000   # an H.264 MP4
+    assert rep["animations"] == ["rollout.gif", "rollout.mp4"]
     imgs = [np.asarray(Image.open(out / f).convert("RGB")).astype(float) for f in rep["frames"]]
     assert all(img.std() > 10 for img in imgs)  # not blank
     # the robot (pure red) moves between the first and the last frame
@@ -49,6 +52,15 @@ def test_stop_execution_stays_on_the_polyline(tmp_path):
     ex = json.loads(rep_path.read_text())["execution"]
     assert ex["mode"] == "stop" and ex["collisions"] == 0 and ex["max_deviation"] <= 1e-12
     assert ex["duration_s"] == ex["rest_to_rest_duration_s"] and ex["blended_corners"] == 0
+
+
+def test_video_option_chooses_the_animations(tmp_path):
+    out = tmp_path / "o"
+    r = run("--map", "single_cube", "--video", "mp4", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "rollout.mp4").stat().st_size > 1000 and not (out / "rollout.gif").exists()
+    r = run("--map", "single_cube", "--video", "webm", "--out", str(out))
+    assert r.returncode == 2 and "--video" in r.stderr
 
 
 def test_window_birrt_no_render(tmp_path):
