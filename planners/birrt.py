@@ -60,7 +60,10 @@ class BiRRTParams:
     to each vertex's ``roadmap_neighbors`` nearest vertices;
     ``explore_factor`` / ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
-    free space for the re-route to choose from); ``max_vertices_per_tree``: give up (``timeout``)
+    free space for the re-route to choose from); ``searches``: at most this many independent
+    RRT-Connect searches feed the re-route (see ``BiRRT._post_join``), each later one limited to
+    ``search_budget_factor`` times the first one's iterations, a third and later one only when
+    the last shortened the route by more than the fraction ``search_gain``; ``max_vertices_per_tree``: give up (``timeout``)
     rather than grow a tree beyond this (about 40 bytes a vertex, twice that in the re-route)."""
 
     step_m: float = 2.0
@@ -71,6 +74,9 @@ class BiRRTParams:
     roadmap_neighbors: int = 24
     explore_factor: float = 0.25
     explore_min: int = 100
+    searches: int = 1
+    search_budget_factor: float = 1.5
+    search_gain: float = 0.02
     max_vertices_per_tree: int = 8_000_000
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
@@ -83,6 +89,9 @@ class BiRRTParams:
         check_number(self.roadmap_neighbors, "roadmap neighbours", minimum=1, integer=True)
         check_number(self.explore_factor, "explore factor", minimum=0)
         check_number(self.explore_min, "explore minimum", minimum=0, integer=True)
+        check_number(self.searches, "searches", minimum=1, integer=True)
+        check_number(self.search_budget_factor, "search budget factor", above=0)
+        check_number(self.search_gain, "search gain", minimum=0, maximum=1)
         check_number(self.max_vertices_per_tree, "max vertices per tree", minimum=INITIAL_CAPACITY, integer=True)
 
 
@@ -199,10 +208,10 @@ def _grow(forest, boundary, tree, step, goal_bias, uniforms, state, explore, max
 
 @numba.njit(cache=True, nogil=True)
 def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius, k, shells, max_cells):
-    """Shortest start-goal route through both trees plus free short links between vertices.
+    """Shortest start-goal route through the trees plus free short links between vertices.
 
-    ``pts`` (n, 3): both trees' vertices; ``par``: tree parents (-1 at the roots);
-    ``join_a`` / ``join_b``: the two vertices (one per tree, the same point) where the trees met.
+    ``pts`` (n, 3): the trees' vertices; ``par``: tree parents (-1 at the roots);
+    ``join_a[j]`` / ``join_b[j]``: vertex pairs (the same point) where two trees met.
     The roadmap: tree edges, the join, and links from each vertex to its ``k`` nearest vertices
     within ``radius`` metres (among the cells up to ``shells`` away: see ``_k_nearest``),
     searched with A*; a link is checked only when it would improve its end's cost, so only a
@@ -244,13 +253,22 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius
             break
         pu = pts[u]
         # tree edges (free by construction) and the join
-        for e in range(child_start[u], child_start[u + 1] + 2):
+        for e in range(child_start[u], child_start[u + 1] + 1):
             if e < child_start[u + 1]:
                 v = children[e]
             elif e == child_start[u + 1]:
                 v = par[u]
             else:
-                v = join_b if u == join_a else (join_a if u == join_b else -1)
+                v = -1
+            if v < 0 or heap_pos[v] == CLOSED:
+                continue
+            gv = g[u] + point_distance(pu, pts[v])
+            if heap_pos[v] == 0 or gv < g[v]:
+                g[v] = gv
+                pred[v] = u
+                size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + point_distance(pts[v], gp))
+        for j in range(join_a.shape[0]):
+            v = join_b[j] if u == join_a[j] else (join_a[j] if u == join_b[j] else -1)
             if v < 0 or heap_pos[v] == CLOSED:
                 continue
             gv = g[u] + point_distance(pu, pts[v])
@@ -349,6 +367,12 @@ class _Trees:
         self.inv_cell = 1.0 / self.cell
         # [active tree, sample cursor, join a, join b, checks, connecting, target, vertex, work]
         self.state = np.zeros(9, dtype=np.int64)
+        self.joined = False
+
+    def path(self) -> np.ndarray:
+        """Start to goal through the join (both branches end at the meeting point)."""
+        a, b = int(self.state[2]), int(self.state[3])
+        return np.vstack([self.branch(0, a)[::-1], self.branch(1, b)[1:]])
 
     @property
     def capacity(self) -> int:
@@ -397,6 +421,7 @@ class _Trees:
                 elif deadline.expired():
                     return _OUT_OF_SAMPLES, done
             if code == _FOUND:
+                self.joined = True
                 return _FOUND, done + int(state[1])
             done += count
         return _OUT_OF_SAMPLES, done
@@ -431,52 +456,99 @@ class BiRRT(Planner):
         if checker.segment_free(problem.start, problem.goal):
             stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([problem.start, problem.goal]), stats=stats)
-        trees = _Trees(problem.start, problem.goal, boundary, p.step_m)
-        code, used = trees.grow(p.max_iterations, False, p, boundary, tree, rng, deadline, stats)
+        forest = [_Trees(problem.start, problem.goal, boundary, p.step_m)]
+        code, used = forest[0].grow(p.max_iterations, False, p, boundary, tree, rng, deadline, stats)
         stats.expansions = used
         path = None
         if code == _FOUND:
-            path = self._post_join(trees, used, checker, boundary, tree, rng, deadline, stats)
-        stats.nodes = int(trees.N.sum())
-        checker.checks += int(trees.state[4])
+            path = self._post_join(forest, used, problem, checker, boundary, tree, rng, deadline, stats)
+        stats.nodes = int(sum(t.N.sum() for t in forest))
+        checker.checks += int(sum(t.state[4] for t in forest))
         stats.collision_checks = checker.checks - checks0
         if path is None:
             return Result(Status.TIMEOUT, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)
 
-    def _post_join(self, trees: _Trees, used: int, checker, boundary, tree, rng, deadline: Deadline,
-                   stats: Stats) -> np.ndarray:
-        """The trees' path, explored further and re-routed through both trees when it fits."""
+    def _post_join(self, forest: list, used: int, problem: Problem, checker, boundary, tree, rng,
+                   deadline: Deadline, stats: Stats) -> np.ndarray:
+        """The first trees' path, improved through a roadmap of everything explored: the first
+        trees grown further, then more independent searches while each finds a shorter way.
+
+        Why independent searches: a bad seed's trees take the long way round and never enter
+        the shorter corridor, so no amount of growing them (or smoothing) finds it; a fresh
+        pair of trees finds the other corridor with the same odds as any seed. The second search
+        always runs; a further one only when the last one shortened the route (by more than
+        ``search_gain``), because then the first searches disagreed and a third opinion pays."""
         p = self.params
-        join = (int(trees.state[2]), int(trees.state[3]))
-        first = trees.branch(0, join[0])[::-1]
-        path = np.vstack([first, trees.branch(1, join[1])[1:]])  # both branches end at the meeting point
+        first = forest[0]
+        path = first.path()
         if p.roadmap_radius_m <= 0:
             return path
         stats.extra["tree_path_length"] = path_length(path)
         if p.explore_factor > 0:
             extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
-            _, stats.extra["explore_iterations"] = trees.grow(extra, True, p, boundary, tree, rng, deadline, stats)
-        # the re-route runs in one compiled call: start it only if it fits in the limit
-        stats.extra["rerouted"] = deadline.remaining() > ROUTE_SECONDS_PER_VERTEX * float(trees.N.sum())
-        if not stats.extra["rerouted"]:
-            log.info("Bi-RRT: no time left to re-route %d vertices; keeping the trees' path", int(trees.N.sum()))
+            _, stats.extra["explore_iterations"] = first.grow(extra, True, p, boundary, tree, rng, deadline, stats)
+        best = self._route(forest, checker, boundary, tree, deadline)
+        stats.extra["rerouted"] = best is not None
+        if best is None:
+            log.info("Bi-RRT: no time left to re-route; keeping the trees' path")
             return path
-        return self._roadmap_path(trees, path, join, checker, boundary, tree)
+        searches = 1
+        while searches < p.searches and not deadline.expired():
+            other = _Trees(problem.start, problem.goal, boundary, p.step_m)
+            budget = int(min(p.search_budget_factor * used + p.explore_min, p.max_iterations))
+            code, n = other.grow(budget, False, p, boundary, tree, rng, deadline, stats)
+            stats.expansions += n
+            searches += 1
+            forest.append(other)   # even unjoined, its trees hang from the start and the goal
+            route = self._route(forest, checker, boundary, tree, deadline)
+            if route is None:
+                forest.pop()
+                break
+            gained = path_length(route) < (1.0 - p.search_gain) * path_length(best)
+            best = route if path_length(route) < path_length(best) else best
+            if code != _FOUND or not gained:
+                break
+        stats.extra["searches"] = searches
+        return best
 
-    def _roadmap_path(self, trees: _Trees, tree_path: np.ndarray, join: tuple[int, int], checker,
-                      boundary: np.ndarray, tree: BoxTree) -> np.ndarray:
-        """The shortest start-goal route through both trees used as a roadmap (``_roadmap_route``).
-
-        ``join``: the vertices of tree 0 and tree 1 where the trees met (the same point).
-        """
-        n0 = int(trees.N[0])
-        pts, par = _stack_trees(trees.P, trees.PAR, trees.N)
-        route, checks = _roadmap_route(pts, par, 0, n0, join[0], n0 + join[1], boundary, tree,
+    def _route(self, forest: list, checker, boundary: np.ndarray, tree: BoxTree, deadline: Deadline):
+        """The shortest start-goal route through all the trees of ``forest`` used as one roadmap
+        (``_roadmap_route``), or None when it would not fit in the time left."""
+        pts, par, join_a, join_b, goal = _union(forest)
+        # the re-route runs in one compiled call: start it only if it fits in the limit
+        if deadline.remaining() <= ROUTE_SECONDS_PER_VERTEX * float(len(pts)):
+            return None
+        route, checks = _roadmap_route(pts, par, 0, goal, join_a, join_b, boundary, tree,
                                        float(self.params.roadmap_radius_m), int(self.params.roadmap_neighbors),
                                        KNN_SHELLS, MAX_HASH_CELLS)
         checker.checks += int(checks)
         if not len(route):
-            return tree_path
+            return forest[0].path()
         return pts[route].copy()
+
+
+def _union(forest: list):
+    """All trees of several searches as one roadmap: (points, parents, join pairs, goal vertex).
+
+    The first search's roots are the start (vertex 0) and the goal; every later search's roots
+    (the same two points) hang from them by zero-length tree edges."""
+    pieces, parents, ja, jb = [], [], [], []
+    offset, goal = 0, 0
+    for i, t in enumerate(forest):
+        pts, par = _stack_trees(t.P, t.PAR, t.N)
+        n0 = int(t.N[0])
+        par = np.where(par >= 0, par + offset, -1)
+        if i == 0:
+            goal = n0
+        else:
+            par[0], par[n0] = 0, goal
+        if t.joined:
+            ja.append(offset + int(t.state[2]))
+            jb.append(offset + n0 + int(t.state[3]))
+        pieces.append(pts)
+        parents.append(par)
+        offset += len(pts)
+    return (np.concatenate(pieces), np.concatenate(parents), np.array(ja, dtype=np.int64),
+            np.array(jb, dtype=np.int64), goal)

@@ -50,6 +50,8 @@ _ENTRIES = [
           sweep=("weight", "resolution_m"), overrides={"smoothing": NO_SMOOTHING}, summary="A* without smoothing"),
     Entry("birrt_raw", BiRRT, BiRRTParams, seeded=True, overrides={"smoothing": NO_SMOOTHING, "roadmap_radius_m": 0.0},
           summary="plain RRT-Connect: no re-route, no smoothing"),
+    Entry("birrt_multi", BiRRT, BiRRTParams, seeded=True, overrides={"searches": 3},
+          summary="Bi-RRT whose re-route also uses up to 3 independent searches (shorter worst seeds, ~2x time)"),
     Entry("ompl_rrtconnect", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,
           summary="OMPL's RRTConnect, first solution"),
     Entry("ompl_rrtconnect_simplify", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,

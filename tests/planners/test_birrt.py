@@ -3,6 +3,7 @@ import pytest
 
 import maps
 from planners import collision
+from planners.collision import segments_free
 from planners.birrt import BiRRT, BiRRTParams
 from planners.collision import BoxChecker
 from planners.problem import Problem, Status
@@ -89,7 +90,8 @@ def test_roadmap_route_is_the_shortest_route_in_its_roadmap(seed):
     start, goal = 0, n - 1
     k, radius = 8, 2.0
     # shells without bound: the exact k nearest (the planner's default search is approximate)
-    route, _checks = _roadmap_route(pts, par, start, goal, start, start, checker.boundary, checker.tree,
+    no_joins = np.zeros(0, dtype=np.int64)
+    route, _checks = _roadmap_route(pts, par, start, goal, no_joins, no_joins, checker.boundary, checker.tree,
                                     radius, k, 1 << 30, MAX_HASH_CELLS)
 
     dist, idx = cKDTree(pts).query(pts, k=k + 1, distance_upper_bound=radius)
@@ -127,3 +129,22 @@ def test_reroute_skipped_when_it_would_not_fit_in_the_limit(monkeypatch):
     res = BiRRT().solve(Problem(m, s, g), rng=np.random.default_rng(0))
     assert res.ok and res.stats.extra["rerouted"] is False
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+
+
+def test_more_searches_only_add_to_the_roadmap():
+    """Same seed: the first search is the same, later ones only add vertices, so the re-routed
+    (pre-smoothing) path is never longer; and a seed still gives the same path."""
+    import maps
+    from planners.problem import Problem
+    from planners.registry import make_planner
+
+    m = maps.load_map("room")
+    problem = Problem(m, *maps.scenario("room"))
+    for seed in range(8):
+        one = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
+        multi = make_planner("birrt_multi").solve(problem, rng=np.random.default_rng(seed))
+        again = make_planner("birrt_multi").solve(problem, rng=np.random.default_rng(seed))
+        assert one.ok and multi.ok and np.array_equal(multi.path, again.path)
+        assert multi.stats.raw_length <= one.stats.raw_length + 1e-9
+        assert 2 <= multi.stats.extra["searches"] <= 3
+        assert np.all(segments_free(m, multi.path[:-1], multi.path[1:]))
