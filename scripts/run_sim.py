@@ -176,7 +176,8 @@ def summary(report: dict, status: int) -> str:
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         anims = ", ".join(report.get("animations", []))
-        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), {anims}, plot.png in {out}/")
+        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), {anims}, plot.png, "
+                     f"viewer.html in {out}/")
     if "report_path" in report:
         lines.append(f"  report: {report['report_path']}")
     verdict = ("OK: path found, verified and executed without collision" if status == 0

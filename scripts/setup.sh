@@ -9,6 +9,9 @@ command -v python3 >/dev/null 2>&1 || need_apt+=(python3)
 python3 -c "import venv, ensurepip" 2>/dev/null || need_apt+=(python3-venv)
 # libOSMesa renders the rollout frames offscreen (without it we fall back to PyBullet's tiny renderer).
 ldconfig -p 2>/dev/null | grep -q libOSMesa.so || need_apt+=(libosmesa6)
+# Debian's chromium and its driver run the viewer's browser tests (no browser is downloaded).
+command -v chromium >/dev/null 2>&1 || need_apt+=(chromium)
+command -v chromedriver >/dev/null 2>&1 || need_apt+=(chromium-driver)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ]; then
         echo "setup: installing ${need_apt[*]} with apt-get" >&2
@@ -17,6 +20,7 @@ if [ ${#need_apt[@]} -gt 0 ]; then
         apt-get install -y -qq "${need_apt[@]}" >/dev/null
     else
         echo "setup: missing ${need_apt[*]}; run: sudo apt-get install -y ${need_apt[*]}" >&2
+        echo "setup: (chromium and chromium-driver are only needed for the viewer's browser tests, which skip without them)" >&2
         python3 -c "import venv, ensurepip" 2>/dev/null || exit 1  # cannot continue without them
     fi
 fi

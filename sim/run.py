@@ -83,7 +83,7 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
             check_file(out / "trajectory.csv")
         if opts.render:
             check_dir(out / "frames", "frames directory")
-            for name in ["plot.png"] + animation_files(opts.video):
+            for name in ["plot.png", "viewer.html"] + animation_files(opts.video):
                 check_file(out / name)
         if report is not None:
             check_file(report, "report (--report)" if opts.report else "report")
@@ -289,6 +289,7 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
                                                                   staging, progress, opts.video)
             report["animations"] = animation_files(opts.video)
+            report["viewer"] = "viewer.html"
     return ok
 
 
@@ -365,12 +366,14 @@ def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -
 
 
 def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress, video: str = "both"):
-    """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``) and a 3-D plot, staged;
+    """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``), a 3-D plot and the
+    interactive viewer (``sim.viewer``), staged;
     returns (renderer name, frame paths)."""
     from PIL import Image
 
     from sim.plot import plot_map
     from sim.render import make_renderer
+    from sim.viewer import write_viewer
 
     frames_dir = staging.subdir("frames")
     if len(world_map.blocks) > 10_000:
@@ -398,6 +401,10 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
     progress("plotting the map, path and executed trajectory ...")
     plot_map(world_map, {"path": result.path, "executed": rollout.positions}, staging.path("plot.png"),
              title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
+    progress("writing the interactive viewer ...")
+    write_viewer(staging.path("viewer.html"), world_map, result.path, rollout.times, rollout.positions,
+                 problem.start, problem.goal, f"{world_map.name}: {result.length:.2f} m path, "
+                 f"{rollout.times[-1]:.2f} s execution")
     return renderer.name, names
 
 

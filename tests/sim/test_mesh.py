@@ -44,3 +44,23 @@ def test_two_touching_boxes_lose_their_shared_face_only():
     different = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=[[0, 0, 0, 1, 1, 1], [1, 0, 0, 2, 1, 1]],
                          colors=[[255, 0, 0], [0, 0, 255]])
     assert len(surface(different)) == 10  # shared face gone, colours kept apart
+
+
+def test_viewer_of_the_81920_box_maze_is_one_mesh_as_small_as_the_maze(tmp_path):
+    import json
+    import re
+
+    from maps.generate import split_map
+    from sim.viewer import write_viewer
+
+    sizes = {}
+    for name, m in (("maze", maps.load_map("maze")), ("split", split_map(maps.load_map("maze"), 16))):
+        s, g = maps.scenario("maze")
+        t = np.linspace(0, 30, 3001)
+        out = tmp_path / f"{name}.html"
+        write_viewer(out, m, np.array([s, g]), t, s + (g - s) * (t / 30)[:, None], s, g, name)
+        sizes[name] = out.stat().st_size
+        traces = json.loads(re.search(r"var traces = (\[.*?\]), layout", out.read_text(), re.S).group(1))
+        assert sum(tr["type"] == "mesh3d" for tr in traces) == 1
+    assert len(split_map(maps.load_map("maze"), 16).blocks) == 81920
+    assert sizes["split"] < 50e6 and sizes["split"] <= 1.05 * sizes["maze"]

@@ -33,7 +33,9 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
     mp4 = (out / "rollout.mp4").read_bytes()
     assert mp4[4:8] == b"ftyp" and b"avc1" in mp4 and len(mp4) > 5000   # an H.264 MP4
-    assert rep["animations"] == ["rollout.gif", "rollout.mp4"]
+    assert rep["animations"] == ["rollout.gif", "rollout.mp4"] and rep["viewer"] == "viewer.html"
+    html = (out / "viewer.html").read_text()
+    assert (out / "viewer.html").stat().st_size < 10e6 and "Plotly.newPlot" in html and "<script src=" not in html
     imgs = [np.asarray(Image.open(out / f).convert("RGB")).astype(float) for f in rep["frames"]]
     assert all(img.std() > 10 for img in imgs)  # not blank
     # the robot (pure red) moves between the first and the last frame

@@ -1,0 +1,43 @@
+"""Screenshot a viewer.html in headless Chromium (network off), e.g. for the README.
+
+    python scripts/viewer_screenshot.py runs/room-astar/viewer.html docs/figures/viewer_room.png [--at 0.5]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(argv=None) -> int:
+    from sim.browser import find_browser, offline_chromium, open_viewer, screenshot
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("viewer", type=Path)
+    p.add_argument("out", type=Path)
+    p.add_argument("--at", type=float, default=0.5, help="where the time slider is put, 0..1 of the rollout")
+    args = p.parse_args(argv)
+    if not args.viewer.is_file():
+        print(f"viewer_screenshot: error: {args.viewer}: no such file", file=sys.stderr)
+        return 2
+    if find_browser() is None:
+        print("viewer_screenshot: error: needs chromium and chromium-driver (apt-get install chromium chromium-driver)",
+              file=sys.stderr)
+        return 2
+    with offline_chromium() as driver:
+        open_viewer(driver, args.viewer)
+        driver.execute_script("var s = document.getElementById('time');"
+                              "s.value = Math.round(arguments[0] * s.max); s.dispatchEvent(new Event('input'));",
+                              min(max(args.at, 0.0), 1.0))
+        time.sleep(1.0)
+        screenshot(driver, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""A self-contained interactive 3-D viewer of a run: ``viewer.html``.
+
+Why plotly: its Python wheel ships plotly.js (WebGL 3-D meshes, orbit/zoom cameras), which is
+inlined into the page, so the file opens from ``file://`` with no network and nothing fetched
+from a CDN. The boxes are one merged mesh (the map's visible surface, ``sim.mesh.surface``:
+shared faces dropped, coplanar faces merged), so a large map is one WebGL draw, not one
+object per box. The robot is moved by our own time slider and play button, which restyle one
+marker trace; a readout shows the time and speed of the rollout sample.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from sim.mesh import surface
+
+MAX_SLIDER_SAMPLES = 2000   # rollout samples the slider steps through (evenly picked)
+MAX_CURVE_POINTS = 20000    # executed-curve points drawn
+
+
+def _mesh_trace(world_map) -> dict:
+    surf = surface(world_map)
+    if not len(surf):
+        return {"type": "mesh3d", "x": [], "y": [], "z": [], "i": [], "j": [], "k": [], "name": "boxes"}
+    verts = surf.quads.reshape(-1, 3)
+    base = np.arange(len(surf)) * 4
+    tri = np.concatenate([np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)])
+    colors = np.concatenate([surf.colors, surf.colors]).astype(int)
+    paint = ({"color": "rgb({},{},{})".format(*colors[0])} if len(np.unique(colors, axis=0)) == 1
+             else {"facecolor": [f"rgb({r},{g},{b})" for r, g, b in colors]})
+    return {"type": "mesh3d", "x": _round(verts[:, 0]), "y": _round(verts[:, 1]), "z": _round(verts[:, 2]),
+            "i": tri[:, 0].tolist(), "j": tri[:, 1].tolist(), "k": tri[:, 2].tolist(), **paint, "flatshading": True,
+            "lighting": {"ambient": 0.6, "diffuse": 0.6, "specular": 0.05}, "name": "boxes",
+            "hoverinfo": "skip", "showlegend": True}
+
+
+def _round(a: np.ndarray) -> list:
+    return [round(float(v), 6) for v in a]
+
+
+def _line(points: np.ndarray, name: str, color: str, width: float, dash: str = "solid") -> dict:
+    return {"type": "scatter3d", "mode": "lines", "name": name, "x": _round(points[:, 0]),
+            "y": _round(points[:, 1]), "z": _round(points[:, 2]),
+            "line": {"color": color, "width": width, "dash": dash}, "hoverinfo": "skip"}
+
+
+def _marker(p: np.ndarray, name: str, color: str, size: float, symbol: str = "circle") -> dict:
+    return {"type": "scatter3d", "mode": "markers", "name": name, "x": [float(p[0])], "y": [float(p[1])],
+            "z": [float(p[2])], "marker": {"color": color, "size": size, "symbol": symbol}}
+
+
+def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, positions: np.ndarray,
+                 start: np.ndarray, goal: np.ndarray, title: str) -> None:
+    """Write the viewer for a map, its planned path (K, 3) and the executed rollout (T,) / (T, 3)."""
+    from plotly.offline import get_plotlyjs
+
+    times = np.asarray(times, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    step = max(1, math.ceil(len(times) / MAX_SLIDER_SAMPLES))
+    pick = np.unique(np.concatenate([np.arange(0, len(times), step), [len(times) - 1]]))
+    speed = np.zeros(len(times))
+    if len(times) > 1:
+        speed[1:] = np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.maximum(np.diff(times), 1e-12)
+        speed[0] = 0.0
+    curve = positions[:: max(1, math.ceil(len(positions) / MAX_CURVE_POINTS))]
+    b = np.asarray(world_map.boundary, dtype=float)
+    traces = [_mesh_trace(world_map), _line(np.asarray(planned, float), "planned path", "#1f77b4", 5, "dash"),
+              _line(curve, "executed", "#2ca02c", 4), _marker(start, "start", "#2ca02c", 6, "diamond"),
+              _marker(goal, "goal", "#ff7f0e", 6, "diamond"), _marker(positions[0], "robot", "#ff0000", 10)]
+    span = np.maximum(b[3:] - b[:3], 1e-9)
+    layout = {"title": {"text": title}, "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
+              "legend": {"x": 0, "y": 1},
+              "scene": {"aspectmode": "manual", "camera": {"eye": {"x": 0.35, "y": -0.85, "z": 1.75}},
+                        "aspectratio": dict(zip("xyz", (span / span.max()).round(4).tolist())),
+                        "xaxis": {"range": [b[0], b[3]], "title": "x (m)"},
+                        "yaxis": {"range": [b[1], b[4]], "title": "y (m)"},
+                        "zaxis": {"range": [b[2], b[5]], "title": "z (m)"}}}
+    data = {"t": _round(times[pick]), "x": _round(positions[pick, 0]), "y": _round(positions[pick, 1]),
+            "z": _round(positions[pick, 2]), "v": _round(speed[pick])}
+    html = _PAGE.format(title=_escape(title), plotly=get_plotlyjs(), traces=json.dumps(traces),
+                        layout=json.dumps(layout), samples=json.dumps(data), last=len(pick) - 1,
+                        robot=len(traces) - 1)
+    Path(path).write_text(html, encoding="utf-8")
+
+
+def _escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+_PAGE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<style>
+ body {{ margin: 0; font-family: sans-serif; }}
+ #scene {{ width: 100vw; height: calc(100vh - 48px); }}
+ #controls {{ height: 48px; display: flex; align-items: center; gap: 12px; padding: 0 12px; }}
+ #time {{ flex: 1; }}
+ #readout {{ font-variant-numeric: tabular-nums; min-width: 16em; }}
+</style>
+<script>{plotly}</script>
+</head><body>
+<div id="scene"></div>
+<div id="controls">
+ <button id="play" type="button">play</button>
+ <input id="time" type="range" min="0" max="{last}" step="1" value="0" aria-label="rollout time">
+ <span id="readout"></span>
+</div>
+<script>
+(function () {{
+  var traces = {traces}, layout = {layout}, s = {samples}, robot = {robot};
+  var gd = document.getElementById("scene"), slider = document.getElementById("time");
+  var readout = document.getElementById("readout"), button = document.getElementById("play");
+  var timer = null;
+  function show(i) {{
+    Plotly.restyle(gd, {{x: [[s.x[i]]], y: [[s.y[i]]], z: [[s.z[i]]]}}, [robot]);
+    readout.textContent = "t = " + s.t[i].toFixed(2) + " s of " + s.t[s.t.length - 1].toFixed(2) +
+                          " s, speed " + s.v[i].toFixed(2) + " m/s";
+  }}
+  function stop() {{ if (timer) {{ clearInterval(timer); timer = null; }} button.textContent = "play"; }}
+  function play() {{
+    if (timer) {{ stop(); return; }}
+    if (+slider.value >= +slider.max) slider.value = 0;
+    button.textContent = "pause";
+    var t0 = performance.now() - 1000 * s.t[+slider.value];
+    timer = setInterval(function () {{
+      var now = (performance.now() - t0) / 1000, i = +slider.value;
+      while (i < s.t.length - 1 && s.t[i + 1] <= now) i++;
+      slider.value = i; show(i);
+      if (i >= s.t.length - 1) stop();
+    }}, 40);
+  }}
+  Plotly.newPlot(gd, traces, layout, {{responsive: true, displaylogo: false}}).then(function () {{ show(0); }});
+  slider.addEventListener("input", function () {{ show(+slider.value); }});
+  button.addEventListener("click", play);
+}})();
+</script>
+</body></html>
+"""

@@ -1,0 +1,80 @@
+"""viewer.html in a real headless browser (Debian's chromium), network off."""
+import io
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import maps
+from sim.browser import find_browser, offline_chromium, open_viewer
+from sim.viewer import write_viewer
+
+pytestmark = pytest.mark.skipif(find_browser() is None,
+                                reason="chromium / chromium-driver not installed (scripts/setup.sh installs them as root)")
+
+
+def _viewer(tmp_path, name="room"):
+    m = maps.load_map(name)
+    start, goal = maps.scenario(name)
+    mid = (start + goal) / 2 + np.array([0.0, 0.0, 0.5])
+    times = np.linspace(0, 4, 401)
+    s = times / 4
+    positions = np.where(s[:, None] < 0.5, start + (mid - start) * (2 * s[:, None]),
+                         mid + (goal - mid) * (2 * s[:, None] - 1))
+    path = tmp_path / "viewer.html"
+    write_viewer(path, m, np.array([start, mid, goal]), times, positions, start, goal, f"{name} test")
+    return path
+
+
+def _png(driver) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB")).astype(int)
+
+
+def test_viewer_opens_offline_draws_the_scene_and_the_slider_moves_the_robot(tmp_path):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    path = _viewer(tmp_path)
+    html = path.read_text()
+    assert "<script src=" not in html and "<link " not in html   # everything inline
+    with offline_chromium() as driver:
+        open_viewer(driver, path)
+        time.sleep(1.0)
+        first = _png(driver)
+        readout0 = driver.find_element(By.ID, "readout").text
+        slider = driver.find_element(By.ID, "time")
+        slider.click()
+        slider.send_keys(Keys.END)
+        time.sleep(1.0)
+        last = _png(driver)
+        readout1 = driver.find_element(By.ID, "readout").text
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
+    assert readout0.startswith("t = 0.00 s") and readout1.startswith("t = 4.00 s"), (readout0, readout1)
+    # not blank, and the scene is there: the room's (grey) boxes cover much of the white page
+    assert first.std() > 20
+    assert (first.max(axis=2) < 200).sum() > 50_000
+    # the robot (pure red marker) moved: red pixels appear in different places
+    def red(img):
+        return (img[:, :, 0] > 200) & (img[:, :, 1] < 60) & (img[:, :, 2] < 60)
+    r0, r1 = red(first), red(last)
+    assert r0.sum() > 10 and r1.sum() > 10
+    c0 = np.argwhere(r0).mean(axis=0)
+    c1 = np.argwhere(r1).mean(axis=0)
+    assert np.linalg.norm(c0 - c1) > 20
+    assert (np.abs(first - last).sum(axis=2) > 60).sum() > 50
+
+
+def test_play_button_advances_the_time(tmp_path):
+    from selenium.webdriver.common.by import By
+
+    path = _viewer(tmp_path, "single_cube")
+    with offline_chromium() as driver:
+        open_viewer(driver, path)
+        driver.find_element(By.ID, "play").click()
+        time.sleep(1.5)
+        value = int(driver.find_element(By.ID, "time").get_attribute("value"))
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
+    assert value > 10
