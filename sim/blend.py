@@ -426,8 +426,9 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
                 t += traj.duration
             blended.append(k + 1)
     out = BlendedTrajectory(pts, pieces, used, blended, stopped, rest, time.perf_counter() - t_begin)
-    if out.duration > rest:  # cannot happen (all-stop is a candidate); keep the promise regardless
-        log.warning("blended timing %.3f s is slower than rest-to-rest %.3f s; stopping at every corner",
+    if out.duration > rest * (1 + 1e-12) and not set(range(1, K - 1)) <= set(force_stop):
+        # cannot happen beyond round-off (stopping everywhere is a candidate); keep the promise regardless
+        log.warning("blended timing %.6f s is slower than rest-to-rest %.6f s; stopping at every corner",
                     out.duration, rest)
         return time_blended(pts, limits, tree, boundary, params, frozenset(range(1, K - 1)))
     return out
