@@ -60,6 +60,8 @@ def parse_args(argv=None):
     p.add_argument("--bitstar-time", type=float, default=bitstar_s, help=f"BIT* time budget in s (default {bitstar_s:g})")
     p.add_argument("--raw", action="store_true",
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
+    p.add_argument("--no-execution", action="store_true",
+                   help="skip the execution table (rest-to-rest vs blended timing of astar and birrt paths)")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
     return p.parse_args(argv)
@@ -187,6 +189,15 @@ def main(argv=None) -> int:
     write_atomic(out / "summary.md", f"# Benchmark summary\n\n{len(rows)} runs in {time.time() - t0:.0f} s on "
                                      f"{bench.machine_description()}.\n\n{table}")
     figs = bench.figures(rows, out)
+    if not args.no_execution:
+        from sim.bench.execution import execution_rows, execution_table
+
+        ours = [p for p in ("astar", "birrt") if p in args.planners]
+        sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
+        exe = execution_table(execution_rows(args.maps, ours)) if ours else ""
+        if exe:
+            write_atomic(out / "execution.md", "# Execution: rest-to-rest vs blended\n\n" + exe + "\n")
+            table += "\n## Execution: rest-to-rest vs blended (seed 0 paths)\n\n" + exe + "\n"
     if args.results_md:
         bench.results_page(Path(args.results_md), "python scripts/benchmark.py " + " ".join(sys.argv[1:]), table, figs,
                            len(rows), time.time() - t0)

@@ -55,6 +55,9 @@ def summarize(rows: list[dict]) -> list[dict]:
                "length_med": float(np.median(lengths)),
                "length_iqr": float(np.subtract(*np.percentile(lengths, [75, 25]))) if solved else math.nan,
                "vs_best": float(np.median(lengths)) / best[key[0]] if key[0] in best and solved else math.nan,
+               # the tail a user with one seed meets: unsolved runs count as infinitely long
+               "p90_vs_best": _tail(group, best.get(key[0]), 90),
+               "worst_vs_best": _tail(group, best.get(key[0]), 100),
                "verified": sum(str(r["verified"]) == "True" for r in group)}
         for peer in ("ompl_rrtconnect", "skimage_mcp"):  # the reference peers of the time ratios
             res = key[3] if peer == "skimage_mcp" else ""
@@ -65,15 +68,25 @@ def summarize(rows: list[dict]) -> list[dict]:
     return out
 
 
+def _tail(group: list[dict], best: float | None, q: float) -> float:
+    if not best:
+        return math.nan
+    ratios = [as_number(r["length"]) / best if r["status"] == "solved" else math.inf for r in group]
+    return float(np.percentile(ratios, q)) if ratios else math.nan
+
+
 def summary_markdown(summary: list[dict]) -> str:
     header = ["map", "planner", "w", "r", "runs", "success", "plan time s (median ± IQR)", "length m (median ± IQR)",
-              "length / best", "verified", "time / OMPL RRTConnect", "time / skimage MCP"]
+              "length / best", "p90", "worst", "verified", "time / OMPL RRTConnect", "time / skimage MCP"]
     body = [[s["map"], s["planner"], s["weight"] or "–", s["resolution"] or "–", str(s["runs"]), f"{s['success']:.0%}",
              f"{cell(s['time_med'], '.4f')} ± {cell(s['time_iqr'], '.4f')}",
              f"{cell(s['length_med'], '.3f')} ± {cell(s['length_iqr'], '.3f')}", cell(s["vs_best"], ".4f"),
+             cell(s["p90_vs_best"], ".3f"), cell(s["worst_vs_best"], ".3f"),
              f"{s['verified']}/{s['runs']}", cell(s["time_vs_ompl_rrtconnect"], ".2f"),
              cell(s["time_vs_skimage_mcp"], ".2f")] for s in summary]
-    notes = ("\nlength / best: median length over the shortest verified length any planner found on that map. "
+    notes = ("\nlength / best: median length over the shortest verified length any planner found on that map; "
+             "p90 and worst: the 90th percentile and the largest of that ratio over the runs (seeds), an unsolved "
+             "run counting as infinite: what one seed can give. "
              "time / peer: our median plan time (search and smoothing) over the peer's median in the same sweep "
              "(below 1 is faster). astar_raw and birrt_raw are ours with smoothing (and the Bi-RRT re-route) off, the like-for-like rows for peers without post-processing. ompl_rrtconnect is OMPL's RRT-Connect alone, _simplify adds its path "
              "simplifier, ompl_bitstar runs a fixed time budget; skimage_mcp times MCP_Geometric's search on "

@@ -28,6 +28,9 @@ def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
     assert "| room | astar | 1.0 | 0.1 | 2 | 100% |" in summary
     for name in ("weights.png", "planners.png", "paths_room.png", "paths_single_cube.png"):
         assert (out / name).stat().st_size > 10_000
+    assert "p90" in summary and "worst" in summary
+    execution = (out / "execution.md").read_text()
+    assert "| room | astar |" in execution and "| **all** | birrt |" in execution and "| NO |" not in execution
 
 
 def test_benchmark_bad_input_exit_2(tmp_path):
