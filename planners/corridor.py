@@ -28,20 +28,21 @@ class CorridorParams:
 
 def grow_box(tree: BoxTree, boundary: np.ndarray, seed, params: CorridorParams = CorridorParams(),
              prefer=None) -> np.ndarray | None:
-    """The free box (6,) grown from point ``seed`` (metres) among ``tree``'s boxes, inside
-    ``boundary``; ``None`` when the seed itself touches a box or lies outside the boundary.
+    """The free box (6,) grown from ``seed`` (metres: a point (3,) or a box (6,)) among
+    ``tree``'s boxes, inside ``boundary``; ``None`` when the seed itself touches a box or
+    leaves the boundary.
 
     With ``prefer`` (a direction), the faces that direction points at grow first, as far as
     they can, and then all faces: the box reaches where a motion will go (e.g. the outside of
     a bend) before the other faces take the room."""
-    p = np.asarray(seed, dtype=float).reshape(3)
+    seed = np.asarray(seed, dtype=float).reshape(-1)
+    lo, hi = (seed.copy(), seed.copy()) if len(seed) == 3 else (seed[:3].copy(), seed[3:].copy())
     boundary = np.asarray(boundary, dtype=float)
-    if np.any(p < boundary[:3]) or np.any(p > boundary[3:]):
+    if np.any(lo < boundary[:3]) or np.any(hi > boundary[3:]) or np.any(lo > hi):
         return None
-    cap_lo = np.maximum(boundary[:3], p - params.reach_m)
-    cap_hi = np.minimum(boundary[3:], p + params.reach_m)
+    cap_lo = np.maximum(boundary[:3], lo - params.reach_m)
+    cap_hi = np.minimum(boundary[3:], hi + params.reach_m)
     near = boxes_overlapping(tree, cap_lo, cap_hi)
-    lo, hi = p.copy(), p.copy()
     if not box_free(near, lo, hi):
         return None
     nlo, nhi = near[:, :3], near[:, 3:]

@@ -88,7 +88,7 @@ class BlendedTrajectory:
 
     points: np.ndarray
     pieces: list
-    corridor: list                    # the corner boxes (6,) in use
+    corridor: list                    # free boxes (6,) grown around each corner move's certificate box
     blended: list                     # polyline vertex indices passed without stopping
     stopped: list                     # interior vertices where the robot stops
     rest_to_rest_s: float             # the stop-everywhere duration on the same polyline
@@ -422,7 +422,9 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
                 continue
             for traj, box in moves:
                 pieces.append(Piece("loop", t, traj.duration, traj, pts[k + 1].copy(), axes, box=box, corner=k + 1))
-                used.append(box)
+                # the corridor: the certificate box grown face by face into the free space around it
+                grown = grow_box(tree, boundary, box, params.corridor)
+                used.append(grown if grown is not None else box)
                 t += traj.duration
             blended.append(k + 1)
     out = BlendedTrajectory(pts, pieces, used, blended, stopped, rest, time.perf_counter() - t_begin)

@@ -122,3 +122,14 @@ def test_bundled_paths_blend_never_slower_and_stay_free(name):
     assert np.all(segments_free(m, pos[:-1], pos[1:]))
     assert distance_to_boxes(pos, build_tree(m.blocks)).min() >= problem.clearance * (1 - 1e-6)
     assert np.all(traj.corridor_violation(t, pos) == 0)
+
+
+def test_the_corridor_boxes_hold_the_certificates_and_are_free():
+    pts, boxes = _bend(30, inner=True)
+    traj = time_blended(pts, LIMITS, build_tree(boxes), BOUNDARY)
+    loops = [p for p in traj.pieces if p.kind == "loop"]
+    assert len(traj.corridor) == len(loops) > 0
+    for piece, grown in zip(loops, traj.corridor):
+        assert np.all(grown[:3] <= piece.box[:3]) and np.all(grown[3:] >= piece.box[3:])
+        assert box_free(boxes, grown[:3], grown[3:])
+        assert np.all(grown[3:] - grown[:3] > piece.box[3:] - piece.box[:3])   # it grew
