@@ -74,7 +74,7 @@ class BiRRTParams:
     roadmap_neighbors: int = 24
     explore_factor: float = 0.25
     explore_min: int = 100
-    searches: int = 1
+    searches: int = 3
     search_budget_factor: float = 1.5
     search_gain: float = 0.02
     max_vertices_per_tree: int = 8_000_000

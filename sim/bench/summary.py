@@ -72,7 +72,8 @@ def _tail(group: list[dict], best: float | None, q: float) -> float:
     if not best:
         return math.nan
     ratios = [as_number(r["length"]) / best if r["status"] == "solved" else math.inf for r in group]
-    return float(np.percentile(ratios, q)) if ratios else math.nan
+    # "higher": a run's own value (never an interpolation, which inf would turn into nan)
+    return float(np.percentile(ratios, q, method="higher")) if ratios else math.nan
 
 
 def summary_markdown(summary: list[dict]) -> str:

@@ -141,9 +141,9 @@ def test_more_searches_only_add_to_the_roadmap():
     m = maps.load_map("room")
     problem = Problem(m, *maps.scenario("room"))
     for seed in range(8):
-        one = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
-        multi = make_planner("birrt_multi").solve(problem, rng=np.random.default_rng(seed))
-        again = make_planner("birrt_multi").solve(problem, rng=np.random.default_rng(seed))
+        one = make_planner("birrt_one").solve(problem, rng=np.random.default_rng(seed))
+        multi = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
+        again = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
         assert one.ok and multi.ok and np.array_equal(multi.path, again.path)
         assert multi.stats.raw_length <= one.stats.raw_length + 1e-9
         assert 2 <= multi.stats.extra["searches"] <= 3
