@@ -12,8 +12,10 @@ the trees keep growing for ``explore_factor`` times the iterations the join took
 searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
 vertices within ``roadmap_radius_m`` (a link is checked only when it would shorten a route),
 so the path takes the shortest way among everything the trees explored: RRT-Connect's first
-path often takes a long way round, which no smoothing can undo. How the defaults were chosen:
-docs/RESULTS.md, "Bi-RRT defaults".
+path often takes a long way round, which no smoothing can undo. Because a seed's trees may
+never enter the shorter corridor at all, up to ``searches`` independent RRT-Connect searches
+(fresh trees, the same random stream) add their trees to that roadmap (``BiRRT._post_join``).
+How the defaults were chosen: docs/RESULTS.md, "Bi-RRT defaults" and "Bi-RRT's tail".
 
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
@@ -63,7 +65,8 @@ class BiRRTParams:
     free space for the re-route to choose from); ``searches``: at most this many independent
     RRT-Connect searches feed the re-route (see ``BiRRT._post_join``), each later one limited to
     ``search_budget_factor`` times the first one's iterations, a third and later one only when
-    the last shortened the route by more than the fraction ``search_gain``; ``max_vertices_per_tree``: give up (``timeout``)
+    more than the fraction ``search_carry`` of the re-routed path's vertices came from the
+    newest search; ``max_vertices_per_tree``: give up (``timeout``)
     rather than grow a tree beyond this (about 40 bytes a vertex, twice that in the re-route)."""
 
     step_m: float = 2.0
@@ -76,7 +79,7 @@ class BiRRTParams:
     explore_min: int = 100
     searches: int = 3
     search_budget_factor: float = 1.5
-    search_gain: float = 0.02
+    search_carry: float = 0.75
     max_vertices_per_tree: int = 8_000_000
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
@@ -91,7 +94,7 @@ class BiRRTParams:
         check_number(self.explore_min, "explore minimum", minimum=0, integer=True)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
-        check_number(self.search_gain, "search gain", minimum=0, maximum=1)
+        check_number(self.search_carry, "search carry", minimum=0, maximum=1)
         check_number(self.max_vertices_per_tree, "max vertices per tree", minimum=INITIAL_CAPACITY, integer=True)
 
 
@@ -478,8 +481,9 @@ class BiRRT(Planner):
         Why independent searches: a bad seed's trees take the long way round and never enter
         the shorter corridor, so no amount of growing them (or smoothing) finds it; a fresh
         pair of trees finds the other corridor with the same odds as any seed. The second search
-        always runs; a further one only when the last one shortened the route (by more than
-        ``search_gain``), because then the first searches disagreed and a third opinion pays."""
+        always runs; a further one only when the newest search carried most of the re-routed path,
+        because then the searches disagreed and another opinion pays. One re-route per search,
+        over the union of all trees so far."""
         p = self.params
         first = forest[0]
         path = first.path()
@@ -489,34 +493,40 @@ class BiRRT(Planner):
         if p.explore_factor > 0:
             extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
             _, stats.extra["explore_iterations"] = first.grow(extra, True, p, boundary, tree, rng, deadline, stats)
-        best = self._route(forest, checker, boundary, tree, deadline)
+        searches, best = 1, None
+        while True:
+            more = searches < p.searches and not deadline.expired()
+            if more:
+                other = _Trees(problem.start, problem.goal, boundary, p.step_m)
+                budget = int(min(p.search_budget_factor * used + p.explore_min, p.max_iterations))
+                code, n = other.grow(budget, False, p, boundary, tree, rng, deadline, stats)
+                stats.expansions += n
+                searches += 1
+                forest.append(other)   # even unjoined, its trees hang from the start and the goal
+            found = self._route(forest, checker, boundary, tree, deadline)
+            if found is None and more:   # no time to route the new trees: route without them
+                forest.pop()
+                found = self._route(forest, checker, boundary, tree, deadline)
+                more = False
+            if found is None:
+                break
+            best, newest = found
+            # the newest search carried the route: the searches disagree, and another opinion pays
+            if not more or code != _FOUND or newest <= p.search_carry:
+                break
         stats.extra["rerouted"] = best is not None
+        stats.extra["searches"] = searches
         if best is None:
             log.info("Bi-RRT: no time left to re-route; keeping the trees' path")
             return path
-        searches = 1
-        while searches < p.searches and not deadline.expired():
-            other = _Trees(problem.start, problem.goal, boundary, p.step_m)
-            budget = int(min(p.search_budget_factor * used + p.explore_min, p.max_iterations))
-            code, n = other.grow(budget, False, p, boundary, tree, rng, deadline, stats)
-            stats.expansions += n
-            searches += 1
-            forest.append(other)   # even unjoined, its trees hang from the start and the goal
-            route = self._route(forest, checker, boundary, tree, deadline)
-            if route is None:
-                forest.pop()
-                break
-            gained = path_length(route) < (1.0 - p.search_gain) * path_length(best)
-            best = route if path_length(route) < path_length(best) else best
-            if code != _FOUND or not gained:
-                break
-        stats.extra["searches"] = searches
         return best
 
     def _route(self, forest: list, checker, boundary: np.ndarray, tree: BoxTree, deadline: Deadline):
         """The shortest start-goal route through all the trees of ``forest`` used as one roadmap
-        (``_roadmap_route``), or None when it would not fit in the time left."""
+        (``_roadmap_route``) and the fraction of its vertices that come from the newest search;
+        None when it would not fit in the time left."""
         pts, par, join_a, join_b, goal = _union(forest)
+        newest_from = len(pts) - int(forest[-1].N.sum())
         # the re-route runs in one compiled call: start it only if it fits in the limit
         if deadline.remaining() <= ROUTE_SECONDS_PER_VERTEX * float(len(pts)):
             return None
@@ -525,8 +535,10 @@ class BiRRT(Planner):
                                        KNN_SHELLS, MAX_HASH_CELLS)
         checker.checks += int(checks)
         if not len(route):
-            return forest[0].path()
-        return pts[route].copy()
+            return forest[0].path(), 0.0
+        inner = route[1:-1]
+        newest = float(np.mean(inner >= newest_from)) if len(forest) > 1 and len(inner) else 0.0
+        return pts[route].copy(), newest
 
 
 def _union(forest: list):

@@ -131,20 +131,24 @@ def test_reroute_skipped_when_it_would_not_fit_in_the_limit(monkeypatch):
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
 
 
-def test_more_searches_only_add_to_the_roadmap():
-    """Same seed: the first search is the same, later ones only add vertices, so the re-routed
-    (pre-smoothing) path is never longer; and a seed still gives the same path."""
+def test_more_searches_make_fewer_seeds_go_the_long_way():
+    """Room, seeds 0-39: the single search goes round the long way on several seeds; the
+    independent searches of the default leave fewer. A seed still gives the same path."""
     import maps
     from planners.problem import Problem
     from planners.registry import make_planner
 
     m = maps.load_map("room")
     problem = Problem(m, *maps.scenario("room"))
-    for seed in range(8):
-        one = make_planner("birrt_one").solve(problem, rng=np.random.default_rng(seed))
-        multi = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
-        again = make_planner("birrt").solve(problem, rng=np.random.default_rng(seed))
-        assert one.ok and multi.ok and np.array_equal(multi.path, again.path)
-        assert multi.stats.raw_length <= one.stats.raw_length + 1e-9
-        assert 2 <= multi.stats.extra["searches"] <= 3
-        assert np.all(segments_free(m, multi.path[:-1], multi.path[1:]))
+    best = 10.485   # the shortest length known for the room scenario
+    long_way = {"birrt": 0, "birrt_one": 0}
+    for seed in range(40):
+        for name in long_way:
+            r = make_planner(name).solve(problem, rng=np.random.default_rng(seed))
+            assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
+            long_way[name] += r.length > 1.1 * best
+            if name == "birrt":
+                assert 2 <= r.stats.extra["searches"] <= 3
+                again = make_planner(name).solve(problem, rng=np.random.default_rng(seed))
+                assert np.array_equal(r.path, again.path)
+    assert long_way["birrt_one"] >= 3 and long_way["birrt"] < long_way["birrt_one"]
