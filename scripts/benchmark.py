@@ -61,7 +61,7 @@ def parse_args(argv=None):
     p.add_argument("--raw", action="store_true",
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--no-execution", action="store_true",
-                   help="skip the execution table (rest-to-rest vs blended timing of astar and birrt paths)")
+                   help="skip the execution table (rest-to-rest vs blended timing of our planners' paths)")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
     return p.parse_args(argv)
@@ -192,7 +192,9 @@ def main(argv=None) -> int:
     if not args.no_execution:
         from sim.bench.execution import execution_rows, execution_table
 
-        ours = [p for p in ("astar", "birrt") if p in args.planners]
+        from planners import registry
+
+        ours = [p for p in args.planners if p in registry.ours() and not registry.entry(p).overrides]
         sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
         exe = execution_table(execution_rows(args.maps, ours)) if ours else ""
         if exe:
