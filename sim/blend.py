@@ -42,7 +42,7 @@ from sim.trajectory import Limits, TrajectoryError, time_polyline
 
 log = logging.getLogger(__name__)
 
-SPEED_FRACTIONS = (0.1, 0.2, 0.3, 0.45, 0.6, 0.8)   # corner speeds tried, of v_max
+SPEED_FRACTIONS = (0.2, 0.45, 0.7, 0.9)             # corner speeds tried, of v_max
 BLEND_DISTANCES_M = (0.0, 0.1, 0.25, 0.5, 1.0)       # loop start/end distances from the vertex tried
 EXTREMA_TOL_M = 1e-12                                # round-off allowed in a 1-D piece's extrema
 CERT_TOL_M = 1e-12                                   # ... and around a screening box (times the coordinates' scale)
@@ -56,9 +56,12 @@ class BlendParams:
 
     speed_fractions: tuple = SPEED_FRACTIONS
     distances_m: tuple = BLEND_DISTANCES_M
-    apex_distances_m: tuple = (0.05, 0.15, 0.4)     # apex of a two-move corner: out along the outer bisector
-    apex_speed_fractions: tuple = (1.0, 0.6)        # ... and its speed, of the corner speed
-    apex_accelerations: tuple = (0.0, 0.5, 1.0)     # ... and its acceleration toward the inside, of a_max/sqrt(k)
+    # the apex of a two-move corner: at the vertex or out along the outer bisector (m), its speed
+    # (of the corner speed) and its acceleration toward the inside (of a_max / sqrt(k)). A finer
+    # grid bought under 1 % on the bundled maps at 2-3x the time (measured; see docs/RESULTS.md)
+    apex_distances_m: tuple = (0.0, 0.3)
+    apex_speed_fractions: tuple = (1.0, 0.6)
+    apex_accelerations: tuple = (0.0, 1.0)
     corridor: CorridorParams = field(default_factory=CorridorParams)
 
 
