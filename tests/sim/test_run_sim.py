@@ -28,6 +28,15 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert np.array_equal(rows[0, 1:], rep["start"]) and np.array_equal(rows[-1, 1:], rep["goal"])
     assert rows[0, 0] == 0 and abs(rows[-1, 0] - ex["duration_s"]) < 1e-12
+    # divided differences of the file: k! times the k-th one is an average of the k-th
+    # derivative, so its norm stays within the limit
+    t, x = rows[:, 0], rows[:, 1:]
+    d1 = np.diff(x, axis=0) / np.diff(t)[:, None]
+    d2 = np.diff(d1, axis=0) / (t[2:] - t[:-2])[:, None]
+    d3 = np.diff(d2, axis=0) / (t[3:] - t[:-3])[:, None]
+    assert np.linalg.norm(d1, axis=1).max() <= 2.0 * (1 + 1e-9)
+    assert np.linalg.norm(2 * d2, axis=1).max() <= 2.0 * (1 + 1e-6)
+    assert np.linalg.norm(6 * d3, axis=1).max() <= 10.0 * (1 + 1e-4)
     assert rep["params"]["clearance"] == 0.01
     assert len(rep["frames"]) >= 10
     assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
