@@ -2,29 +2,32 @@
 it need not, every piece certified inside free space.
 
 Why the motion swings wide: our paths are shortest paths, so every bend hugs a box on the
-inside of the turn and a blend that cuts the corner has no room. Instead the robot keeps
-some speed ``s`` into the corner vertex and makes a small loop on the outside: a ruckig
-state-to-state move from (vertex - d u_in, s u_in) to (vertex + d u_out, s u_out), which
-overshoots past the vertex along the incoming direction and swings back onto the outgoing
-segment, like a racing line. Between corners the robot runs along the verified segments with
-1-D ruckig moves between the chosen corner speeds.
+inside of the turn and a blend that cuts the corner has no room. Instead the robot keeps a
+speed ``s`` into the corner and takes it on the outside, with ruckig state-to-state moves:
+either one loop from the vertex back to it (out past the vertex, back onto the next segment),
+or two moves from ``d`` before the vertex to ``d`` after it through an apex (at the vertex,
+or out on the outer bisector) with an acceleration toward the inside, like a racing line. A
+single box round both ends of a corner would hold the inside of the turn, hence two moves
+and two boxes. Between corners the robot runs along the verified segments with 1-D ruckig
+moves between the chosen corner speeds.
 
 Certificates, per piece:
 - a straight piece stays on its verified segment: its 1-D position extrema lie in [0, length];
-- a corner loop lies in its corner box, a free box grown around the vertex
-  (``planners.corridor.grow_box``, exact box-vs-box tests against the boxes inflated by the
-  clearance): the loop is timed in the corner's plane (axes e1 = u_in, e2 in the plane of the
-  turn), its per-axis ``position_extrema`` bound it by a rectangle in that plane, and the
-  world bounding box of that rectangle must lie inside the corner box.
+- a corner move lies in its certificate box (``enclosure``: exact states on a fine grid plus the
+  jerk bound, not ruckig's ``position_extrema``, which misreport some profiles), proved free
+  by an exact box-vs-box test against the boxes inflated by the clearance. The corridor
+  reported is each certificate box grown face by face into the free space
+  (``planners.corridor.grow_box``).
 
 Limits are norms: straight pieces move along a line, so the tangential limits are the norms;
-a loop is timed with per-axis limits v/sqrt2, a/sqrt2, j/sqrt2 in its plane, so
-|v| <= v_max, |a| <= a_max and |j| <= j_max there too.
+a corner move is timed in a frame of k orthonormal axes (two or three world axes, or the
+turn's plane) with per-axis limits v, a, j / sqrt(k), so |v| <= v_max, |a| <= a_max and
+|j| <= j_max there too.
 
 The corner speeds and distances are chosen by dynamic programming over the corners (a chain:
-exact over the candidate grid); s = 0 at a corner is today's rest-to-rest stop, always
-feasible, so the result is never slower than stopping everywhere. Community ruckig only is
-used (offline ``calculate``; never ``intermediate_positions``, which needs the cloud).
+exact over the candidate grid); s = 0 at a corner is the rest-to-rest stop, always feasible,
+so the result is never slower than stopping everywhere. Only community ruckig's offline
+``calculate`` is used (never ``intermediate_positions``, which needs the cloud).
 """
 from __future__ import annotations
 

@@ -267,8 +267,6 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
 
 def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits, report: dict,
                            staging: Staging, progress) -> bool:
-    from sim.rollout import execute
-    from sim.trajectory import time_polyline
     from sim.world import World
 
     progress(f"building the PyBullet world ({len(world_map.blocks)} boxes; large maps load the boxes "
