@@ -44,9 +44,10 @@ class SmoothingParams:
             check_number(getattr(self, name), f"smoothing {name}", minimum=0)
 
 
-# The Bi-RRT default: 3 sweeps, 3 step sizes, up to two rounds. On Bi-RRT paths in the seed
-# maps it costs 0.1-0.3 ms against 3-15 ms for the thorough default, for paths 0-3 % longer.
-QUICK_SMOOTHING = SmoothingParams(max_sweeps=3, steps=3, max_rounds=2)
+# The Bi-RRT default: 3 sweeps, 3 step sizes, up to four rounds (two left flappy_bird's p90 at
+# 1.054). On Bi-RRT paths in the seed maps it costs a fraction of a millisecond against 3-15 ms
+# for the thorough default, for paths 0-3 % longer.
+QUICK_SMOOTHING = SmoothingParams(max_sweeps=3, steps=3, max_rounds=4)
 
 
 # ----------------------------------------------------------------------------------------
