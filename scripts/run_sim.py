@@ -170,7 +170,8 @@ def summary(report: dict, status: int) -> str:
                      f"lower bound {e['lower_bound_s']:.2f} s), {e['samples']} samples, {e['collisions']} collisions, "
                      f"min clearance {e['min_clearance']:.4f} m, max deviation {e['max_deviation']:.2e} m")
         if e["mode"] == "blend":
-            lines.append(f"  blend: {e['blended_corners']} corners passed without stopping in {e['corridor_boxes']} "
+            n = e["blended_corners"]
+            lines.append(f"  blend: {n} corner{'' if n == 1 else 's'} passed without stopping in {e['corridor_boxes']} "
                          f"certified boxes, {e['fallback_corners']} fell back to a stop; corridor violation "
                          f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}")
     if report["frames"]:
