@@ -255,23 +255,16 @@ def _roadmap_route(pts, par, start, goal, join_a, join_b, boundary, tree, radius
             found = True
             break
         pu = pts[u]
-        # tree edges (free by construction) and the join
-        for e in range(child_start[u], child_start[u + 1] + 1):
-            if e < child_start[u + 1]:
+        # tree edges (free by construction): children, the parent, then the joins
+        last = child_start[u + 1]
+        for e in range(child_start[u], last + 1 + join_a.shape[0]):
+            if e < last:
                 v = children[e]
-            elif e == child_start[u + 1]:
+            elif e == last:
                 v = par[u]
             else:
-                v = -1
-            if v < 0 or heap_pos[v] == CLOSED:
-                continue
-            gv = g[u] + point_distance(pu, pts[v])
-            if heap_pos[v] == 0 or gv < g[v]:
-                g[v] = gv
-                pred[v] = u
-                size = heap_push(heap_node, heap_key, heap_pos, size, v, gv + point_distance(pts[v], gp))
-        for j in range(join_a.shape[0]):
-            v = join_b[j] if u == join_a[j] else (join_a[j] if u == join_b[j] else -1)
+                j = e - last - 1
+                v = join_b[j] if u == join_a[j] else (join_a[j] if u == join_b[j] else -1)
             if v < 0 or heap_pos[v] == CLOSED:
                 continue
             gv = g[u] + point_distance(pu, pts[v])

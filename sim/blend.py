@@ -41,7 +41,7 @@ import ruckig
 
 from planners.collision import boxes_overlapping
 from planners.corridor import CorridorParams, box_free, grow_box, outside_distance
-from sim.trajectory import Limits, TrajectoryError, time_polyline
+from sim.trajectory import Limits, TrajectoryError, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
 
@@ -114,11 +114,7 @@ class BlendedTrajectory:
 
     def sample(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Times (T,) every ``period_s`` seconds, the end included, and positions (T, 3)."""
-        total = self.duration
-        n = int(math.floor(total / period_s + 1e-9)) + 1
-        times = np.arange(n) * period_s
-        if times[-1] < total:
-            times = np.append(times, total)
+        times = sample_times(self.duration, period_s)
         return times, self.positions(times)
 
     def positions(self, times) -> np.ndarray:

@@ -41,6 +41,15 @@ class Limits:
                 raise TrajectoryError(f"{flag} {v:g} {_UNITS[name]} is outside the supported range {lo:g} .. {hi:g}")
 
 
+def sample_times(total_s: float, period_s: float) -> np.ndarray:
+    """0, period, 2 period, ... up to ``total_s`` seconds, and ``total_s`` itself last."""
+    if not (math.isfinite(period_s) and period_s > 0):
+        raise TrajectoryError(f"control period must be > 0 s, got {period_s}")
+    n = int(math.floor(total_s / period_s + 1e-9)) + 1
+    times = np.arange(n) * period_s
+    return np.append(times, total_s) if times[-1] < total_s else times
+
+
 @dataclass
 class PolylineTrajectory:
     """A timed polyline: segment i runs from ``t0[i]`` for ``durations[i]`` seconds."""
@@ -56,13 +65,7 @@ class PolylineTrajectory:
 
     def sample(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Times (T,) and positions (T, 3) every ``period_s`` seconds, the final rest included."""
-        if not (math.isfinite(period_s) and period_s > 0):
-            raise TrajectoryError(f"control period must be > 0 s, got {period_s}")
-        total = self.duration
-        n = int(math.floor(total / period_s + 1e-9)) + 1
-        times = np.arange(n) * period_s
-        if times[-1] < total:
-            times = np.append(times, total)
+        times = sample_times(self.duration, period_s)
         return times, self.positions(times)
 
     def states(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
