@@ -245,11 +245,11 @@ def corner_frames(u_in: np.ndarray, u_out: np.ndarray) -> list[np.ndarray]:
     return frames
 
 
-def _certified_move(vertex, axes, start, v0, end, v1, tree, boundary, limits, a0=None, a1=None):
-    """A move in a corner's frame (coordinates relative to the vertex) and its certificate box
-    (6,), or None. The move's per-axis extrema bound it by a box in the frame; the world
-    bounding box of that box must lie in the boundary and meet no (inflated) box: exact tests
-    (and the exact extrema themselves when the frame is made of world axes)."""
+def _screened_move(vertex, axes, start, v0, end, v1, tree, boundary, limits, a0=None, a1=None):
+    """A move in a corner's frame (coordinates relative to the vertex) and its screening box
+    (6,), or None: the world bounding box of ruckig's per-axis extrema must lie in the boundary
+    and meet no (inflated) box. Fast but not a proof (the extrema can be wrong): the moves the
+    search keeps are certified afterwards by ``_certify``."""
     traj = _frame_move(start, v0, end, v1, limits, a0, a1)
     if traj is None:
         return None
@@ -279,7 +279,7 @@ def _corner_options(vertex, axes, u_in, u_out, speed, dist, tree, boundary, limi
     a, b = -dist * fin, dist * fout
     v_in, v_out = speed * fin, speed * fout
     if dist == 0.0:
-        found = _certified_move(vertex, axes, a, v_in, b, v_out, tree, boundary, limits)
+        found = _screened_move(vertex, axes, a, v_in, b, v_out, tree, boundary, limits)
         return None if found is None else [found]
     outer, tangent = fin - fout, fin + fout
     if np.linalg.norm(outer) < 1e-9 or np.linalg.norm(tangent) < 1e-9:
@@ -291,10 +291,10 @@ def _corner_options(vertex, axes, u_in, u_out, speed, dist, tree, boundary, limi
         for f in params.apex_speed_fractions:
             for c in params.apex_accelerations:
                 apex, v_apex, a_apex = r * outer, f * speed * tangent, -c * a_axis * outer
-                first = _certified_move(vertex, axes, a, v_in, apex, v_apex, tree, boundary, limits, a1=a_apex)
+                first = _screened_move(vertex, axes, a, v_in, apex, v_apex, tree, boundary, limits, a1=a_apex)
                 if first is None or first[0].duration >= best_t:
                     continue
-                second = _certified_move(vertex, axes, apex, v_apex, b, v_out, tree, boundary, limits, a0=a_apex)
+                second = _screened_move(vertex, axes, apex, v_apex, b, v_out, tree, boundary, limits, a0=a_apex)
                 if second is None:
                     continue
                 t = first[0].duration + second[0].duration
