@@ -37,11 +37,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import ruckig
 
 from planners.collision import boxes_overlapping
 from planners.corridor import CorridorParams, box_free, grow_box, outside_distance
-from sim.trajectory import Limits, TrajectoryError, sample_times, time_polyline
+from sim.trajectory import Limits, TrajectoryError, ruckig_move, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +49,6 @@ BLEND_DISTANCES_M = (0.0, 0.1, 0.25, 0.5, 1.0)       # loop start/end distances 
 EXTREMA_TOL_M = 1e-12                                # round-off allowed in a 1-D piece's extrema
 CERT_TOL_M = 1e-12                                   # ... and around a screening box (times the coordinates' scale)
 ENCLOSURE_INTERVALS = (64, 1024, 8192)               # steps of a certificate, tried in turn (slack J h^3 / 6: 5 um, 1 nm, 2 pm for 1 s)
-_RUCKIG_FAILURES = (ruckig.RuckigError, ValueError, RuntimeError)  # ruckig sometimes raises
 
 
 @dataclass(frozen=True)
@@ -180,20 +178,13 @@ class BlendedTrajectory:
 
 
 def _line_move(length: float, v0: float, v1: float, limits: Limits):
-    """1-D move over ``length`` m from speed v0 to v1 (m/s), or None when ruckig cannot or its
-    position leaves [0, length] (it would leave the verified segment)."""
+    """1-D move over ``length`` m from speed v0 to v1 (m/s), or None when ruckig cannot time it
+    or its reported extrema leave [0, length] (a screening: ``_certify_line`` proves it)."""
     if length <= 0.0:
         return None
-    inp = ruckig.InputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v0], [0.0]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [v1], [0.0]
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [limits.v_max], [limits.a_max], [limits.j_max]
-    traj = ruckig.Trajectory(1)
     try:
-        result = ruckig.Ruckig(1).calculate(inp, traj)
-    except _RUCKIG_FAILURES:
-        return None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        traj = ruckig_move([0.0], [length], limits, v0=[v0], v1=[v1])
+    except TrajectoryError:
         return None
     ext = traj.position_extrema[0]
     tol = EXTREMA_TOL_M * max(1.0, length)
@@ -205,29 +196,16 @@ def _line_move(length: float, v0: float, v1: float, limits: Limits):
 def _frame_move(start, v0, end, v1, limits: Limits, a0=None, a1=None):
     """A k-DoF move (k = len(start)) with per-axis limits = norm limits / sqrt(k), or None.
     End accelerations default to 0."""
-    k = len(start)
-    r = 1.0 / math.sqrt(k)
-    a0 = np.zeros(k) if a0 is None else a0
-    a1 = np.zeros(k) if a1 is None else a1
+    r = 1.0 / math.sqrt(len(start))
+    a0 = np.zeros(len(start)) if a0 is None else a0
+    a1 = np.zeros(len(start)) if a1 is None else a1
     if max(np.abs(v0).max(), np.abs(v1).max()) > limits.v_max * r or \
             max(np.abs(a0).max(), np.abs(a1).max()) > limits.a_max * r:
         return None
-    inp = ruckig.InputParameter(k)
-    inp.current_position, inp.current_velocity = list(start), list(v0)
-    inp.current_acceleration = list(a0)
-    inp.target_position, inp.target_velocity = list(end), list(v1)
-    inp.target_acceleration = list(a1)
-    inp.max_velocity = [limits.v_max * r] * k
-    inp.max_acceleration = [limits.a_max * r] * k
-    inp.max_jerk = [limits.j_max * r] * k
-    traj = ruckig.Trajectory(k)
     try:
-        result = ruckig.Ruckig(k).calculate(inp, traj)
-    except _RUCKIG_FAILURES:
+        return ruckig_move(start, end, limits, v0=v0, v1=v1, a0=a0, a1=a1, scale=r)
+    except TrajectoryError:
         return None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        return None
-    return traj
 
 
 def corner_frames(u_in: np.ndarray, u_out: np.ndarray) -> list[np.ndarray]:

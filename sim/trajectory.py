@@ -108,32 +108,48 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if not len(pts) or not np.all(np.isfinite(pts)):
         raise TrajectoryError("polyline must be a non-empty (K, 3) array of finite numbers")
-    otg = ruckig.Ruckig(1)
     segments, t0, durations = [], [], []
     clock = 0.0
     for a, b in zip(pts[:-1], pts[1:]):
         length = float(np.linalg.norm(b - a))
         if length == 0.0:
             continue
-        inp = ruckig.InputParameter(1)
-        inp.current_position = [0.0]
-        inp.target_position = [length]
-        inp.max_velocity = [limits.v_max]
-        inp.max_acceleration = [limits.a_max]
-        inp.max_jerk = [limits.j_max]
-        traj = ruckig.Trajectory(1)
         try:
-            result = otg.calculate(inp, traj)
-        except (ruckig.RuckigError, ValueError, RuntimeError) as exc:
-            raise TrajectoryError(f"ruckig rejected a {length:.3g} m segment with {_limits_text(limits)}: "
-                                  f"{_ruckig_reason(exc)}") from None
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment: {result}")
+            traj = ruckig_move([0.0], [length], limits)
+        except TrajectoryError as exc:
+            raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with {_limits_text(limits)}: "
+                                  f"{exc}") from None
         segments.append((a.copy(), b.copy(), length, traj))
         t0.append(clock)
         durations.append(traj.duration)
         clock += traj.duration
     return PolylineTrajectory(pts, np.array(t0), np.array(durations), segments)
+
+
+def ruckig_move(start, end, limits: Limits, v0=None, v1=None, a0=None, a1=None, scale: float = 1.0):
+    """A time-optimal state-to-state move of len(start) degrees of freedom, each limited to
+    ``scale`` times the limits; end velocities and accelerations default to 0. Only the
+    offline ``Ruckig.calculate``. Raises TrajectoryError with ruckig's reason (it sometimes
+    raises instead of returning an error code)."""
+    k = len(start)
+    zero = [0.0] * k
+    inp = ruckig.InputParameter(k)
+    inp.current_position, inp.target_position = list(start), list(end)
+    inp.current_velocity = zero if v0 is None else list(v0)
+    inp.target_velocity = zero if v1 is None else list(v1)
+    inp.current_acceleration = zero if a0 is None else list(a0)
+    inp.target_acceleration = zero if a1 is None else list(a1)
+    inp.max_velocity = [limits.v_max * scale] * k
+    inp.max_acceleration = [limits.a_max * scale] * k
+    inp.max_jerk = [limits.j_max * scale] * k
+    traj = ruckig.Trajectory(k)
+    try:
+        result = ruckig.Ruckig(k).calculate(inp, traj)
+    except (ruckig.RuckigError, ValueError, RuntimeError) as exc:
+        raise TrajectoryError(_ruckig_reason(exc)) from None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        raise TrajectoryError(f"ruckig returned {result}")
+    return traj
 
 
 def _limits_text(limits: Limits) -> str:
