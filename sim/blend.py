@@ -67,6 +67,19 @@ class BlendParams:
 
 
 @dataclass
+class _Option:
+    """One way through a vertex: entered and left at ``speed`` (m/s), ``dist`` (m) from it, by
+    ``moves`` [(trajectory, box), ...] timed in the frame ``axes`` (None: a stop)."""
+
+    speed: float
+    dist: float
+    moves: list | None = None
+    duration: float = 0.0
+    axes: np.ndarray | None = None
+    certified: bool = False
+
+
+@dataclass
 class Piece:
     """One certified piece: ``kind`` 'line' (along ``origin + u * (offset + s(t))``) or 'loop'
     (``origin + e1 x(t) + e2 y(t)``), starting at ``t0`` for ``duration`` seconds."""
@@ -179,7 +192,7 @@ class BlendedTrajectory:
 
 def _line_move(length: float, v0: float, v1: float, limits: Limits):
     """1-D move over ``length`` m from speed v0 to v1 (m/s), or None when ruckig cannot time it
-    or its reported extrema leave [0, length] (a screening: ``_certify_line`` proves it)."""
+    or its position extrema leave [0, length] (it would leave the verified segment)."""
     if length <= 0.0:
         return None
     try:
@@ -311,18 +324,27 @@ def enclosure(traj, axes: np.ndarray, origin: np.ndarray, jerk_axis: float, inte
     return np.concatenate([np.minimum(lo, end), np.maximum(hi, end)])
 
 
+def _enclose(traj, axes, origin, jerk_axis: float, fits):
+    """The ``enclosure`` of a move, from the coarsest step count whose box satisfies ``fits``
+    (finer steps shrink the slack, h^3, near a hugged box); None when none does."""
+    for intervals in ENCLOSURE_INTERVALS:
+        box = enclosure(traj, axes, origin, jerk_axis, intervals)
+        if fits(box):
+            return box
+    return None
+
+
 def _certify(moves, axes, vertex, tree, boundary, limits) -> list | None:
     """The moves of a chosen corner with their certificate boxes from ``enclosure``; None when
     any box leaves the boundary or meets an (inflated) box."""
-    jerk_axis = limits.j_max / math.sqrt(axes.shape[0])
+    def free(box):
+        return bool(np.all(box[:3] >= boundary[:3]) and np.all(box[3:] <= boundary[3:])
+                    and box_free(boxes_overlapping(tree, box[:3], box[3:]), box[:3], box[3:]))
+
     out = []
     for traj, _screen_box in moves:
-        for intervals in ENCLOSURE_INTERVALS:   # finer steps shrink the slack (h^3) near a hugged box
-            box = enclosure(traj, axes, vertex, jerk_axis, intervals)
-            if np.all(box[:3] >= boundary[:3]) and np.all(box[3:] <= boundary[3:]) and \
-                    box_free(boxes_overlapping(tree, box[:3], box[3:]), box[:3], box[3:]):
-                break
-        else:
+        box = _enclose(traj, axes, vertex, limits.j_max / math.sqrt(axes.shape[0]), free)
+        if box is None:
             return None
         out.append((traj, box))
     return out
@@ -347,9 +369,7 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     lengths = np.linalg.norm(seg, axis=1)
     dirs = seg / lengths[:, None]
     K = len(pts)
-    # candidates per vertex: (speed, distance, [(trajectory, box), ...] or None for a stop,
-    # duration, frame)
-    cands: list[list[tuple]] = [[(0.0, 0.0, None, 0.0, None)] for _ in range(K)]
+    cands: list[list[_Option]] = [[_Option(0.0, 0.0)] for _ in range(K)]   # a stop is always one
     for k in range(1, K - 1):
         if k in force_stop or dirs[k - 1] @ dirs[k] < -1 + 1e-9:   # a reversal: stop there
             continue
@@ -363,8 +383,8 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
                                             limits, params)
                     if found is not None:
                         t = sum(tr.duration for tr, _ in found)
-                        if best is None or t < best[3]:
-                            best = (f * limits.v_max, d, found, t, axes)
+                        if best is None or t < best.duration:
+                            best = _Option(f * limits.v_max, d, found, t, axes)
                 if best is not None:
                     cands[k].append(best)
     lines: dict[tuple, object] = {}
@@ -373,35 +393,34 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
         # certify the chosen corners exactly; a failed candidate is dropped and the chain re-solved
         failed = False
         for k in range(1, K - 1):
-            entry = cands[k][choice[k]]
-            speed, dist, moves, dur, axes = entry[:5]
-            if moves is None or len(entry) > 5:   # a stop, or already certified
+            option = cands[k][choice[k]]
+            if option.moves is None or option.certified:
                 continue
-            certified = _certify(moves, axes, pts[k], tree, boundary, limits)
+            certified = _certify(option.moves, option.axes, pts[k], tree, boundary, limits)
             if certified is None:
-                log.info("blend: corner %d candidate (%.2f m/s, %.2f m) failed its certificate; dropped", k, speed, dist)
+                log.info("blend: corner %d candidate (%.2f m/s, %.2f m) failed its certificate; dropped", k,
+                         option.speed, option.dist)
                 del cands[k][choice[k]]
                 failed = True
             else:
-                cands[k][choice[k]] = (speed, dist, certified, dur, axes, True)
+                option.moves, option.certified = certified, True
         if not failed:
             break
     pieces, t = [], 0.0
     blended, stopped, used = [], [], []
     for k in range(K - 1):
-        b, c = choice[k], choice[k + 1]
-        s0, d0 = cands[k][b][:2]
-        _s1, _d1, moves, _dur, axes = cands[k + 1][c][:5]
-        move = lines[(k, s0, d0, _s1, _d1)]
+        a, b = cands[k][choice[k]], cands[k + 1][choice[k + 1]]
+        move = lines[_line_key(k, a, b)]
         pieces.append(Piece("line", t, move.duration, move, pts[k].copy(), dirs[k][None, :],
-                            offset=d0, length=float(lengths[k])))
+                            offset=a.dist, length=float(lengths[k])))
         t += move.duration
         if k + 1 < K - 1:
-            if moves is None:
+            if b.moves is None:
                 stopped.append(k + 1)
                 continue
-            for traj, box in moves:
-                pieces.append(Piece("loop", t, traj.duration, traj, pts[k + 1].copy(), axes, box=box, corner=k + 1))
+            for traj, box in b.moves:
+                pieces.append(Piece("loop", t, traj.duration, traj, pts[k + 1].copy(), b.axes, box=box,
+                                    corner=k + 1))
                 # the corridor: the certificate box grown face by face into the free space around it
                 grown = grow_box(tree, boundary, box, params.corridor)
                 used.append(grown if grown is not None else box)
@@ -418,24 +437,25 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
 
 def _best_chain(cands: list, lengths: np.ndarray, limits: Limits, lines: dict) -> list:
     """Dynamic programme over the vertices: the index of each vertex's candidate in the fastest
-    chain. ``lines`` caches the straight moves, keyed (segment, s0, d0, s1, d1); None = infeasible."""
+    chain. ``lines`` caches the straight moves by ``_line_key``; None = infeasible."""
     K = len(cands)
     best_t = [np.array([0.0])]
     back: list[np.ndarray] = [np.array([-1])]
     for k in range(1, K):
         costs = np.full(len(cands[k]), np.inf)
         arg = np.full(len(cands[k]), -1)
-        for c, (s1, d1, _moves, loop_t, *_rest) in enumerate(cands[k]):
-            for b, (s0, d0, *_rest) in enumerate(cands[k - 1]):
+        for c, after in enumerate(cands[k]):
+            for b, before in enumerate(cands[k - 1]):
                 if not np.isfinite(best_t[k - 1][b]):
                     continue
-                key = (k - 1, s0, d0, s1, d1)
+                key = _line_key(k - 1, before, after)
                 if key not in lines:
-                    lines[key] = _line_move(lengths[k - 1] - d0 - d1, s0, s1, limits)
+                    lines[key] = _line_move(lengths[k - 1] - before.dist - after.dist, before.speed, after.speed,
+                                            limits)
                 move = lines[key]
                 if move is None:
                     continue
-                total = best_t[k - 1][b] + move.duration + loop_t
+                total = best_t[k - 1][b] + move.duration + after.duration
                 if total < costs[c]:
                     costs[c], arg[c] = total, b
         best_t.append(costs)
@@ -446,6 +466,11 @@ def _best_chain(cands: list, lengths: np.ndarray, limits: Limits, lines: dict) -
     for k in range(K - 1, 0, -1):
         choice[k - 1] = int(back[k][choice[k]])
     return choice
+
+
+def _line_key(segment: int, before: _Option, after: _Option) -> tuple:
+    """A straight move is fixed by its segment and the speeds and distances at its two ends."""
+    return segment, before.speed, before.dist, after.speed, after.dist
 
 
 def _distinct(pts: np.ndarray) -> np.ndarray:
