@@ -15,7 +15,7 @@ import numpy as np
 import maps
 from planners.collision import segments_free, world_tree
 from planners import registry
-from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result
+from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, path_length
 from sim.outputs import OutputError, Staging, check_dir, check_file
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
@@ -322,7 +322,7 @@ def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits
         log.warning("blended corners %s failed the rollout checks; stopping there instead", sorted(failed))
         force_stop |= failed
     info = {"rest_to_rest_duration_s": float(getattr(trajectory, "rest_to_rest_s", trajectory.duration)),
-            "lower_bound_s": lower_bound_s(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()), limits),
+            "lower_bound_s": lower_bound_s(path_length(path), limits),
             "corridor_boxes": len(getattr(trajectory, "corridor", [])),
             "blended_corners": len(getattr(trajectory, "blended", [])),
             "fallback_corners": len(force_stop),

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planners.problem import path_length
 from sim.bench.summary import as_number
 
 
@@ -109,7 +110,7 @@ def path_figure(rows: list[dict], map_name: str, path: Path) -> bool:
         return False
     start, goal = maps.scenario(map_name) if map_name in maps.names() else (None, None)
     title = f"{Path(map_name).stem}: " + ", ".join(
-        f"{k} {float(np.linalg.norm(np.diff(v, axis=0), axis=1).sum()):.2f} m" for k, v in paths.items())
+        f"{k} {path_length(v):.2f} m" for k, v in paths.items())
     plot_map(maps.load_map(map_name), paths, path, title=title, start=start, goal=goal)
     return True
 
