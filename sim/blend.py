@@ -130,11 +130,7 @@ class BlendedTrajectory:
 
     def positions(self, times) -> np.ndarray:
         """Positions (T, 3); exactly the polyline's first point at t <= 0 and its last at the end."""
-        t = np.asarray(times, dtype=float).reshape(-1)
-        pos = self.states(t)[0]
-        pos[t <= 0.0] = self.points[0]
-        pos[t >= self.duration] = self.points[-1]
-        return pos
+        return self.states(times)[0]
 
     def piece_of(self, times) -> np.ndarray:
         """Index of the piece each time falls in."""
@@ -144,7 +140,8 @@ class BlendedTrajectory:
         return np.clip(np.searchsorted(self.t0, t, side="right") - 1, 0, len(self.pieces) - 1)
 
     def states(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions, velocities and accelerations (T, 3) at ``times`` (s)."""
+        """Positions, velocities and accelerations (T, 3) at ``times`` (s); the positions are
+        exactly the polyline's first point at t <= 0 and its last at the end."""
         t = np.asarray(times, dtype=float).reshape(-1)
         pos, vel, acc = (np.zeros((len(t), 3)) for _ in range(3))
         if not self.pieces:
@@ -164,6 +161,8 @@ class BlendedTrajectory:
             pos[sel] = piece.origin + x @ piece.axes
             vel[sel] = v @ piece.axes
             acc[sel] = a @ piece.axes
+        pos[t <= 0.0] = self.points[0]
+        pos[t >= self.duration] = self.points[-1]
         return pos, vel, acc
 
     def corridor_violation(self, times, positions) -> np.ndarray:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.collision import distance_to_boxes, segments_free, world_tree
-from sim.trajectory import polyline_deviation
+from sim.trajectory import polyline_deviation, sample_times
 from sim.world import World
 
 
@@ -40,7 +40,8 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
     steps are the motion itself whatever the period; on a blended corner they are chords of a
     curve whose certificate (its free box) is the proof, and these checks its independent test.
     """
-    times, positions = trajectory.sample(period_s)
+    times = sample_times(trajectory.duration, period_s)
+    positions, vel, acc = trajectory.states(times)
     marker = world.add_marker(positions[0], radius=robot_radius)
     for p in positions:
         world.move_marker(marker, p)
@@ -56,7 +57,6 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
         blocked = check_times[~free]
     clearance = distance_to_boxes(positions, world_tree(world.map))
     deviation = polyline_deviation(positions, trajectory.points)
-    _, vel, acc = trajectory.states(times)
     dt = np.diff(times)
     jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(dt) else np.zeros(1)
     return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()), blocked,

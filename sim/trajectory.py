@@ -80,7 +80,7 @@ class PolylineTrajectory:
             sel = np.flatnonzero(which == i)
             if len(sel):
                 local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
-                q = np.array([[traj.at_time(float(t))[1][0], traj.at_time(float(t))[2][0]] for t in local])
+                q = np.array([traj.at_time(float(t))[1:] for t in local]).reshape(len(local), 2)
                 u = (b - a) / length
                 vel[sel], acc[sel] = q[:, :1] * u, q[:, 1:] * u
         return pos, vel, acc
