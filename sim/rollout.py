@@ -21,13 +21,14 @@ class Rollout:
     max_speed: float = 0.0         # m/s, sampled norms
     max_acceleration: float = 0.0  # m/s^2
     max_jerk: float = 0.0          # m/s^3, from sample-to-sample acceleration differences
+    executed_length_m: float = 0.0  # m, summed steps between the check points (the curve's chords)
 
     def report(self) -> dict:
         return {"duration_s": float(self.times[-1]) if len(self.times) else 0.0,
                 "samples": int(len(self.times)), "collisions": int(self.collisions),
                 "min_clearance": float(self.min_clearance), "max_deviation": float(self.max_deviation),
                 "max_speed": float(self.max_speed), "max_acceleration": float(self.max_acceleration),
-                "max_jerk": float(self.max_jerk)}
+                "max_jerk": float(self.max_jerk), "executed_length_m": float(self.executed_length_m)}
 
 
 def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: float = 0.05) -> Rollout:
@@ -38,7 +39,8 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
     the polyline's vertices), and every step between consecutive check points is a PyBullet ray
     test plus point queries and an exact closed-box test on the map. On a straight piece the
     steps are the motion itself whatever the period; on a blended corner they are chords of a
-    curve whose certificate (its free box) is the proof, and these checks its independent test.
+    curve whose certificate (its free chord boxes) is the proof, and these checks its
+    independent test.
     """
     times = sample_times(trajectory.duration, period_s)
     positions, vel, acc = trajectory.states(times)
@@ -61,4 +63,5 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
     jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(dt) else np.zeros(1)
     return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()), blocked,
                    float(np.linalg.norm(vel, axis=1).max()), float(np.linalg.norm(acc, axis=1).max()),
-                   float(jerk.max()) if len(jerk) else 0.0)
+                   float(jerk.max()) if len(jerk) else 0.0,
+                   float(np.linalg.norm(np.diff(checked, axis=0), axis=1).sum()))

@@ -292,8 +292,8 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
 
 
 def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits: Limits):
-    """Time ``path`` (rest-to-rest, or blended inside certified corner boxes) and execute it;
-    a blended corner whose steps fail the rollout's checks falls back to a stop."""
+    """Time ``path`` (rest-to-rest, or blended through certified fillets) and execute it; a
+    blended corner whose steps fail the rollout's checks falls back to an unmoved stop."""
     from sim.blend import time_blended
     from sim.rollout import execute
     from sim.trajectory import lower_bound_s, time_polyline
@@ -335,11 +335,10 @@ def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits
 
 
 def _blended_corners_at(trajectory, times: np.ndarray) -> set[int]:
-    """The corners whose blend pieces contain any of ``times``."""
+    """The corners whose blend (a fillet, or a straight on a moved vertex) contains any of ``times``."""
     if not hasattr(trajectory, "pieces") or not len(times):
         return set()
-    which = trajectory.piece_of(times)
-    return {trajectory.pieces[i].corner for i in which if trajectory.pieces[i].kind == "loop"}
+    return {k for i in set(trajectory.piece_of(times).tolist()) for k in trajectory.pieces[i].corners}
 
 
 def _finish_report(report: dict, outputs: OutputPlan, staging: Staging, ok: bool) -> tuple[dict, int]:

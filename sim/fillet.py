@@ -1,0 +1,200 @@
+"""Clothoid-arc-clothoid fillets: the curves a blended motion takes its corners on.
+
+A fillet is planar and symmetric, traversed at a constant speed s, so the limits hold as
+norms, exactly: |v| = s, |a| = s^2 kappa <= a_max and |j| = s^3 sqrt(kappa'^2 + kappa^4) <=
+j_max (kappa' the curvature's rate per metre along the clothoids). Its acceleration is 0 at
+both ends, where it meets straight 1-D moves that end with acceleration 0: the acceleration
+is continuous along the whole motion.
+
+Certificate: a fillet lies in its chord boxes, each chord's bounding box widened by the
+sagitta bound kappa_max h^2 / 8 of a curve of curvature at most kappa_max over arc length h;
+every box is proved free by an exact box-vs-box test against the boxes inflated by the
+clearance.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+from scipy.special import fresnel
+
+from planners.collision import boxes_overlapping
+from planners.corridor import boxes_free
+from sim.trajectory import Limits
+
+SAFETY = 1.0 - 1e-9            # fillets use the limits times this, against round-off
+MAX_TURN_RAD = math.radians(170.0)   # sharper bends (near reversals) are stopped at
+MIN_TURN_RAD = 1e-9
+CHORD_STEPS_M = (0.2, 0.05, 0.0125)  # chord lengths of a certificate, tried in turn
+
+
+@dataclass(frozen=True)
+class Fillet:
+    """A planar clothoid-arc-clothoid turning by ``turn`` rad at constant ``speed`` m/s, in its
+    own frame: starting at the origin heading +x, turning toward +y. ``rate`` is the clothoids'
+    curvature change per metre (1/m^2), ``kappa`` the arc's curvature (1/m)."""
+
+    turn: float
+    speed: float
+    rate: float
+    kappa: float
+    clothoid_m: float
+    arc_m: float
+
+    @staticmethod
+    @lru_cache(maxsize=4096)
+    def make(turn: float, speed: float, limits: Limits) -> "Fillet":
+        """The tightest fillet for ``speed`` under the limits (norms, exact)."""
+        a, j = limits.a_max * SAFETY, limits.j_max * SAFETY
+        js = j / speed ** 3
+        kappa = min(a / speed ** 2, math.sqrt(js) * 0.7)
+        rate = math.sqrt(js * js - kappa ** 4)
+        lc = kappa / rate
+        if kappa * lc >= turn:            # two clothoids alone turn far enough
+            lc = math.sqrt(turn / rate)
+            return Fillet(turn, speed, rate, rate * lc, lc, 0.0)
+        return Fillet(turn, speed, rate, kappa, lc, (turn - kappa * lc) / kappa)
+
+    @property
+    def length(self) -> float:
+        return 2.0 * self.clothoid_m + self.arc_m
+
+    @property
+    def duration(self) -> float:
+        return self.length / self.speed
+
+    def _first_half(self, sig: np.ndarray):
+        """Position (M, 2), heading (M,) and curvature (M,) at arc lengths 0 <= sig <= length/2."""
+        sig = np.asarray(sig, dtype=float)
+        scale = math.sqrt(math.pi / self.rate)
+        on_c = sig <= self.clothoid_m
+        sc = np.minimum(sig, self.clothoid_m)
+        s_, c_ = fresnel(sc / scale)
+        pos = np.stack([scale * c_, scale * s_], axis=-1)
+        head = self.rate * sc * sc / 2.0
+        curv = self.rate * sc
+        if self.arc_m > 0.0 and not np.all(on_c):
+            s1, c1 = fresnel(self.clothoid_m / scale)
+            p1 = np.array([scale * c1, scale * s1])
+            h1 = self.rate * self.clothoid_m ** 2 / 2.0
+            centre = p1 + np.array([-math.sin(h1), math.cos(h1)]) / self.kappa
+            h = h1 + self.kappa * (sig - self.clothoid_m)
+            arc = centre - np.stack([-np.sin(h), np.cos(h)], axis=-1) / self.kappa
+            pos = np.where(on_c[:, None], pos, arc)
+            head = np.where(on_c, head, h)
+            curv = np.where(on_c, curv, self.kappa)
+        return pos, head, curv
+
+    def local(self, sig):
+        """Position (M, 2), unit tangent (M, 2) and normal acceleration factor kappa * normal
+        (M, 2) at arc lengths ``sig`` (m) in [0, length]."""
+        sig = np.clip(np.asarray(sig, dtype=float).reshape(-1), 0.0, self.length)
+        half = self.length / 2.0
+        mirror = sig > half
+        p, h, k = self._first_half(np.where(mirror, self.length - sig, sig))
+        tan = np.stack([np.cos(h), np.sin(h)], axis=-1)
+        nor = np.stack([-np.sin(h), np.cos(h)], axis=-1) * k[:, None]
+        if np.any(mirror):
+            mid, _, _ = self._first_half(np.array([half]))
+            d = np.array([-math.sin(self.turn / 2), math.cos(self.turn / 2)])   # the symmetry axis
+            R = 2.0 * np.outer(d, d) - np.eye(2)
+            pm = mid[0] + (p - mid[0]) @ R.T
+            p = np.where(mirror[:, None], pm, p)
+            tan = np.where(mirror[:, None], -(tan @ R.T), tan)
+            nor = np.where(mirror[:, None], nor @ R.T, nor)
+        return p, tan, nor
+
+    @cached_property
+    def tangent_m(self) -> float:
+        """Distance from the fillet's ends to the vertex (where its end tangents meet)."""
+        end = self.local([self.length])[0][0]
+        return float(end[1] / math.sin(self.turn))
+
+    @cached_property
+    def depth_m(self) -> float:
+        """Distance from the vertex to the fillet's midpoint (how far it cuts inside)."""
+        mid = self.local([self.length / 2.0])[0][0]
+        return float(np.hypot(mid[0] - self.tangent_m, mid[1]))
+
+
+class FilletMotion:
+    """A fillet placed in the world: starts at ``start`` along ``e1``, turning toward ``e2``,
+    at constant speed. Offers ruckig's ``duration`` and ``at_time`` (world position, velocity,
+    acceleration, 3 each)."""
+
+    def __init__(self, fillet: Fillet, start: np.ndarray, e1: np.ndarray, e2: np.ndarray):
+        self.fillet, self.start, self.frame = fillet, start, np.stack([e1, e2])
+        self.duration = fillet.duration
+
+    def states(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.clip(np.asarray(times, dtype=float).reshape(-1), 0.0, self.duration)
+        p, tan, nor = self.fillet.local(t * self.fillet.speed)
+        s = self.fillet.speed
+        return self.start + p @ self.frame, s * tan @ self.frame, s * s * nor @ self.frame
+
+    def at_time(self, t: float):
+        p, v, a = self.states([t])
+        return list(p[0]), list(v[0]), list(a[0])
+
+    def chord_boxes(self, step_m: float) -> np.ndarray:
+        """Boxes (n, 6) whose union provably holds the curve: chords of at most ``step_m`` arc
+        length, each one's bounding box widened by the sagitta bound kappa_max h^2 / 8."""
+        # kappa h <= 1 keeps every chord's piece within its sagitta of the chord (the bound
+        # needs kappa h < pi / 2)
+        n = max(2, math.ceil(self.fillet.length / step_m), math.ceil(self.fillet.length * self.fillet.kappa))
+        h = self.fillet.length / n
+        p = self.start + _chord_points(self.fillet, n) @ self.frame
+        sag = self.fillet.kappa * h * h / 8.0 + 1e-9 * max(1.0, float(np.abs(p).max()))
+        lo = np.minimum(p[:-1], p[1:]) - sag
+        hi = np.maximum(p[:-1], p[1:]) + sag
+        return np.concatenate([lo, hi], axis=1)
+
+
+@lru_cache(maxsize=4096)
+def _chord_points(fillet: Fillet, n: int) -> np.ndarray:
+    """The fillet's points (n + 1, 2) at n + 1 equal arc-length steps, in its own frame."""
+    return fillet.local(np.linspace(0.0, fillet.length, n + 1))[0]
+
+
+def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
+    """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (one
+    tree query for their union, then every pair exactly)."""
+    if np.any(boxes[:, :3] < boundary[:3]) or np.any(boxes[:, 3:] > boundary[3:]):
+        return False
+    return boxes_free(boxes_overlapping(tree, boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)), boxes)
+
+
+def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
+    """The chord boxes of the coarsest step that are all free, or None."""
+    for step in CHORD_STEPS_M:
+        boxes = motion.chord_boxes(step)
+        if boxes_all_free(tree, boundary, boxes):
+            return boxes
+    return None
+
+
+def place(speed: float, prev: np.ndarray, vertex: np.ndarray, nxt: np.ndarray,
+          limits: Limits, fit: bool = True) -> FilletMotion | None:
+    """The tightest fillet for ``speed`` (m/s) round ``vertex`` between the segments from
+    ``prev`` and to ``nxt``, or None when the turn is too slight or too sharp or the fillet's
+    ends would leave the segments."""
+    u_in, u_out = vertex - prev, nxt - vertex
+    l_in, l_out = float(np.linalg.norm(u_in)), float(np.linalg.norm(u_out))
+    u_in, u_out = u_in / l_in, u_out / l_out
+    turn = turn_angle(u_in, u_out)
+    if not MIN_TURN_RAD < turn < MAX_TURN_RAD:
+        return None
+    fillet = Fillet.make(turn, speed, limits)
+    t = fillet.tangent_m
+    if fit and (t > l_in or t > l_out):
+        return None
+    perp = u_out - (u_out @ u_in) * u_in
+    e2 = perp / np.linalg.norm(perp)
+    return FilletMotion(fillet, vertex - t * u_in, u_in, e2)
+
+
+def turn_angle(u_in: np.ndarray, u_out: np.ndarray) -> float:
+    """Angle (rad) between two unit directions."""
+    return float(math.acos(max(-1.0, min(1.0, float(u_in @ u_out)))))
