@@ -1,6 +1,6 @@
 """Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
 
-    python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--out FILE.md]
+    python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -19,9 +19,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", default=",".join(maps.names()))
     p.add_argument("--planners", default="astar,birrt")
+    p.add_argument("--seeds", type=int, default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
-    rows = execution_rows(args.maps.split(","), args.planners.split(","),
+    if args.seeds < 1:
+        p.error("--seeds must be at least 1")
+    rows = execution_rows(args.maps.split(","), args.planners.split(","), seeds=tuple(range(args.seeds)),
                           progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     table = execution_table(rows)
     print(table)

@@ -1,6 +1,9 @@
-"""The execution table: rest-to-rest against blended timing of each planner's path per map."""
+"""The execution table: rest-to-rest against blended timing of each planner's path per map,
+with toppra timing the same blended geometry under v and a limits only, as a reference."""
 from __future__ import annotations
 
+import itertools
+import logging
 import time
 
 import numpy as np
@@ -12,11 +15,18 @@ from sim.bench.tables import markdown_table
 from sim.blend import time_blended
 from sim.trajectory import Limits, lower_bound_s, time_polyline
 
+log = logging.getLogger(__name__)
 
-def execution_rows(map_names: list[str], planner_names: list[str], limits: Limits = Limits(), seed: int = 0,
+TOPPRA_SAMPLES = (1200, 600, 300)   # points of the blended curve the toppra spline passes through,
+                                    # tried in turn (its solver is sometimes badly conditioned on one)
+TOPPRA_GRID = 2000        # toppra's grid points along the path
+
+
+def execution_rows(map_names: list[str], planner_names: list[str], limits: Limits = Limits(), seeds=(0,),
                    progress=None) -> list[dict]:
-    """One row per map and planner: stop and blend durations (s), the lower bound, blend
-    compute time, corners blended; every blended motion re-checked exactly at 5 ms steps."""
+    """One row per map, planner and seed (one seed for a deterministic planner): stop and blend
+    durations (s), the lower bound, blend compute time, corners blended, toppra's reference
+    time (None without toppra); every blended motion re-checked exactly at 5 ms steps."""
     from planners.collision import segments_free
 
     rows = []
@@ -24,35 +34,97 @@ def execution_rows(map_names: list[str], planner_names: list[str], limits: Limit
         m = maps.load_map(name)
         problem = Problem(m, *maps.scenario(name))
         for planner in planner_names:
-            if progress:
-                progress(f"{name} / {planner}")
-            result = registry.make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
-            if not result.ok:
-                continue
-            checker = problem.checker()
-            t0 = time.perf_counter()
-            blend = time_blended(result.path, limits, checker.tree, checker.boundary)
-            compute = time.perf_counter() - t0
-            ts, pos = blend.sample(0.005)
-            free = bool(np.all(segments_free(m, pos[:-1], pos[1:])))
-            rows.append({"map": name, "planner": planner, "stop_s": time_polyline(result.path, limits).duration,
-                         "blend_s": blend.duration, "lower_bound_s": lower_bound_s(result.length, limits),
-                         "compute_s": compute, "corners": len(result.path) - 2, "blended": len(blend.blended),
-                         "free": free and float(blend.corridor_violation(ts, pos).max()) == 0.0})
+            for seed in (seeds if registry.entry(planner).seeded else seeds[:1]):
+                if progress:
+                    progress(f"{name} / {planner} / seed {seed}")
+                result = registry.make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
+                if not result.ok:
+                    continue
+                checker = problem.checker()
+                t0 = time.perf_counter()
+                blend = time_blended(result.path, limits, checker.tree, checker.boundary)
+                compute = time.perf_counter() - t0
+                ts, pos = blend.sample(0.005)
+                free = bool(np.all(segments_free(m, pos[:-1], pos[1:])))
+                rows.append({"map": name, "planner": planner, "seed": seed,
+                             "stop_s": time_polyline(result.path, limits).duration,
+                             "blend_s": blend.duration, "lower_bound_s": lower_bound_s(result.length, limits),
+                             "compute_s": compute, "corners": len(result.path) - 2, "blended": len(blend.blended),
+                             "toppra_s": toppra_duration(blend, limits),
+                             "free": free and float(blend.corridor_violation(ts, pos).max()) == 0.0})
     return rows
 
 
+def toppra_duration(trajectory, limits: Limits) -> float | None:
+    """toppra's time-optimal duration (s) along the geometry of ``trajectory`` under |v| <= v_max
+    and |a| <= a_max (no jerk limit), or None when toppra is not installed or fails.
+
+    The velocity norm is exact (per-axis limits from the path's direction at each point); the
+    acceleration norm is approximated from outside by the 26 lattice directions (|a| may reach
+    about 1.1 a_max), so this reference is, if anything, optimistic."""
+    try:
+        import toppra
+        import toppra.algorithm
+        import toppra.constraint
+    except ImportError:
+        return None
+    toppra.setup_logging("ERROR")
+    for samples in TOPPRA_SAMPLES:
+        duration = _toppra_once(toppra, trajectory, limits, samples)
+        if duration is not None:
+            return duration
+    log.warning("toppra found no parametrisation of this path")
+    return None
+
+
+def _toppra_once(toppra, trajectory, limits: Limits, samples: int) -> float | None:
+    s = np.linspace(0.0, trajectory.duration, samples)       # the path parameter: our time
+    path = toppra.SplineInterpolator(s, trajectory.positions(s))
+
+    def vlim(x):
+        # per axis v |p'_i| / |p'|: the largest axis (>= 1/sqrt3 of the norm) binds, exactly the
+        # norm; the floor only keeps the small axes well conditioned and never binds
+        d = np.abs(path(x, 1))
+        n = float(np.linalg.norm(d))
+        lim = limits.v_max * np.maximum(d / n, 0.1) if n > 1e-12 else np.full(3, 1e3)
+        return np.stack([-lim, lim], axis=1)
+
+    dirs = np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    constraints = [toppra.constraint.JointVelocityConstraintVarying(vlim),
+                   toppra.constraint.SecondOrderConstraint(lambda q, qd, qdd: qdd, lambda q: dirs,
+                                                           lambda q: np.full(len(dirs), limits.a_max), dof=3)]
+    try:
+        solver = toppra.algorithm.TOPPRA(constraints, path, gridpoints=np.linspace(0.0, trajectory.duration, TOPPRA_GRID),
+                                         parametrizer="ParametrizeConstAccel")
+        out = solver.compute_trajectory(0, 0)
+    except Exception as exc:   # toppra raises assorted errors on hard paths; it is only a reference
+        log.debug("toppra failed on this path: %s", exc)
+        return None
+    return None if out is None else float(out.duration)
+
+
 def execution_table(rows: list[dict]) -> str:
-    """Markdown: per row and in total, stop / blend / lower bound and the ratios."""
-    header = ["map", "planner", "stop s", "blend s", "lower bound s", "stop / bound", "blend / bound",
-              "corners blended", "blend compute s", "certified and free"]
-    body = [[r["map"], r["planner"], f"{r['stop_s']:.2f}", f"{r['blend_s']:.2f}", f"{r['lower_bound_s']:.2f}",
-             f"{r['stop_s'] / r['lower_bound_s']:.3f}", f"{r['blend_s'] / r['lower_bound_s']:.3f}",
-             f"{r['blended']}/{r['corners']}", f"{r['compute_s']:.3f}", "yes" if r["free"] else "NO"] for r in rows]
-    for planner in dict.fromkeys(r["planner"] for r in rows):
-        sel = [r for r in rows if r["planner"] == planner]
+    """Markdown: per row, and in total per planner and seed, stop / blend / lower bound and the
+    ratios (the total's label names its worst map)."""
+    header = ["map", "planner", "seed", "stop s", "blend s", "toppra s (v, a only)", "lower bound s", "stop / bound",
+              "blend / bound", "corners blended", "blend compute s", "certified and free"]
+
+    def tp(x):
+        return "-" if x is None else f"{x:.2f}"
+
+    body = [[r["map"], r["planner"], str(r["seed"]), f"{r['stop_s']:.2f}", f"{r['blend_s']:.2f}", tp(r["toppra_s"]),
+             f"{r['lower_bound_s']:.2f}", f"{r['stop_s'] / r['lower_bound_s']:.3f}",
+             f"{r['blend_s'] / r['lower_bound_s']:.3f}", f"{r['blended']}/{r['corners']}", f"{r['compute_s']:.3f}",
+             "yes" if r["free"] else "NO"] for r in rows]
+    for planner, seed in dict.fromkeys((r["planner"], r["seed"]) for r in rows):
+        sel = [r for r in rows if r["planner"] == planner and r["seed"] == seed]
         stop, blend, bound = (sum(r[k] for r in sel) for k in ("stop_s", "blend_s", "lower_bound_s"))
-        body.append(["**all**", planner, f"{stop:.1f}", f"{blend:.1f}", f"{bound:.1f}", f"{stop / bound:.3f}",
-                     f"{blend / bound:.3f}", f"{sum(r['blended'] for r in sel)}/{sum(r['corners'] for r in sel)}",
-                     f"{sum(r['compute_s'] for r in sel):.2f}", "yes" if all(r["free"] for r in sel) else "NO"])
+        toppra = None if any(r["toppra_s"] is None for r in sel) else sum(r["toppra_s"] for r in sel)
+        worst = max(sel, key=lambda r: r["blend_s"] / r["lower_bound_s"])
+        body.append([f"**all** (worst {worst['map']}: {worst['blend_s'] / worst['lower_bound_s']:.3f})", planner,
+                     str(seed), f"{stop:.1f}", f"{blend:.1f}", tp(toppra), f"{bound:.1f}",
+                     f"{stop / bound:.3f}", f"**{blend / bound:.3f}**",
+                     f"{sum(r['blended'] for r in sel)}/{sum(r['corners'] for r in sel)}",
+                     f"max {max(r['compute_s'] for r in sel):.3f}", "yes" if all(r["free"] for r in sel) else "NO"])
     return markdown_table(header, body)
