@@ -62,6 +62,8 @@ def parse_args(argv=None):
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--no-execution", action="store_true",
                    help="skip the execution table (rest-to-rest vs blended timing of our planners' paths)")
+    p.add_argument("--execution-seeds", type=int, default=5,
+                   help="seeds 0 .. N-1 of the seeded planners in the execution table (default 5)")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
     return p.parse_args(argv)
@@ -87,8 +89,8 @@ def validate(args):
         raise SystemExit(_bad("weights must be >= 1"))
     if any(r <= 0 for r in args.resolutions):
         raise SystemExit(_bad("resolutions must be > 0"))
-    if args.runs < 1 or args.jobs < 1:
-        raise SystemExit(_bad("--runs and --jobs must be >= 1"))
+    if args.runs < 1 or args.jobs < 1 or args.execution_seeds < 1:
+        raise SystemExit(_bad("--runs, --jobs and --execution-seeds must be >= 1"))
     if not (args.time_limit > 0 and args.bitstar_time > 0 and args.clearance >= 0):
         raise SystemExit(_bad("--time-limit and --bitstar-time must be > 0, --clearance >= 0"))
     if not args.out.strip():
@@ -196,10 +198,13 @@ def main(argv=None) -> int:
 
         ours = [p for p in args.planners if p in registry.ours() and not registry.entry(p).overrides]
         sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
-        exe = execution_table(execution_rows(args.maps, ours)) if ours else ""
+        seeds = tuple(range(args.execution_seeds))
+        exe = execution_table(execution_rows(args.maps, ours, seeds=seeds)) if ours else ""
         if exe:
             write_atomic(out / "execution.md", "# Execution: rest-to-rest vs blended\n\n" + exe + "\n")
-            table += "\n## Execution: rest-to-rest vs blended (seed 0 paths)\n\n" + exe + "\n"
+            table += (f"\n## Execution: rest-to-rest vs blended (seeded planners: seeds 0-{seeds[-1]})\n\n"
+                      + exe + "\n\ntoppra: the same blended geometry timed by toppra under v and a limits only "
+                      "(no jerk limit), a reference; '-' where toppra is not installed or finds no parametrisation.\n")
     if args.results_md:
         bench.results_page(Path(args.results_md), "python scripts/benchmark.py " + " ".join(sys.argv[1:]), table, figs,
                            len(rows), time.time() - t0)

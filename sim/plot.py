@@ -53,3 +53,42 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     fig.tight_layout()
     fig.savefig(path_file, dpi=110, format="png")
     plt.close(fig)
+
+
+def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -> None:
+    """Save a 2-D projection (``view``: two of x, y, z) of a ``sim.blend.BlendedTrajectory``: the
+    boxes, the verified polyline, the polyline actually followed (moved vertices) and the
+    executed curve coloured by speed, with the corners it stops at marked."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
+
+    axes = ["xyz".index(c) for c in view]
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for b in np.asarray(world_map.blocks).reshape(-1, 6):
+        lo, hi = b[axes], b[[a + 3 for a in axes]]
+        ax.add_patch(Rectangle(lo, *(hi - lo), facecolor=(0.6, 0.6, 0.6, 0.35), edgecolor=(0.3, 0.3, 0.3, 0.5), lw=0.5))
+    pts = np.asarray(blend.points)
+    ax.plot(pts[:, axes[0]], pts[:, axes[1]], "-", color="tab:blue", lw=1, label="verified path")
+    if blend.vertices is not None and not np.array_equal(blend.vertices, pts):
+        w = blend.vertices
+        ax.plot(w[:, axes[0]], w[:, axes[1]], ":", color="tab:purple", lw=1, label="moved vertices")
+    t = np.linspace(0.0, blend.duration, 2000)
+    pos, vel, _ = blend.states(t)
+    seg = np.stack([pos[:-1][:, axes], pos[1:][:, axes]], axis=1)
+    lines = LineCollection(seg, array=np.linalg.norm(vel[:-1], axis=1), cmap="viridis", lw=2.5)
+    ax.add_collection(lines)
+    fig.colorbar(lines, ax=ax, label="speed [m/s]", shrink=0.7)
+    if blend.stopped:
+        s = pts[blend.stopped]
+        ax.scatter(s[:, axes[0]], s[:, axes[1]], color="red", s=25, zorder=5, label="stops")
+    lo, hi = world_map.boundary[axes], world_map.boundary[[a + 3 for a in axes]]
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{view[0]} [m]")
+    ax.set_ylabel(f"{view[1]} [m]")
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path_file, dpi=110, format="png")
+    plt.close(fig)

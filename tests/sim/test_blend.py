@@ -163,3 +163,16 @@ def test_bundled_paths_blend_never_slower_and_stay_free(name):
     assert np.all(traj.corridor_violation(t, pos) == 0)
     moved = traj.vertices            # the moved polyline is free of the boxes inflated by the clearance
     assert np.all(segments_free_tree(checker.boundary, checker.tree, moved[:-1], moved[1:]))
+
+
+def test_the_blend_plot_is_written(tmp_path):
+    from PIL import Image
+
+    from sim.plot import plot_blend
+
+    pts, boxes = _bend(90)
+    traj = time_blended(pts, LIMITS, build_tree(boxes), BOUNDARY)
+    out = tmp_path / "blend.png"
+    plot_blend(maps.Map(boundary=BOUNDARY, blocks=boxes), traj, out, view="xy", title="bend")
+    img = np.asarray(Image.open(out).convert("RGB")).astype(float)
+    assert img.shape[0] > 200 and img.std() > 10

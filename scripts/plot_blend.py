@@ -1,0 +1,50 @@
+"""Plot one map's blended execution in 2-D: boxes, verified path, moved vertices, executed
+curve coloured by speed.
+
+    python scripts/plot_blend.py --map flappy_bird --view xz --out blend_flappy_bird.png
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(argv=None) -> int:
+    import numpy as np
+
+    import maps
+    from planners import registry
+    from planners.problem import Problem
+    from sim.blend import time_blended
+    from sim.plot import plot_blend
+    from sim.trajectory import Limits, lower_bound_s, time_polyline
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--map", default="flappy_bird", choices=maps.names())
+    p.add_argument("--planner", default="astar", choices=registry.ours())
+    p.add_argument("--view", default="xy", choices=["xy", "xz", "yz"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="PNG file to write")
+    args = p.parse_args(argv)
+    m = maps.load_map(args.map)
+    problem = Problem(m, *maps.scenario(args.map))
+    result = registry.make_planner(args.planner).solve(problem, rng=np.random.default_rng(args.seed))
+    if not result.ok:
+        print(f"plot_blend: {args.planner} found no path on {args.map} ({result.status.value})", file=sys.stderr)
+        return 1
+    checker = problem.checker()
+    limits = Limits()
+    blend = time_blended(result.path, limits, checker.tree, checker.boundary)
+    bound = lower_bound_s(result.length, limits)
+    title = (f"{args.map}: blend {blend.duration:.2f} s, stop {time_polyline(result.path, limits).duration:.2f} s, "
+             f"lower bound {bound:.2f} s ({blend.duration / bound:.3f}x)")
+    plot_blend(m, blend, args.out, view=args.view, title=title)
+    print(f"{args.out}: {title}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
