@@ -14,7 +14,8 @@ Certificates, per piece:
 - a straight stays on its verified (possibly moved) segment: its 1-D position extrema lie in
   the segment's parameter range;
 - a fillet lies in its chord boxes (``sim.fillet``), each proved free by an exact box-vs-box
-  test. Those boxes, chained along each curve, are the corridor the report counts.
+  test. Those boxes, merged along each curve while their union stays free, are the corridor
+  the report counts.
 
 Limits are norms, exactly: a straight moves along one line; a fillet has constant speed, so
 |v| = s, |a| = s^2 kappa and |j| = s^3 sqrt(kappa'^2 + kappa^4), each within its limit.
@@ -40,7 +41,7 @@ import numpy as np
 
 from planners.collision import segments_free_tree
 from planners.corridor import outside_distance
-from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, place, turn_angle
+from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, turn_angle
 from sim.trajectory import Limits, TrajectoryError, ruckig_move, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
@@ -189,7 +190,7 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     if chain.duration > rest * (1 + 1e-12) and not everywhere <= force_stop:
         log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
         chain = _search(pts, limits, tree, boundary, params, everywhere)
-    out = _trajectory(pts, chain, rest)
+    out = _trajectory(pts, chain, rest, tree, boundary)
     out.compute_s = time.perf_counter() - t_begin
     return out
 
@@ -382,8 +383,9 @@ def _straight_estimate(length, v0, v1, limits: Limits) -> np.ndarray:
     return np.where(ok, t, np.inf)
 
 
-def _trajectory(pts: np.ndarray, chain: _Chain, rest: float) -> BlendedTrajectory:
-    """The pieces of a chain, back to back from t = 0."""
+def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary) -> BlendedTrajectory:
+    """The pieces of a chain, back to back from t = 0; each fillet's chord boxes merged where
+    their union stays free."""
     K = len(pts)
     pieces, corridor, t = [], [], 0.0
     moved = {k for k in range(K) if not np.array_equal(chain.opts[k].vertex, pts[k])}
@@ -396,9 +398,10 @@ def _trajectory(pts: np.ndarray, chain: _Chain, rest: float) -> BlendedTrajector
                                 offset=a.tangent, length=length, corners=tuple(sorted({k, k + 1} & moved))))
             t += move.duration
         if b.motion is not None:
-            pieces.append(Piece("curve", t, b.motion.duration, b.motion, np.zeros(3), np.eye(3), boxes=b.boxes,
+            boxes = merged_boxes(b.boxes, tree, boundary)
+            pieces.append(Piece("curve", t, b.motion.duration, b.motion, np.zeros(3), np.eye(3), boxes=boxes,
                                 corners=(k + 1,)))
-            corridor.extend(b.boxes)
+            corridor.extend(boxes)
             t += b.motion.duration
     blended = [k for k in range(1, K - 1) if chain.opts[k].motion is not None]
     stopped = [k for k in range(1, K - 1) if chain.opts[k].motion is None]

@@ -49,6 +49,8 @@ class Fillet:
         """The tightest fillet for ``speed`` under the limits (norms, exact)."""
         a, j = limits.a_max * SAFETY, limits.j_max * SAFETY
         js = j / speed ** 3
+        # |j| = s^3 sqrt(rate^2 + kappa^4) <= j needs kappa^2 < j / s^3; at low speeds keep
+        # kappa^2 at half of that so the clothoids keep most of the jerk (rate >= 0.87 j / s^3)
         kappa = min(a / speed ** 2, math.sqrt(js) * 0.7)
         rate = math.sqrt(js * js - kappa ** 4)
         lc = kappa / rate
@@ -173,6 +175,21 @@ def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
         if boxes_all_free(tree, boundary, boxes):
             return boxes
     return None
+
+
+def merged_boxes(boxes: np.ndarray, tree, boundary) -> np.ndarray:
+    """Consecutive boxes (n, 6) merged into their bounding box while that stays free: fewer,
+    larger boxes holding the same curve (a corridor to report and draw)."""
+    out, cur = [], boxes[0].copy()
+    for b in boxes[1:]:
+        union = np.concatenate([np.minimum(cur[:3], b[:3]), np.maximum(cur[3:], b[3:])])
+        if boxes_all_free(tree, boundary, union[None, :]):
+            cur = union
+        else:
+            out.append(cur)
+            cur = b.copy()
+    out.append(cur)
+    return np.array(out)
 
 
 def place(speed: float, prev: np.ndarray, vertex: np.ndarray, nxt: np.ndarray,
