@@ -1,5 +1,6 @@
 import csv
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
     out = tmp_path / "b"
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--maps", "single_cube,room",
                         "--planners", "astar,birrt", "--weights", "1,2", "--runs", "2", "--peers", "none",
-                        "--out", str(out)], capture_output=True, text=True, timeout=600,
+                        "--execution-seeds", "2", "--out", str(out)], capture_output=True, text=True, timeout=600,
                        env=dict(os.environ, MESA_SHADER_CACHE_DISABLE="true"))
     assert r.returncode == 0, r.stderr
     with open(out / "results.csv", newline="") as fh:
@@ -30,7 +31,9 @@ def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
         assert (out / name).stat().st_size > 10_000
     assert "p90" in summary and "worst" in summary
     execution = (out / "execution.md").read_text()
-    assert "| room | astar |" in execution and "| **all** | birrt |" in execution and "| NO |" not in execution
+    assert "| room | astar | 0 |" in execution and "| room | birrt | 1 |" in execution and "| NO |" not in execution
+    totals = re.findall(r"\| \*\*all\*\* \(worst (\w+): [\d.]+\) \| (\w+) \| (\d) \|", execution)
+    assert [t[1:] for t in totals] == [("astar", "0"), ("birrt", "0"), ("birrt", "1")]
 
 
 def test_benchmark_bad_input_exit_2(tmp_path):
