@@ -1,8 +1,75 @@
-"""Exact tests of points and boxes against axis-aligned boxes: the certificates of a blended
-motion's corridor (``sim.blend``)."""
+"""Free axis-aligned boxes: exact tests against the map's boxes, and boxes grown face by face
+into the free space around a seed: the corridor of a blended motion (``sim.blend``).
+
+A box is grown from a seed face by face (as Safe Flight Corridor and Btraj do), each face
+moving out by at most ``step_m`` per round, until every face is blocked by a box of the
+checker (the map's boxes inflated by the clearance), by the boundary, or by the size cap.
+The result is proved free by an exact closed-box overlap test.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from planners.collision import BoxTree, boxes_overlapping
+
+GAP_M = 1e-9   # a grown face stops this short of a blocking box: the box stays disjoint from it
+
+
+@dataclass(frozen=True)
+class CorridorParams:
+    """``reach_m``: how far a face may move from the seed; ``step_m``: growth per round (small
+    steps keep the box balanced instead of one face taking all the room)."""
+
+    reach_m: float = 2.0
+    step_m: float = 0.25
+
+
+def grow_box(tree: BoxTree, boundary: np.ndarray, seed,
+             params: CorridorParams = CorridorParams()) -> np.ndarray | None:
+    """The free box (6,) grown from ``seed`` (metres: a point (3,) or a box (6,)) among
+    ``tree``'s boxes, inside ``boundary``; ``None`` when the seed itself touches a box or
+    leaves the boundary."""
+    seed = np.asarray(seed, dtype=float).reshape(-1)
+    lo, hi = (seed.copy(), seed.copy()) if len(seed) == 3 else (seed[:3].copy(), seed[3:].copy())
+    boundary = np.asarray(boundary, dtype=float)
+    if np.any(lo < boundary[:3]) or np.any(hi > boundary[3:]) or np.any(lo > hi):
+        return None
+    cap_lo = np.maximum(boundary[:3], lo - params.reach_m)
+    cap_hi = np.minimum(boundary[3:], hi + params.reach_m)
+    near = boxes_overlapping(tree, cap_lo, cap_hi)
+    if not box_free(near, lo, hi):
+        return None
+    nlo, nhi = near[:, :3], near[:, 3:]
+    _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, params.step_m)
+    box = np.concatenate([lo, hi])
+    if not box_free(boxes_overlapping(tree, lo, hi), lo, hi):  # the certificate, re-checked on the tree
+        return None
+    return box
+
+
+def _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, step) -> None:
+    """Grow every face of [lo, hi] in place, by at most ``step`` a round, until each is blocked
+    by a box (nlo, nhi) or its cap."""
+    growing = True
+    while growing:
+        growing = False
+        for axis in range(3):
+            others = [a for a in range(3) if a != axis]
+            across = np.all((nlo[:, others] <= hi[others]) & (nhi[:, others] >= lo[others]), axis=1)
+            # upper face: blocked by the nearest box ahead of it that overlaps the face
+            ahead = across & (nlo[:, axis] > hi[axis])
+            limit = min(cap_hi[axis], float(nlo[ahead, axis].min()) - GAP_M if ahead.any() else np.inf)
+            new = min(hi[axis] + step, limit)
+            if new > hi[axis]:
+                hi[axis], growing = new, True
+            # lower face, likewise
+            behind = across & (nhi[:, axis] < lo[axis])
+            limit = max(cap_lo[axis], float(nhi[behind, axis].max()) + GAP_M if behind.any() else -np.inf)
+            new = max(lo[axis] - step, limit)
+            if new < lo[axis]:
+                lo[axis], growing = new, True
 
 
 def box_free(boxes: np.ndarray, lo, hi) -> bool:

@@ -14,8 +14,8 @@ Certificates, per piece:
 - a straight stays on its verified (possibly moved) segment: its 1-D position extrema lie in
   the segment's parameter range;
 - a fillet lies in its chord boxes (``sim.fillet``), each proved free by an exact box-vs-box
-  test. Those boxes, merged along each curve while their union stays free, are the corridor
-  the report counts.
+  test; merged along the curve while their union stays free, then grown face by face into the
+  free space (``planners.corridor.grow_box``), they are the corridor the report counts.
 
 Limits are norms, exactly: a straight moves along one line; a fillet has constant speed, so
 |v| = s, |a| = s^2 kappa and |j| = s^3 sqrt(kappa'^2 + kappa^4), each within its limit.
@@ -35,12 +35,12 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from planners.collision import segments_free_tree
-from planners.corridor import outside_distance
+from planners.corridor import CorridorParams, grow_box, outside_distance
 from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, turn_angle
 from sim.trajectory import Limits, TrajectoryError, ruckig_move, sample_times, time_polyline
 
@@ -54,7 +54,8 @@ class BlendParams:
     """The search grid. ``speed_fractions``: corner speeds (of v_max) tried with vertex moves;
     ``exact_speed_fractions``: corner speeds tried on the chosen polyline; a vertex moves by
     its fillet's depth plus ``gap_m`` plus each of ``extra_offsets_m`` (m), at most
-    ``max_offset_m``; ``rounds``: estimate passes (see the module docstring)."""
+    ``max_offset_m``; ``rounds``: estimate passes (see the module docstring); ``corridor``:
+    how far the reported corridor boxes grow round the certificates."""
 
     speed_fractions: tuple = (1.0, 0.8, 0.65, 0.5, 0.35)
     exact_speed_fractions: tuple = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)
@@ -62,6 +63,7 @@ class BlendParams:
     extra_offsets_m: tuple = (0.0, 0.25, 0.5, 0.75)
     max_offset_m: float = 2.0
     rounds: int = 2
+    corridor: CorridorParams = field(default_factory=CorridorParams)
 
 
 @dataclass
@@ -93,7 +95,7 @@ class BlendedTrajectory:
 
     points: np.ndarray
     pieces: list
-    corridor: list                    # free boxes (6,): every fillet's chord boxes
+    corridor: list                    # free boxes (6,): each fillet's certificate boxes, grown face by face
     blended: list                     # polyline vertex indices passed without stopping
     stopped: list                     # interior vertices where the robot stops
     rest_to_rest_s: float             # the stop-everywhere duration on the same polyline
@@ -190,7 +192,7 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     if chain.duration > rest * (1 + 1e-12) and not everywhere <= force_stop:
         log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
         chain = _search(pts, limits, tree, boundary, params, everywhere)
-    out = _trajectory(pts, chain, rest, tree, boundary)
+    out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
     out.compute_s = time.perf_counter() - t_begin
     return out
 
@@ -383,11 +385,12 @@ def _straight_estimate(length, v0, v1, limits: Limits) -> np.ndarray:
     return np.where(ok, t, np.inf)
 
 
-def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary) -> BlendedTrajectory:
+def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary,
+                corridor: CorridorParams) -> BlendedTrajectory:
     """The pieces of a chain, back to back from t = 0; each fillet's chord boxes merged where
-    their union stays free."""
+    their union stays free, and each merged box grown face by face for the corridor."""
     K = len(pts)
-    pieces, corridor, t = [], [], 0.0
+    pieces, free_boxes, t = [], [], 0.0
     moved = {k for k in range(K) if not np.array_equal(chain.opts[k].vertex, pts[k])}
     for k in range(K - 1):
         a, b, move = chain.opts[k], chain.opts[k + 1], chain.lines[k]
@@ -401,11 +404,13 @@ def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary) -> 
             boxes = merged_boxes(b.boxes, tree, boundary)
             pieces.append(Piece("curve", t, b.motion.duration, b.motion, np.zeros(3), np.eye(3), boxes=boxes,
                                 corners=(k + 1,)))
-            corridor.extend(boxes)
+            for box in boxes:
+                grown = grow_box(tree, boundary, box, corridor)
+                free_boxes.append(box if grown is None else grown)
             t += b.motion.duration
     blended = [k for k in range(1, K - 1) if chain.opts[k].motion is not None]
     stopped = [k for k in range(1, K - 1) if chain.opts[k].motion is None]
-    return BlendedTrajectory(pts, pieces, corridor, blended, stopped, rest,
+    return BlendedTrajectory(pts, pieces, free_boxes, blended, stopped, rest,
                              vertices=np.array([o.vertex for o in chain.opts]))
 
 

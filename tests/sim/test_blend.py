@@ -8,7 +8,7 @@ import pytest
 import maps
 from planners import registry
 from planners.collision import build_tree, distance_to_boxes, segments_free, segments_free_tree
-from planners.corridor import box_free
+from planners.corridor import box_free, grow_box
 from planners.problem import Problem
 from sim.blend import _line, _straight_estimate, time_blended
 from sim.fillet import Fillet, FilletMotion, place
@@ -176,3 +176,43 @@ def test_the_blend_plot_is_written(tmp_path):
     plot_blend(maps.Map(boundary=BOUNDARY, blocks=boxes), traj, out, view="xy", title="bend")
     img = np.asarray(Image.open(out).convert("RGB")).astype(float)
     assert img.shape[0] > 200 and img.std() > 10
+
+
+def test_grown_boxes_are_free_and_hold_their_seed():
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(0, 10, (300, 3))
+    boxes = np.hstack([lo, lo + rng.uniform(0.1, 1.0, (300, 3))])
+    tree = build_tree(boxes)
+    boundary = np.array([0, 0, 0, 11, 11, 11.0])
+    grown = 0
+    for _ in range(100):
+        p = rng.uniform(0, 11, 3)
+        box = grow_box(tree, boundary, p)
+        inside = np.any(np.all(boxes[:, :3] <= p, axis=1) & np.all(boxes[:, 3:] >= p, axis=1))
+        if inside:
+            assert box is None
+            continue
+        grown += 1
+        assert np.all(box[:3] <= p) and np.all(box[3:] >= p)
+        assert box_free(boxes, box[:3], box[3:]) and np.all(box[:3] >= 0) and np.all(box[3:] <= 11)
+    assert grown > 20
+
+
+def test_the_corridor_holds_every_fillet_and_is_free():
+    pts, boxes = _bend(90)
+    traj = time_blended(pts, LIMITS, build_tree(boxes), BOUNDARY)
+    corridor = np.array(traj.corridor)
+    assert len(corridor) > 0
+    for box in corridor:
+        assert box_free(boxes, box[:3], box[3:])
+    for piece in traj.pieces:
+        if piece.kind != "curve":
+            continue
+        pos = piece.traj.states(np.linspace(0, piece.duration, 2000))[0]
+        inside = np.all((pos[:, None, :] >= corridor[None, :, :3]) & (pos[:, None, :] <= corridor[None, :, 3:]), axis=2)
+        assert inside.any(axis=1).all()
+        # each grown box holds a certificate box and is larger than it
+        for cert in piece.boxes:
+            holds = np.all(corridor[:, :3] <= cert[:3], axis=1) & np.all(corridor[:, 3:] >= cert[3:], axis=1)
+            assert holds.any()
+    assert np.all(corridor[:, 3:] - corridor[:, :3] > 0.1)
