@@ -41,7 +41,7 @@ import numpy as np
 
 from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
-from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, turn_angle
+from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, placed, turn_angle
 from sim.trajectory import Limits, TrajectoryError, ruckig_move, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
@@ -258,24 +258,27 @@ def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> l
     dirs = [d / np.linalg.norm(d) for d in (outer, n_in, n_out)]
     for f in params.speed_fractions:
         s = f * limits.v_max
-        depth = Fillet.make(turn, s, limits).depth_m
-        for delta in dict.fromkeys([0.0] + [depth + params.gap_m + e for e in params.extra_offsets_m]):
+        fillet = Fillet.make(turn, s, limits)
+        for delta in dict.fromkeys([0.0] + [fillet.depth_m + params.gap_m + e for e in params.extra_offsets_m]):
             if delta > params.max_offset_m:
                 continue
             for d in (dirs[:1] if delta == 0.0 else dirs):
                 v = pts[k] + delta * d
-                motion = place(s, v - u_in, v, v + u_out, limits, fit=False)
-                if motion is not None and certified_boxes(motion, tree, boundary) is not None:
-                    out.append(_Option(s, v, motion.fillet.tangent_m, motion.duration))
+                if certified_boxes(placed(fillet, v, u_in, u_out), tree, boundary) is not None:
+                    out.append(_Option(s, v, fillet.tangent_m, fillet.duration))
     return out
 
 
 def _reestimated(o: _Option, prev: np.ndarray, nxt: np.ndarray, limits: Limits) -> _Option:
-    """``o`` with its fillet's tangent and duration as placed between ``prev`` and ``nxt``."""
+    """``o`` with its fillet's tangent and duration for the turn between ``prev`` and ``nxt``."""
     if o.speed == 0.0 or np.array_equal(o.vertex, prev) or np.array_equal(o.vertex, nxt):
         return o
-    motion = place(o.speed, prev, o.vertex, nxt, limits, fit=False)
-    return o if motion is None else _Option(o.speed, o.vertex, motion.fillet.tangent_m, motion.duration)
+    u_in, u_out = o.vertex - prev, nxt - o.vertex
+    turn = turn_angle(u_in / np.linalg.norm(u_in), u_out / np.linalg.norm(u_out))
+    if not MIN_TURN_RAD < turn < MAX_TURN_RAD:
+        return o
+    fillet = Fillet.make(turn, o.speed, limits)
+    return _Option(o.speed, o.vertex, fillet.tangent_m, fillet.duration)
 
 
 def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams, force_stop) -> _Chain:

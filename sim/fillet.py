@@ -169,11 +169,16 @@ def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
 
 
 def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
-    """The chord boxes of the coarsest step that are all free, or None."""
-    for step in CHORD_STEPS_M:
+    """The chord boxes of the coarsest step that are all free, or None (at once when a point of
+    the curve itself lies in a box: no finer step can help then)."""
+    for i, step in enumerate(CHORD_STEPS_M):
         boxes = motion.chord_boxes(step)
         if boxes_all_free(tree, boundary, boxes):
             return boxes
+        if i == 0:   # the chords' end points are on the curve
+            pts = motion.start + _chord_points(motion.fillet, len(boxes)) @ motion.frame
+            if not boxes_all_free(tree, boundary, np.concatenate([pts, pts], axis=1)):
+                return None
     return None
 
 
@@ -193,7 +198,7 @@ def merged_boxes(boxes: np.ndarray, tree, boundary) -> np.ndarray:
 
 
 def place(speed: float, prev: np.ndarray, vertex: np.ndarray, nxt: np.ndarray,
-          limits: Limits, fit: bool = True) -> FilletMotion | None:
+          limits: Limits) -> FilletMotion | None:
     """The tightest fillet for ``speed`` (m/s) round ``vertex`` between the segments from
     ``prev`` and to ``nxt``, or None when the turn is too slight or too sharp or the fillet's
     ends would leave the segments."""
@@ -204,12 +209,16 @@ def place(speed: float, prev: np.ndarray, vertex: np.ndarray, nxt: np.ndarray,
     if not MIN_TURN_RAD < turn < MAX_TURN_RAD:
         return None
     fillet = Fillet.make(turn, speed, limits)
-    t = fillet.tangent_m
-    if fit and (t > l_in or t > l_out):
+    if fillet.tangent_m > l_in or fillet.tangent_m > l_out:
         return None
+    return placed(fillet, vertex, u_in, u_out)
+
+
+def placed(fillet: Fillet, vertex: np.ndarray, u_in: np.ndarray, u_out: np.ndarray) -> FilletMotion:
+    """``fillet`` round ``vertex`` from the unit direction ``u_in`` to ``u_out`` (whose angle is
+    the fillet's turn), its ends on the two lines through the vertex."""
     perp = u_out - (u_out @ u_in) * u_in
-    e2 = perp / np.linalg.norm(perp)
-    return FilletMotion(fillet, vertex - t * u_in, u_in, e2)
+    return FilletMotion(fillet, vertex - fillet.tangent_m * u_in, u_in, perp / np.linalg.norm(perp))
 
 
 def turn_angle(u_in: np.ndarray, u_out: np.ndarray) -> float:

@@ -127,7 +127,7 @@ def test_chord_boxes_hold_the_curve_at_every_step():
 def test_place_refuses_a_fillet_longer_than_its_segments():
     prev, vertex, nxt = np.array([-0.1, 0, 0]), np.zeros(3), np.array([0, 5.0, 0])
     assert place(2.0, prev, vertex, nxt, LIMITS) is None
-    assert place(2.0, prev, vertex, nxt, LIMITS, fit=False) is not None
+    assert place(0.3, prev, vertex, nxt, LIMITS) is not None
 
 
 def test_the_straight_estimate_is_ruckigs_time():
