@@ -126,9 +126,9 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
     return PolylineTrajectory(pts, np.array(t0), np.array(durations), segments)
 
 
-def ruckig_move(start, end, limits: Limits, v0=None, v1=None, a0=None, a1=None, scale: float = 1.0):
-    """A time-optimal state-to-state move of len(start) degrees of freedom, each limited to
-    ``scale`` times the limits; end velocities and accelerations default to 0. Only the
+def ruckig_move(start, end, limits: Limits, v0=None, v1=None):
+    """A time-optimal state-to-state move of len(start) degrees of freedom, each within the
+    limits, from velocity ``v0`` to ``v1`` (default 0) with zero end accelerations. Only the
     offline ``Ruckig.calculate``. Raises TrajectoryError with ruckig's reason (it sometimes
     raises instead of returning an error code)."""
     k = len(start)
@@ -137,11 +137,11 @@ def ruckig_move(start, end, limits: Limits, v0=None, v1=None, a0=None, a1=None, 
     inp.current_position, inp.target_position = list(start), list(end)
     inp.current_velocity = zero if v0 is None else list(v0)
     inp.target_velocity = zero if v1 is None else list(v1)
-    inp.current_acceleration = zero if a0 is None else list(a0)
-    inp.target_acceleration = zero if a1 is None else list(a1)
-    inp.max_velocity = [limits.v_max * scale] * k
-    inp.max_acceleration = [limits.a_max * scale] * k
-    inp.max_jerk = [limits.j_max * scale] * k
+    inp.current_acceleration = zero
+    inp.target_acceleration = zero
+    inp.max_velocity = [limits.v_max] * k
+    inp.max_acceleration = [limits.a_max] * k
+    inp.max_jerk = [limits.j_max] * k
     traj = ruckig.Trajectory(k)
     try:
         result = ruckig.Ruckig(k).calculate(inp, traj)

@@ -21,7 +21,7 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert rep["verification"]["ray_hits"] == 0 and rep["verification"]["segments"] == len(rep["path"]) - 1
     ex = rep["execution"]
     assert ex["mode"] == "blend" and ex["collisions"] == 0 and ex["samples"] > 100
-    # blended: off the polyline only inside the certified corner boxes, never slower than stopping
+    # blended: off the polyline only inside the certified corridor, never slower than stopping
     assert ex["max_corridor_violation"] == 0 and ex["max_deviation"] < 1.0
     assert ex["lower_bound_s"] < ex["duration_s"] <= ex["rest_to_rest_duration_s"] + 1e-9
     assert ex["max_speed"] <= 2.0 + 1e-9 and ex["max_acceleration"] <= 2.0 + 1e-9 and ex["max_jerk"] <= 10.0 + 1e-6
