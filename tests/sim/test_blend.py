@@ -9,7 +9,7 @@ import maps
 from planners import registry
 from planners.collision import build_tree, distance_to_boxes, segments_free, segments_free_tree
 from planners.corridor import box_free, grow_box
-from planners.problem import Problem
+from planners.problem import InvalidProblem, Problem
 from sim.blend import _line, _straight_estimate, time_blended
 from sim.fillet import Fillet, FilletMotion, place
 from sim.trajectory import Limits, time_polyline
@@ -216,3 +216,34 @@ def test_the_corridor_holds_every_fillet_and_is_free():
             holds = np.all(corridor[:, :3] <= cert[:3], axis=1) & np.all(corridor[:, 3:] >= cert[3:], axis=1)
             assert holds.any()
     assert np.all(corridor[:, 3:] - corridor[:, :3] > 0.1)
+
+
+def test_random_worlds_blend_free_within_limits_and_never_slower():
+    """Held-out style: random box worlds and endpoints, A* and Bi-RRT paths."""
+    rng = np.random.default_rng(42)
+    checked = 0
+    for trial in range(24):
+        n = int(rng.integers(5, 60))
+        lo = np.column_stack([rng.uniform(0, 10, (n, 2)), rng.uniform(0, 3, n)])
+        boundary = np.array([0, 0, 0, 10, 10, 4.0])
+        boxes = np.minimum(np.hstack([lo, lo + rng.uniform(0.2, 3, (n, 3))]), np.tile(boundary[3:], 2))
+        m = maps.Map(boundary=boundary, blocks=boxes)
+        start, goal = rng.uniform([0, 0, 0], [10, 10, 4], (2, 3))
+        try:
+            problem = Problem(m, start, goal)
+        except InvalidProblem:    # an endpoint inside a box
+            continue
+        result = registry.make_planner("astar" if trial % 2 else "birrt").solve(problem, rng=np.random.default_rng(trial))
+        if not result.ok:
+            continue
+        checker = problem.checker()
+        traj = time_blended(result.path, LIMITS, checker.tree, checker.boundary)
+        t, pos, vel, acc = _dense(traj, 3000)
+        assert np.all(segments_free(m, pos[:-1], pos[1:]))
+        assert distance_to_boxes(pos, build_tree(boxes)).min() >= problem.clearance * (1 - 1e-6)
+        assert np.all(traj.corridor_violation(t, pos) == 0)
+        assert traj.duration <= traj.rest_to_rest_s + 1e-9
+        assert np.linalg.norm(vel, axis=1).max() <= LIMITS.v_max * (1 + 1e-9)
+        assert np.linalg.norm(acc, axis=1).max() <= LIMITS.a_max * (1 + 1e-9)
+        checked += 1
+    assert checked >= 10
