@@ -14,7 +14,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 def main(argv=None) -> int:
     import maps
     from sim.bench.execution import execution_rows, execution_table
-    from sim.outputs import write_atomic
+    from sim.outputs import OutputError, check_file, write_atomic
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", default=",".join(maps.names()))
@@ -24,6 +24,12 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.seeds < 1:
         p.error("--seeds must be at least 1")
+    try:
+        if args.out:
+            check_file(args.out, "table")
+    except OutputError as exc:
+        print(f"bench_execution: error: {exc}", file=sys.stderr)
+        return 2
     rows = execution_rows(args.maps.split(","), args.planners.split(","), seeds=tuple(range(args.seeds)),
                           progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     table = execution_table(rows)

@@ -19,6 +19,7 @@ def main(argv=None) -> int:
     from planners import registry
     from planners.problem import Problem
     from sim.blend import time_blended
+    from sim.outputs import OutputError, atomic_output, check_file
     from sim.plot import plot_blend
     from sim.trajectory import Limits, lower_bound_s, time_polyline
 
@@ -29,6 +30,11 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="PNG file to write")
     args = p.parse_args(argv)
+    try:
+        check_file(args.out, "plot")
+    except OutputError as exc:
+        print(f"plot_blend: error: {exc}", file=sys.stderr)
+        return 2
     m = maps.load_map(args.map)
     problem = Problem(m, *maps.scenario(args.map))
     result = registry.make_planner(args.planner).solve(problem, rng=np.random.default_rng(args.seed))
@@ -41,7 +47,8 @@ def main(argv=None) -> int:
     bound = lower_bound_s(result.length, limits)
     title = (f"{args.map}: blend {blend.duration:.2f} s, stop {time_polyline(result.path, limits).duration:.2f} s, "
              f"lower bound {bound:.2f} s ({blend.duration / bound:.3f}x)")
-    plot_blend(m, blend, args.out, view=args.view, title=title)
+    with atomic_output(args.out) as tmp:
+        plot_blend(m, blend, tmp, view=args.view, title=title)
     print(f"{args.out}: {title}")
     return 0
 

@@ -15,6 +15,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 def main(argv=None) -> int:
     from sim.browser import find_browser, offline_chromium, open_viewer, screenshot
+    from sim.outputs import OutputError, atomic_output, check_file
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("viewer", type=Path)
@@ -23,6 +24,11 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if not args.viewer.is_file():
         print(f"viewer_screenshot: error: {args.viewer}: no such file", file=sys.stderr)
+        return 2
+    try:
+        check_file(args.out, "screenshot")
+    except OutputError as exc:
+        print(f"viewer_screenshot: error: {exc}", file=sys.stderr)
         return 2
     if find_browser() is None:
         print("viewer_screenshot: error: needs chromium and chromium-driver (apt-get install chromium chromium-driver)",
@@ -34,7 +40,8 @@ def main(argv=None) -> int:
                               "s.value = Math.round(arguments[0] * s.max); s.dispatchEvent(new Event('input'));",
                               min(max(args.at, 0.0), 1.0))
         time.sleep(1.0)
-        screenshot(driver, args.out)
+        with atomic_output(args.out) as tmp:
+            screenshot(driver, tmp)
     print(f"wrote {args.out}")
     return 0
 
