@@ -284,20 +284,31 @@ def _reestimated(o: _Option, prev: np.ndarray, nxt: np.ndarray, limits: Limits) 
 def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams, force_stop) -> _Chain:
     """The fastest options along the (moved, verified) polyline ``w`` over the corner speeds
     alone: every fillet placed between its actual neighbours, fitted to its segments and
-    certified; the straights timed by ruckig."""
+    certified; the straights timed by ruckig. A second pass adds the speeds half a grid step
+    either side of each chosen one."""
     K = len(w)
-    opts = []
-    for k in range(K):
-        here = [_Option(0.0, w[k])]
-        if 0 < k < K - 1 and k not in force_stop:
-            for f in params.exact_speed_fractions:
-                motion = place(f * limits.v_max, w[k - 1], w[k], w[k + 1], limits)
-                boxes = None if motion is None else certified_boxes(motion, tree, boundary)
-                if boxes is not None:
-                    here.append(_Option(f * limits.v_max, w[k], motion.fillet.tangent_m, motion.duration,
-                                        motion, boxes))
-        opts.append(here)
+    movable = [0 < k < K - 1 and k not in force_stop for k in range(K)]
+
+    def option(k: int, speed: float) -> _Option | None:
+        motion = place(speed, w[k - 1], w[k], w[k + 1], limits)
+        boxes = None if motion is None else certified_boxes(motion, tree, boundary)
+        return None if boxes is None else _Option(speed, w[k], motion.fillet.tangent_m, motion.duration, motion, boxes)
+
+    opts = [[_Option(0.0, w[k])] + ([o for f in params.exact_speed_fractions
+                                     if (o := option(k, f * limits.v_max)) is not None] if movable[k] else [])
+            for k in range(K)]
     choice = _dp(opts, limits, tree, boundary, exact=True)
+    fr = sorted(params.exact_speed_fractions)
+    half = min(b - a for a, b in zip(fr, fr[1:])) / 2 * limits.v_max if len(fr) > 1 else 0.0
+    if half > 0:
+        for k in range(K):
+            s = opts[k][choice[k]].speed
+            if not movable[k]:
+                continue
+            for speed in (s - half, s + half) if s > 0 else (fr[0] * limits.v_max - half,):
+                if 0 < speed <= limits.v_max and (o := option(k, speed)) is not None:
+                    opts[k].append(o)
+        choice = _dp(opts, limits, tree, boundary, exact=True)
     chosen = [opts[k][choice[k]] for k in range(K)]
     lines = [_line(float(np.linalg.norm(b.vertex - a.vertex)) - a.tangent - b.tangent, a.speed, b.speed, limits)
              for a, b in zip(chosen[:-1], chosen[1:])]
