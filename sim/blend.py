@@ -24,8 +24,9 @@ The search, in two stages: a dynamic programme over the chain of vertices choose
 vertex's move and speed, estimating each fillet as if its neighbours moved alike (the bend
 keeps its directions) and each straight by the closed-form time of a jerk-limited speed
 change (ruckig's own answer to ~1e-10 s here); then, on the chosen polyline, an exact
-programme over the corner speeds alone places every fillet between its actual neighbours,
-certifies it and times the straights with ruckig. The estimate is redone once with the chosen
+programme over the corner speeds alone (a grid, then half a step either side of each choice)
+places every fillet between its actual neighbours, certifies it and times the straights with
+ruckig. The estimate is redone once with the chosen
 neighbours and the better result kept. A stop at the original vertex is always an option, and
 the result is checked against stopping everywhere, so it is never slower than rest-to-rest.
 Only community ruckig's offline ``calculate`` is used (never ``intermediate_positions``,
