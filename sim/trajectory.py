@@ -71,36 +71,25 @@ class PolylineTrajectory:
     def states(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations (T, 3) at ``times`` (s)."""
         times = np.asarray(times, dtype=float)
-        pos = self.positions(times)
-        vel, acc = np.zeros((len(times), 3)), np.zeros((len(times), 3))
+        pos, vel, acc = (np.zeros((len(times), 3)) for _ in range(3))
         if not self.segments:
+            pos[:] = self.points[0]
             return pos, vel, acc
-        which = np.clip(np.searchsorted(self.t0, times, side="right") - 1, 0, len(self.segments) - 1)
-        for i, (a, b, length, traj) in enumerate(self.segments):
-            sel = np.flatnonzero(which == i)
-            if len(sel):
-                local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
-                q = np.array([traj.at_time(float(t))[1:] for t in local]).reshape(len(local), 2)
-                u = (b - a) / length
-                vel[sel], acc[sel] = q[:, :1] * u, q[:, 1:] * u
-        return pos, vel, acc
-
-    def positions(self, times: np.ndarray) -> np.ndarray:
-        times = np.asarray(times, dtype=float)
-        out = np.empty((len(times), 3))
-        if not self.segments:
-            out[:] = self.points[0]
-            return out
         which = np.clip(np.searchsorted(self.t0, times, side="right") - 1, 0, len(self.segments) - 1)
         for i, (a, b, length, traj) in enumerate(self.segments):
             sel = np.flatnonzero(which == i)
             if not len(sel):
                 continue
             local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
-            s = np.array([traj.at_time(float(t))[0][0] for t in local])
-            frac = np.clip(s / length, 0.0, 1.0)
-            out[sel] = a + frac[:, None] * (b - a)
-        return out
+            q = np.array([[x[0] for x in traj.at_time(float(t))] for t in local]).reshape(len(local), 3)
+            u = (b - a) / length
+            pos[sel] = a + np.clip(q[:, :1] / length, 0.0, 1.0) * (b - a)
+            vel[sel], acc[sel] = q[:, 1:2] * u, q[:, 2:] * u
+        return pos, vel, acc
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Positions (T, 3) at ``times`` (s)."""
+        return self.states(times)[0]
 
 
 def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
