@@ -69,8 +69,8 @@ class BlendParams:
 
 @dataclass
 class Piece:
-    """One certified piece starting at ``t0`` for ``duration`` seconds: ``kind`` 'line' (along
-    ``origin + axes[0] * (offset + s(t))``, s from the 1-D ruckig ``traj``, on a verified
+    """One certified piece starting at ``t0`` for ``duration`` seconds: ``kind`` 'line' (at
+    ``origin + direction * (offset + s(t))``, s from the 1-D ruckig ``traj``, on a verified
     segment of ``length`` m) or 'curve' (a ``sim.fillet.FilletMotion`` in world coordinates,
     inside its chord ``boxes``). ``corners``: the polyline vertices whose blend this piece is
     part of (a curve's vertex; a line's moved end vertices)."""
@@ -79,11 +79,11 @@ class Piece:
     t0: float
     duration: float
     traj: object
-    origin: np.ndarray
-    axes: np.ndarray
+    origin: np.ndarray | None = None       # line only
+    direction: np.ndarray | None = None    # line only, unit (3,)
     offset: float = 0.0
     length: float = 0.0
-    boxes: np.ndarray | None = None
+    boxes: np.ndarray | None = None        # curve only
     corners: tuple = ()
 
 
@@ -149,9 +149,9 @@ class BlendedTrajectory:
                 pos[sel], vel[sel], acc[sel] = piece.traj.states(local)
                 continue
             q = np.array([np.concatenate(piece.traj.at_time(float(x))) for x in local])
-            pos[sel] = piece.origin + (q[:, :1] + piece.offset) @ piece.axes
-            vel[sel] = q[:, 1:2] @ piece.axes
-            acc[sel] = q[:, 2:3] @ piece.axes
+            pos[sel] = piece.origin + (q[:, :1] + piece.offset) * piece.direction
+            vel[sel] = q[:, 1:2] * piece.direction
+            acc[sel] = q[:, 2:3] * piece.direction
         pos[t <= 0.0] = self.points[0]
         pos[t >= self.duration] = self.points[-1]
         return pos, vel, acc
@@ -412,12 +412,12 @@ def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary,
         seg = b.vertex - a.vertex
         length = float(np.linalg.norm(seg))
         if move is not None:
-            pieces.append(Piece("line", t, move.duration, move, a.vertex.copy(), (seg / length)[None, :],
+            pieces.append(Piece("line", t, move.duration, move, a.vertex.copy(), seg / length,
                                 offset=a.tangent, length=length, corners=tuple(sorted({k, k + 1} & moved))))
             t += move.duration
         if b.motion is not None:
             boxes = merged_boxes(b.boxes, tree, boundary)
-            pieces.append(Piece("curve", t, b.motion.duration, b.motion, np.zeros(3), np.eye(3), boxes=boxes,
+            pieces.append(Piece("curve", t, b.motion.duration, b.motion, boxes=boxes,
                                 corners=(k + 1,)))
             for box in boxes:
                 grown = grow_box(tree, boundary, box, corridor)
