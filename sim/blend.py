@@ -298,7 +298,8 @@ def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams
     opts = [[_Option(0.0, w[k])] + ([o for f in params.exact_speed_fractions
                                      if (o := option(k, f * limits.v_max)) is not None] if movable[k] else [])
             for k in range(K)]
-    choice = _dp(opts, limits, tree, boundary, exact=True)
+    moves: dict = {}       # the straights ruckig timed, shared by both passes and the result
+    choice = _dp(opts, limits, tree, boundary, exact=True, moves=moves)
     fr = sorted(params.exact_speed_fractions)
     half = min(b - a for a, b in zip(fr, fr[1:])) / 2 * limits.v_max if len(fr) > 1 else 0.0
     if half > 0:
@@ -309,22 +310,21 @@ def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams
             for speed in (s - half, s + half) if s > 0 else (fr[0] * limits.v_max - half,):
                 if 0 < speed <= limits.v_max and (o := option(k, speed)) is not None:
                     opts[k].append(o)
-        choice = _dp(opts, limits, tree, boundary, exact=True)
+        choice = _dp(opts, limits, tree, boundary, exact=True, moves=moves)
     chosen = [opts[k][choice[k]] for k in range(K)]
-    lines = [_line(float(np.linalg.norm(b.vertex - a.vertex)) - a.tangent - b.tangent, a.speed, b.speed, limits)
-             for a, b in zip(chosen[:-1], chosen[1:])]
+    lines = [moves[id(a), id(b)] for a, b in zip(chosen[:-1], chosen[1:])]
     return _Chain(chosen, [None if m == "none" else m for m in lines])
 
 
-def _dp(opts, limits, tree, boundary, exact: bool) -> list[int]:
+def _dp(opts, limits, tree, boundary, exact: bool, moves: dict | None = None) -> list[int]:
     """The index of each vertex's option in the fastest chain (by the options' tangents and
-    durations). Raises TrajectoryError when no chain is feasible (cannot happen while the
-    stops at the verified vertices are options)."""
+    durations); ``exact`` and ``moves`` as for ``_pair_costs``. Raises TrajectoryError when no
+    chain is feasible (cannot happen while the stops at the verified vertices are options)."""
     K = len(opts)
     best = np.zeros(1)
     back = []
     for k in range(K - 1):
-        total = best[:, None] + _pair_costs(opts[k], opts[k + 1], limits, tree, boundary, exact)
+        total = best[:, None] + _pair_costs(opts[k], opts[k + 1], limits, tree, boundary, exact, moves)
         back.append(np.argmin(total, axis=0))
         best = total[back[-1], np.arange(total.shape[1])]
     if not np.isfinite(best[0]):
@@ -335,10 +335,11 @@ def _dp(opts, limits, tree, boundary, exact: bool) -> list[int]:
     return choice
 
 
-def _pair_costs(A: list, B: list, limits, tree, boundary, exact: bool) -> np.ndarray:
+def _pair_costs(A: list, B: list, limits, tree, boundary, exact: bool, moves: dict | None = None) -> np.ndarray:
     """Time (s) from each option of a vertex to each of the next one's (the straight plus the
     next fillet); inf where the segment between them is blocked or the straight infeasible.
-    ``exact``: the straights timed by ruckig, else by ``_straight_estimate``."""
+    ``exact``: the straights timed by ruckig (``_line``, kept in ``moves`` by the options'
+    ids when given), else by ``_straight_estimate``."""
     va = np.array([o.vertex for o in A])
     vb = np.array([o.vertex for o in B])
     free = segments_free_tree(boundary, tree, np.repeat(va, len(B), axis=0),
@@ -350,9 +351,13 @@ def _pair_costs(A: list, B: list, limits, tree, boundary, exact: bool) -> np.nda
     after = np.array([o.duration for o in B])[None, :]
     if not exact:
         return np.where(free, _straight_estimate(length, v0, v1, limits), np.inf) + after
+    moves = {} if moves is None else moves
     cost = np.full((len(A), len(B)), np.inf)
     for i, j in zip(*np.nonzero(free)):
-        move = _line(float(length[i, j]), float(v0[i, j]), float(v1[i, j]), limits)
+        key = id(A[i]), id(B[j])
+        if key not in moves:
+            moves[key] = _line(float(length[i, j]), float(v0[i, j]), float(v1[i, j]), limits)
+        move = moves[key]
         if move is not None:
             cost[i, j] = (0.0 if move == "none" else move.duration) + after[0, j]
     return cost
