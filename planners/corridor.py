@@ -44,9 +44,7 @@ def grow_box(tree: BoxTree, boundary: np.ndarray, seed,
     nlo, nhi = near[:, :3], near[:, 3:]
     _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, params.step_m)
     box = np.concatenate([lo, hi])
-    if not box_free(boxes_overlapping(tree, lo, hi), lo, hi):  # the certificate, re-checked on the tree
-        return None
-    return box
+    return box if boxes_all_free(tree, boundary, box[None, :]) else None   # the certificate, on the tree
 
 
 def _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, step) -> None:
@@ -84,6 +82,14 @@ def boxes_free(obstacles: np.ndarray, boxes: np.ndarray) -> bool:
     meet = np.all(obstacles[None, :, :3] <= boxes[:, None, 3:], axis=2) & \
         np.all(obstacles[None, :, 3:] >= boxes[:, None, :3], axis=2)
     return not bool(meet.any())
+
+
+def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
+    """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (one
+    tree query for their union, then every pair exactly)."""
+    if np.any(boxes[:, :3] < boundary[:3]) or np.any(boxes[:, 3:] > boundary[3:]):
+        return False
+    return boxes_free(boxes_overlapping(tree, boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)), boxes)
 
 
 def outside_distance(points, box) -> np.ndarray:

@@ -20,8 +20,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 from scipy.special import fresnel
 
-from planners.collision import boxes_overlapping
-from planners.corridor import boxes_free
+from planners.corridor import boxes_all_free
 from sim.trajectory import Limits
 
 SAFETY = 1.0 - 1e-9            # fillets use the limits times this, against round-off
@@ -158,14 +157,6 @@ class FilletMotion:
 def _chord_points(fillet: Fillet, n: int) -> np.ndarray:
     """The fillet's points (n + 1, 2) at n + 1 equal arc-length steps, in its own frame."""
     return fillet.local(np.linspace(0.0, fillet.length, n + 1))[0]
-
-
-def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
-    """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (one
-    tree query for their union, then every pair exactly)."""
-    if np.any(boxes[:, :3] < boundary[:3]) or np.any(boxes[:, 3:] > boundary[3:]):
-        return False
-    return boxes_free(boxes_overlapping(tree, boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)), boxes)
 
 
 def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
