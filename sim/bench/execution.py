@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import logging
-import time
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from planners import registry
 from planners.problem import Problem
 from sim.bench.tables import markdown_table
 from sim.blend import time_blended
-from sim.trajectory import Limits, lower_bound_s, time_polyline
+from sim.trajectory import Limits, lower_bound_s
 
 log = logging.getLogger(__name__)
 
@@ -41,15 +40,13 @@ def execution_rows(map_names: list[str], planner_names: list[str], limits: Limit
                 if not result.ok:
                     continue
                 checker = problem.checker()
-                t0 = time.perf_counter()
                 blend = time_blended(result.path, limits, checker.tree, checker.boundary)
-                compute = time.perf_counter() - t0
                 ts, pos = blend.sample(0.005)
                 free = bool(np.all(segments_free(m, pos[:-1], pos[1:])))
-                rows.append({"map": name, "planner": planner, "seed": seed,
-                             "stop_s": time_polyline(result.path, limits).duration,
+                rows.append({"map": name, "planner": planner, "seed": seed, "stop_s": blend.rest_to_rest_s,
                              "blend_s": blend.duration, "lower_bound_s": lower_bound_s(result.length, limits),
-                             "compute_s": compute, "corners": len(result.path) - 2, "blended": len(blend.blended),
+                             "compute_s": blend.compute_s, "corners": len(result.path) - 2,
+                             "blended": len(blend.blended),
                              "toppra_s": toppra_duration(blend, limits),
                              "free": free and float(blend.corridor_violation(ts, pos).max()) == 0.0})
     return rows
