@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from planners.collision import ROUNDING_GUARD_M, checker_arrays, tree_hits
+from planners.collision import ROUNDING_GUARD_M, checker_arrays, segment_free_kernel, tree_hits
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
 from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number
@@ -82,7 +82,7 @@ def lattice_axis(lo: float, hi: float, r: float) -> np.ndarray:
     n = int(math.floor((hi - lo) / r + 1e-9)) + 1
     x0 = lo + ((hi - lo) - (n - 1) * r) / 2.0
     inner = x0 + r * np.arange(n)
-    inner = np.clip(inner, lo, hi)
+    inner = np.minimum(np.maximum(inner, lo), hi)
     return np.concatenate([[inner[0] - r], inner, [inner[-1] + r]])
 
 
@@ -278,11 +278,11 @@ class AStar(Planner):
             which = "start" if not len(start_nodes) else "goal"
             log.info("astar: no lattice point visible from the %s", which)
             return Result(Status.NO_PATH, stats=stats)
-        for node, cost in zip(start_nodes, start_costs):
+        h = np.linalg.norm(self._coords(lat, start_nodes) - goal, axis=1)
+        for node, cost, key in zip(start_nodes.tolist(), start_costs.tolist(), (start_costs + p.weight * h).tolist()):
             g[node] = cost
             parent[node] = START_PARENT
-            h = np.linalg.norm(self._coord(lat, node) - goal)
-            size = heap_push(heap_node, heap_key, heap_pos, size, node, cost + p.weight * h)
+            size = heap_push(heap_node, heap_key, heap_pos, size, node, key)
         state[0] = size
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1
@@ -305,33 +305,57 @@ class AStar(Planner):
         while parent[nodes[-1]] != START_PARENT:
             nodes.append(nodes[-1] - int(offset[parent[nodes[-1]]]))
         nodes.reverse()
-        pts = np.array([self._coord(lat, v) for v in nodes])
+        pts = self._coords(lat, np.array(nodes, dtype=np.int64))
         stats.extra["grid_cost"] = float(g[n])  # the search's g of the goal
         return Result(Status.SOLVED, np.vstack([start, pts, goal]), stats=stats)
 
     @staticmethod
-    def _coord(lat: Lattice, node: int) -> np.ndarray:
+    def _coords(lat: Lattice, nodes: np.ndarray) -> np.ndarray:
+        """(n, 3) coordinates (m) of flat lattice node indices."""
         ny, nz = lat.shape[1], lat.shape[2]
-        return np.array([lat.axes[0][node // (ny * nz)], lat.axes[1][(node // nz) % ny], lat.axes[2][node % nz]])
+        return np.stack([lat.axes[0][nodes // (ny * nz)], lat.axes[1][(nodes // nz) % ny], lat.axes[2][nodes % nz]],
+                        axis=1)
 
     def _connect(self, lat: Lattice, point: np.ndarray, checker, stats: Stats) -> tuple[np.ndarray, np.ndarray]:
         """Free lattice points joined to ``point`` by checked segments: the 3x3x3 block around it
         first, then blocks twice as wide (up to 65 points across) until some are visible."""
-        idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(lat.axes, point)]
-        ny, nz = lat.shape[1], lat.shape[2]
+        idx = np.array([min(max(int(np.searchsorted(ax, c)), 1), len(ax) - 2) for ax, c in zip(lat.axes, point)])
+        top = np.array(lat.shape) - 2
+        boundary, tree = checker_arrays(checker)
+        point = np.asarray(point, dtype=np.float64)
         radius = 1
         while True:
-            ranges = [np.arange(max(i - radius, 1), min(i + radius, s - 2) + 1) for i, s in zip(idx, lat.shape)]
-            I, J, K = (a.reshape(-1) for a in np.meshgrid(*ranges, indexing="ij"))
-            nodes = (I * ny + J) * nz + K
-            open_ = lat.blocked[nodes] == 0
-            nodes = nodes[open_]
-            pts = np.stack([lat.axes[0][I], lat.axes[1][J], lat.axes[2][K]], axis=1)[open_]
+            nodes, costs, tested = _visible_block(point, *lat.axes, lat.blocked, lat.shape[1], lat.shape[2],
+                                                  np.maximum(idx - radius, 1), np.minimum(idx + radius, top),
+                                                  boundary, tree)
+            checker.checks += tested
+            stats.collision_checks += tested
             if len(nodes):
-                free = checker.segments_free(np.broadcast_to(point, pts.shape), pts)
-                stats.collision_checks += len(pts)
-                if free.any():
-                    return nodes[free].astype(np.int64), np.linalg.norm(pts[free] - point, axis=1)
+                return nodes, costs
             if radius >= 32 or radius >= max(lat.shape):
                 return np.zeros(0, dtype=np.int64), np.zeros(0)
             radius *= 2
+
+
+@numba.njit(cache=True, nogil=True)
+def _visible_block(point, xs, ys, zs, blocked, ny, nz, lo, hi, boundary, tree):
+    """Unblocked lattice points of the index block lo..hi (inclusive, per axis) that ``point``
+    sees by a free segment: (flat nodes, distances in m, segments tested)."""
+    count = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1)
+    nodes = np.empty(count, dtype=np.int64)
+    costs = np.empty(count)
+    found = 0
+    tested = 0
+    for i in range(lo[0], hi[0] + 1):
+        for j in range(lo[1], hi[1] + 1):
+            for k in range(lo[2], hi[2] + 1):
+                node = (i * ny + j) * nz + k
+                if blocked[node]:
+                    continue
+                tested += 1
+                if segment_free_kernel(boundary, tree, point[0], point[1], point[2], xs[i], ys[j], zs[k]):
+                    nodes[found] = node
+                    dx, dy, dz = xs[i] - point[0], ys[j] - point[1], zs[k] - point[2]
+                    costs[found] = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    found += 1
+    return nodes[:found], costs[:found], tested

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from planners.astar import AStar, AStarParams, grid_cells
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -60,7 +61,11 @@ class BiRRTParams:
     ``batch``: random samples drawn per batch (the time limit is checked between batches);
     ``roadmap_radius_m``: re-route through both trees with edges up to this long (0 = off)
     to each vertex's ``roadmap_neighbors`` nearest vertices;
-    ``explore_factor`` / ``explore_min``: after the trees join, keep growing them for this many
+    ``lead_cells`` / ``lead_cells_per_iteration`` / ``lead_max_cells``: that roadmap also holds a
+    coarse lattice route (``planners.astar`` on a lattice of this many points per iteration of
+    the first search, at least ``lead_cells`` and at most ``lead_max_cells``; ``lead_cells`` 0 =
+    none; see ``BiRRT._lead``). Only without a lattice route: ``explore_factor`` /
+    ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
     free space for the re-route to choose from); ``searches``: at most this many independent
     RRT-Connect searches feed the re-route (see ``BiRRT._post_join``), each later one limited to
@@ -77,6 +82,9 @@ class BiRRTParams:
     roadmap_neighbors: int = 24
     explore_factor: float = 0.25
     explore_min: int = 100
+    lead_cells: int = 2048
+    lead_cells_per_iteration: float = 1.0
+    lead_max_cells: int = 65536
     searches: int = 3
     search_budget_factor: float = 1.5
     search_carry: float = 0.75
@@ -92,6 +100,9 @@ class BiRRTParams:
         check_number(self.roadmap_neighbors, "roadmap neighbours", minimum=1, integer=True)
         check_number(self.explore_factor, "explore factor", minimum=0)
         check_number(self.explore_min, "explore minimum", minimum=0, integer=True)
+        check_number(self.lead_cells, "lead cells", minimum=0, integer=True)
+        check_number(self.lead_cells_per_iteration, "lead cells per iteration", minimum=0)
+        check_number(self.lead_max_cells, "lead max cells", minimum=0, integer=True)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
         check_number(self.search_carry, "search carry", minimum=0, maximum=1)
@@ -468,27 +479,37 @@ class BiRRT(Planner):
 
     def _post_join(self, forest: list, used: int, problem: Problem, checker, boundary, tree, rng,
                    deadline: Deadline, stats: Stats) -> np.ndarray:
-        """The first trees' path, improved through a roadmap of everything explored: the first
-        trees grown further, then more independent searches while each finds a shorter way.
+        """The first trees' path, improved through a roadmap of everything known: with a coarse
+        lattice route (``_lead``), the first trees and that route; without one, the first trees
+        grown further and more independent searches while each finds a shorter way.
 
-        Why independent searches: a bad seed's trees take the long way round and never enter
-        the shorter corridor, so no amount of growing them (or smoothing) finds it; a fresh
-        pair of trees finds the other corridor with the same odds as any seed. The second search
-        always runs; a further one only when the newest search carried most of the re-routed path,
-        because then the searches disagreed and another opinion pays. One re-route per search,
-        over the union of all trees so far."""
+        Why: a bad seed's trees take the long way round and never enter the shorter corridor,
+        so no amount of growing them (or smoothing) finds it. The lattice route knows the
+        shortest way round at its resolution, for a fraction of the search's cost. Without it
+        (a lattice too coarse for the passages, or no time), fresh pairs of trees are the second
+        opinion: they find the other corridor with the same odds as any seed. The second search
+        always runs; a further one only when the newest search carried most of the re-routed
+        path, because then the searches disagreed and another opinion pays. One re-route per
+        search, over the union of all trees so far."""
         p = self.params
         first = forest[0]
         path = first.path()
         if p.roadmap_radius_m <= 0:
             return path
         stats.extra["tree_path_length"] = path_length(path)
-        if p.explore_factor > 0:
-            extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
-            _, stats.extra["explore_iterations"] = first.grow(extra, True, p, boundary, tree, rng, deadline, stats)
+        lead = self._lead(problem, checker, used, deadline, stats)
+        if lead is not None:
+            forest.append(lead)
+            allowed = 1
+        else:
+            allowed = p.searches
+            if p.explore_factor > 0:
+                extra = int(min(max(p.explore_factor * used, p.explore_min), p.max_iterations - used))
+                _, stats.extra["explore_iterations"] = first.grow(extra, True, p, boundary, tree, rng, deadline,
+                                                                  stats)
         searches, best = 1, None
         while True:
-            more = searches < p.searches and not deadline.expired()
+            more = searches < allowed and not deadline.expired()
             if more:
                 other = _Trees(problem.start, problem.goal, boundary, p.step_m)
                 budget = int(min(p.search_budget_factor * used + p.explore_min, p.max_iterations))
@@ -514,6 +535,34 @@ class BiRRT(Planner):
             return path
         return best
 
+    def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats):
+        """A coarse lattice route from start to goal as a chain for the roadmap, or None.
+
+        The lattice has ``lead_cells_per_iteration`` points per iteration the first search
+        took, between ``lead_cells`` and ``lead_max_cells``: a search that needed many iterations
+        met narrow passages, and the lattice search costs about 0.25 us a point against 1.5-3 us
+        an iteration, so the lead stays a fraction of the search. Its edges are checked exactly
+        (``planners.astar``), so the chain is as free as a tree edge. None when it is off,
+        finds nothing or runs out of time."""
+        p = self.params
+        if p.lead_cells <= 0 or deadline.expired():
+            return None
+        cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
+        b = np.asarray(problem.map.boundary, float)[:6]
+        r = float(np.prod(np.maximum(b[3:] - b[:3], 1e-9)) / cells) ** (1.0 / 3.0)
+        while grid_cells(b, r) > 2 * cells:   # a flat boundary: the padding alone is 3 layers
+            r *= 1.25
+        before = checker.checks
+        res = AStar(AStarParams(resolution_m=r, smoothing=SmoothingParams(enabled=False))).search(problem, checker, None, deadline)
+        # the compiled lattice search counts its checks in its stats only
+        checker.checks += res.stats.collision_checks - (checker.checks - before)
+        stats.extra["lead_resolution_m"] = r
+        if not res.ok:
+            log.info("Bi-RRT: no coarse lattice route (%s at %.3g m)", res.status.value, r)
+            return None
+        stats.extra["lead_length"] = path_length(res.path)
+        return _Chain(res.path)
+
     def _route(self, forest: list, checker, boundary: np.ndarray, tree: BoxTree, deadline: Deadline):
         """The shortest start-goal route through all the trees of ``forest`` used as one roadmap
         (``_roadmap_route``) and the fraction of its vertices that come from the newest search;
@@ -532,6 +581,23 @@ class BiRRT(Planner):
         inner = route[1:-1]
         newest = float(np.mean(inner >= newest_from)) if len(forest) > 1 and len(inner) else 0.0
         return pts[route].copy(), newest
+
+
+class _Chain:
+    """A free path start..goal in the shape of a joined pair of trees, for ``_union``: tree 0 is
+    the path (each vertex the parent of the next, the goal last), tree 1 the goal alone."""
+
+    def __init__(self, path: np.ndarray):
+        n = len(path)
+        self.P = np.zeros((2, n, 3))
+        self.P[0] = path
+        self.P[1, 0] = path[-1]
+        self.PAR = np.full((2, n), -1, dtype=np.int64)
+        self.PAR[0, 1:] = np.arange(n - 1)
+        self.N = np.array([n, 1], dtype=np.int64)
+        self.state = np.zeros(9, dtype=np.int64)
+        self.state[2] = n - 1   # the join: the path's last vertex and tree 1's root, both the goal
+        self.joined = True
 
 
 def _union(forest: list):

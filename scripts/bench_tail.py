@@ -1,6 +1,6 @@
 """Bi-RRT's length distribution over many seeds against OMPL's RRTConnect, in one sitting.
 
-    python scripts/bench_tail.py [--seeds 40] [--maps a,b] [--planners birrt,birrt_one] [--out FILE.md]
+    python scripts/bench_tail.py [--seeds 40] [--maps a,b] [--planners birrt,birrt_nolead,birrt_one] [--out FILE.md]
 
 Per map and planner: median, p90 and worst length over the best known length, the median plan
 time, and its ratio to OMPL RRTConnect's bare first solution measured in the same run. OMPL's
@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=40)
     p.add_argument("--maps", default=",".join(maps.names()))
-    p.add_argument("--planners", default="birrt,birrt_one")
+    p.add_argument("--planners", default="birrt,birrt_nolead,birrt_one")
     p.add_argument("--out")
     args = p.parse_args(argv)
     warm_up()

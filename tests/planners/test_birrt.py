@@ -131,24 +131,62 @@ def test_reroute_skipped_when_it_would_not_fit_in_the_limit(monkeypatch):
     assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
 
 
-def test_more_searches_make_fewer_seeds_go_the_long_way():
-    """Room, seeds 0-39: the single search goes round the long way on several seeds; the
-    independent searches of the default leave fewer. A seed still gives the same path."""
-    import maps
-    from planners.problem import Problem
+@pytest.mark.parametrize("name", ["room", "maze"])
+def test_no_seed_goes_the_long_way(name):
+    """Seeds 0-39 (room) / 0-19 (maze): the single search without the lattice route goes round
+    the long way on several seeds; with it (the default) none does, every path is valid, one
+    re-route suffices and a seed gives the same path again."""
     from planners.registry import make_planner
 
-    m = maps.load_map("room")
-    problem = Problem(m, *maps.scenario("room"))
-    best = 10.485   # the shortest length known for the room scenario
+    m = maps.load_map(name)
+    problem = Problem(m, *maps.scenario(name))
+    best = {"room": 10.485, "maze": 70.156}[name]   # the shortest lengths known for the scenarios
     long_way = {"birrt": 0, "birrt_one": 0}
-    for seed in range(40):
-        for name in long_way:
-            r = make_planner(name).solve(problem, rng=np.random.default_rng(seed))
+    for seed in range(40 if name == "room" else 20):
+        for planner in long_way:
+            r = make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
             assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
-            long_way[name] += r.length > 1.1 * best
-            if name == "birrt":
-                assert 2 <= r.stats.extra["searches"] <= 3
-                again = make_planner(name).solve(problem, rng=np.random.default_rng(seed))
+            long_way[planner] += r.length > 1.1 * best
+            if planner == "birrt" and seed < 5:
+                assert r.stats.extra["searches"] == 1 and r.stats.extra["lead_length"] > 0
+                again = make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
                 assert np.array_equal(r.path, again.path)
-    assert long_way["birrt_one"] >= 3 and long_way["birrt"] < long_way["birrt_one"]
+    assert long_way["birrt_one"] >= 2 and long_way["birrt"] == 0
+
+
+def test_lead_route_is_free_and_joins_start_and_goal():
+    from planners.birrt import _Chain, _union
+    from planners.problem import Deadline, Stats
+
+    m = maps.load_map("maze")
+    problem = Problem(m, *maps.scenario("maze"))
+    checker = problem.checker()
+    stats = Stats()
+    chain = BiRRT()._lead(problem, checker, 30_000, Deadline(10), stats)
+    assert isinstance(chain, _Chain)
+    path = chain.P[0, : chain.N[0]]
+    assert np.array_equal(path[0], problem.start) and np.array_equal(path[-1], problem.goal)
+    assert np.all(checker.segments_free(path[:-1], path[1:]))
+    assert stats.extra["lead_length"] == pytest.approx(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    # 30,000 iterations ask for 30,000 lattice points: finer than the 2,048-point minimum
+    volume = np.prod(np.subtract(m.boundary[3:6], m.boundary[:3]))
+    assert stats.extra["lead_resolution_m"] == pytest.approx((volume / 30_000) ** (1 / 3))
+    # as a pair of joined trees: tree 0 is the path from the start, tree 1 the goal alone
+    pts, par, ja, jb, goal = _union([chain])
+    assert goal == chain.N[0] and np.array_equal(pts[goal], problem.goal)
+    assert np.all(par[1 : chain.N[0]] == np.arange(chain.N[0] - 1)) and par[0] == -1 and par[goal] == -1
+    assert np.array_equal(pts[ja], pts[jb])
+
+
+def test_without_a_lattice_route_independent_searches_run():
+    """A wall with a 0.4 m hole that no point of a 2,048-point lattice (0.79 m) lies in: the
+    lattice finds nothing, so the second opinions come from independent searches."""
+    wall = [[4.9, 0, 0, 5.1, 10, 5.2], [4.9, 0, 5.6, 5.1, 10, 10], [4.9, 0, 5.2, 5.1, 5.2, 5.6],
+            [4.9, 5.6, 5.2, 5.1, 10, 5.6]]
+    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=wall, name="hole")
+    problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
+    params = BiRRTParams(lead_cells_per_iteration=0.0)
+    r = BiRRT(params).solve(problem, rng=np.random.default_rng(0))
+    assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
+    assert "lead_length" not in r.stats.extra and r.stats.extra["searches"] >= 2
+    assert r.stats.extra["lead_resolution_m"] == pytest.approx((1000 / 2048) ** (1 / 3))

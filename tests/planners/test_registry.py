@@ -55,7 +55,7 @@ def test_make_planner_refuses_unknown_options():
 
 def test_variants_and_owners():
     assert registry.variants(["astar"]) == ["astar_raw"]
-    assert registry.variants(["astar", "birrt"]) == ["astar_raw", "birrt_raw", "birrt_one"]
+    assert registry.variants(["astar", "birrt"]) == ["astar_raw", "birrt_raw", "birrt_one", "birrt_nolead"]
     assert registry.owners("weight") == ["astar"]
     raw = registry.make_planner("birrt_raw")
     assert raw.name == "birrt_raw" and raw.params.roadmap_radius_m == 0 and not raw.params.smoothing.enabled
