@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams, grid_cells
+from planners.astar import AStar, AStarParams
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -549,9 +549,7 @@ class BiRRT(Planner):
             return None
         cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
         b = np.asarray(problem.map.boundary, float)[:6]
-        r = float(np.prod(np.maximum(b[3:] - b[:3], 1e-9)) / cells) ** (1.0 / 3.0)
-        while grid_cells(b, r) > 2 * cells:   # a flat boundary: the padding alone is 3 layers
-            r *= 1.25
+        r = lead_spacing(b[3:] - b[:3], cells)
         before = checker.checks
         res = AStar(AStarParams(resolution_m=r, smoothing=SmoothingParams(enabled=False))).search(problem, checker, None, deadline)
         # the compiled lattice search counts its checks in its stats only
@@ -581,6 +579,19 @@ class BiRRT(Planner):
         inner = route[1:-1]
         newest = float(np.mean(inner >= newest_from)) if len(forest) > 1 and len(inner) else 0.0
         return pts[route].copy(), newest
+
+
+def lead_spacing(extent: np.ndarray, cells: float) -> float:
+    """Lattice spacing (m) giving about ``cells`` points over a boundary of ``extent`` (m, (3,)):
+    an axis shorter than the spacing gets one layer, and the others share the points."""
+    ext = np.sort(np.maximum(np.asarray(extent, float), 1e-9))[::-1]
+    for k in (3, 2, 1):
+        r = float(np.prod(ext[:k]) / cells) ** (1.0 / k)
+        if ext[k - 1] >= r:
+            break
+    while np.prod(np.floor(ext / r) + 1) > 4 * cells:   # rounding up on every axis
+        r *= 1.25
+    return r
 
 
 class _Chain:

@@ -190,3 +190,16 @@ def test_without_a_lattice_route_independent_searches_run():
     assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
     assert "lead_length" not in r.stats.extra and r.stats.extra["searches"] >= 2
     assert r.stats.extra["lead_resolution_m"] == pytest.approx((1000 / 2048) ** (1 / 3))
+
+
+def test_lead_spacing_shares_the_points_among_the_long_axes():
+    from planners.birrt import lead_spacing
+
+    assert lead_spacing([30, 30, 6], 2048) == pytest.approx((30 * 30 * 6 / 2048) ** (1 / 3))
+    # a 10 m tall, 1.4 km wide forest: one layer in height, the points spread over the ground
+    r = lead_spacing([1400, 1400, 10], 2048)
+    assert r == pytest.approx(1400 / 2048 ** 0.5)
+    # however thin, never far more points than asked for
+    for extent in ([100, 0.1, 0.1], [1e-9, 1e-9, 1e-9], [5, 5, 1e6]):
+        r = lead_spacing(extent, 2048)
+        assert np.prod(np.floor(np.asarray(extent) / r) + 1) <= 4 * 2048
