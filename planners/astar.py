@@ -261,10 +261,19 @@ class AStar(Planner):
         lat = build_lattice(boundary, checker.boxes, p.resolution_m, deadline)
         if lat is None or deadline.expired():
             return Result(Status.TIMEOUT, stats=stats)
+        return self.search_lattice(problem, checker, lat, deadline, stats, p.resolution_m)
+
+    def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
+                       spacing_m: float) -> Result:
+        """The search on a lattice built by ``build_lattice`` at ``spacing_m``: the raw path
+        start..goal (no straight-line shortcut, no size check: ``search`` does those)."""
+        p = self.params
+        start, goal = problem.start, problem.goal
+        boundary, tree = checker_arrays(checker)
         n = lat.blocked.shape[0]
         stats.nodes = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)
-        step_len = np.linalg.norm(_dirs, axis=1) * p.resolution_m
+        step_len = np.linalg.norm(_dirs, axis=1) * spacing_m
         g = np.empty(n + 1)                            # valid where heap_pos != 0
         parent = np.empty(n, dtype=np.int8)            # valid where heap_pos != 0
         heap_node = np.empty(n + 1, dtype=np.int32)

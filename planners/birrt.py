@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams
+from planners.astar import AStar, AStarParams, build_lattice
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -542,16 +542,23 @@ class BiRRT(Planner):
         took, between ``lead_cells`` and ``lead_max_cells``: a search that needed many iterations
         met narrow passages, and the lattice search costs about 0.25 us a point against 1.5-3 us
         an iteration, so the lead stays a fraction of the search. Its edges are checked exactly
-        (``planners.astar``), so the chain is as free as a tree edge. None when it is off,
+        (``planners.astar``), so the chain is as free as a tree edge. An opening narrower than
+        the spacing may hold no lattice point; the lead then goes another way and only the first
+        trees can find the opening (docs/RESULTS.md, "Bi-RRT's tail"). None when it is off,
         finds nothing or runs out of time."""
         p = self.params
         if p.lead_cells <= 0 or deadline.expired():
             return None
         cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
-        b = np.asarray(problem.map.boundary, float)[:6]
-        r = lead_spacing(b[3:] - b[:3], cells)
+        boundary, _ = checker_arrays(checker)
+        r = lead_spacing(boundary[3:] - boundary[:3], cells)
+        lat = build_lattice(boundary, checker.boxes, r, deadline)
+        if lat is None:
+            return None
         before = checker.checks
-        res = AStar(AStarParams(resolution_m=r, smoothing=SmoothingParams(enabled=False))).search(problem, checker, None, deadline)
+        lead_stats = Stats()
+        res = AStar(AStarParams(smoothing=SmoothingParams(enabled=False))).search_lattice(
+            problem, checker, lat, deadline, lead_stats, r)
         # the compiled lattice search counts its checks in its stats only
         checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r
