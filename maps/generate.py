@@ -1,4 +1,4 @@
-"""Generated worlds for tests and scale benchmarks: split maps and random forests."""
+"""Generated worlds for tests and benchmarks: split maps, random forests and walled worlds."""
 from __future__ import annotations
 
 import numpy as np
@@ -40,3 +40,30 @@ def random_forest(count: int, rng: np.random.Generator, density_per_m2: float = 
     top = rng.uniform(1.0, height_m, (count, 1))
     blocks = np.hstack([xy, np.zeros((count, 1)), np.minimum(xy + size, side), top])
     return Map([0, 0, 0, side, side, height_m], blocks, name=f"forest{count}")
+
+
+def walled_world(rng: np.random.Generator, side_m: float = 20.0, height_m: float = 4.0, walls: int = 6,
+                 door_min_m: float = 0.5, door_max_m: float = 1.5, boxes: int = 8) -> Map:
+    """A square room with ``walls`` full-height walls (0.2 m thick, at least 6 m long, along x
+    or y), each with one door ``door_min_m``-``door_max_m`` wide, and ``boxes`` floating boxes
+    (0.5-2.5 m a side): the kind of world where a sampling planner's trees pick a doorway."""
+    if not 0 < door_min_m <= door_max_m:
+        raise ValueError(f"need 0 < door_min_m <= door_max_m, got {door_min_m}, {door_max_m}")
+    blocks = []
+    for _ in range(walls):
+        axis = int(rng.integers(2))
+        pos = rng.uniform(2, side_m - 2)
+        lo, hi = sorted(rng.uniform(0, side_m, 2))
+        if hi - lo < 6:
+            lo, hi = (lo, lo + 6) if lo + 6 <= side_m else (side_m - 6, side_m)
+        width = rng.uniform(door_min_m, door_max_m)
+        door = rng.uniform(lo, max(lo, hi - width))
+        for a, b in ((lo, door), (door + width, hi)):
+            if b - a < 0.1:
+                continue
+            blocks.append([pos, a, 0, pos + 0.2, b, height_m] if axis == 0 else [a, pos, 0, b, pos + 0.2, height_m])
+    for _ in range(boxes):
+        c = rng.uniform([0, 0, 0], [side_m, side_m, height_m])
+        half = rng.uniform(0.5, 2.5, 3) / 2
+        blocks.append(list(np.concatenate([c - half, c + half])))
+    return Map([0, 0, 0, side_m, side_m, height_m], np.array(blocks, dtype=float).reshape(-1, 6), name="walled")

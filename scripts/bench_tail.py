@@ -1,11 +1,17 @@
 """Bi-RRT's length distribution over many seeds against OMPL's RRTConnect, in one sitting.
 
     python scripts/bench_tail.py [--seeds 40] [--maps a,b] [--planners birrt,birrt_nolead,birrt_one] [--out FILE.md]
+    python scripts/bench_tail.py --worlds 12 [--seeds 10] [--door-min 0.5] [--door-max 1.5]
 
 Per map and planner: median, p90 and worst length over the best known length, the median plan
 time, and its ratio to OMPL RRTConnect's bare first solution measured in the same run. OMPL's
 runs are consecutive runs in this one process (its global RNG is seeded once, so they are
 distinct random runs, not the seeds 0..N-1).
+
+With ``--worlds N``: instead of the bundled maps, N random walled worlds (``maps.generate.
+walled_world``, from a fixed stream, with random start and goal at least 15 m apart by A*),
+each planner over seeds 0..--seeds-1, lengths over A*'s (default parameters) on that world:
+worlds none of the defaults were tuned on.
 """
 from __future__ import annotations
 
@@ -31,12 +37,34 @@ def main(argv=None) -> int:
     from sim.outputs import write_atomic
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=40)
+    p.add_argument("--seeds", type=int, help="seeds per map (default 40) or per world (default 10)")
     p.add_argument("--maps", default=",".join(maps.names()))
     p.add_argument("--planners", default="birrt,birrt_nolead,birrt_one")
     p.add_argument("--out")
+    p.add_argument("--worlds", type=int, default=0, help="random walled worlds instead of the bundled maps")
+    p.add_argument("--door-min", type=float, default=0.5, help="narrowest door of the walled worlds, m")
+    p.add_argument("--door-max", type=float, default=1.5, help="widest door of the walled worlds, m")
     args = p.parse_args(argv)
+    if args.seeds is None:
+        args.seeds = 10 if args.worlds else 40
+    if args.seeds < 1 or args.worlds < 0 or not 0 < args.door_min <= args.door_max:
+        print("bench_tail: error: need --seeds >= 1, --worlds >= 0 and 0 < --door-min <= --door-max", file=sys.stderr)
+        return 2
+    if args.out:
+        from sim.outputs import OutputError, check_file
+
+        try:
+            check_file(args.out, "output file (--out)")
+        except OutputError as exc:
+            print(f"bench_tail: error: {exc}", file=sys.stderr)
+            return 2
     warm_up()
+    if args.worlds:
+        table = worlds(args)
+        print(table)
+        if args.out:
+            write_atomic(args.out, table + "\n")
+        return 0
     peers = ["ompl_rrtconnect", "ompl_rrtconnect_simplify"] if available().get("ompl") else []
     rows = []
     for name in args.maps.split(","):
@@ -63,6 +91,48 @@ def main(argv=None) -> int:
     if args.out:
         write_atomic(args.out, table + "\n")
     return 0
+
+
+def worlds(args) -> str:
+    """The ``--worlds`` table: per planner, lengths over A*'s on random walled worlds."""
+    import numpy as np
+
+    from maps.generate import walled_world
+    from planners.problem import InvalidProblem, Problem
+    from planners.registry import make_planner
+    from sim.bench.tables import markdown_table
+
+    rng = np.random.default_rng(123)
+    names = args.planners.split(",")
+    ratios = {n: [] for n in names}
+    times = {n: [] for n in names}
+    made = 0
+    while made < args.worlds:
+        m = walled_world(rng, door_min_m=args.door_min, door_max_m=args.door_max)
+        start, goal = rng.uniform(0.3, [19.7, 19.7, 3.7], 3), rng.uniform(0.3, [19.7, 19.7, 3.7], 3)
+        try:
+            problem = Problem(m, start, goal, time_limit_s=10)
+        except InvalidProblem:
+            continue
+        problem.build_index()
+        ref = make_planner("astar").solve(problem)
+        if not ref.ok or ref.length < 15:
+            continue
+        made += 1
+        for name in names:
+            pl = make_planner(name)
+            for seed in range(args.seeds):
+                r = pl.solve(problem, rng=np.random.default_rng(seed))
+                ratios[name].append(r.length / ref.length if r.ok else np.inf)
+                times[name].append(r.plan_time_s)
+        print(f"world {made}/{args.worlds}: " + ", ".join(f"{n} worst {max(ratios[n][-args.seeds:]):.3f}" for n in names),
+              file=sys.stderr, flush=True)
+    rows = []
+    for name in names:
+        ls = np.array(ratios[name])
+        rows.append([name, f"{np.median(ls):.3f}", f"{np.percentile(ls, 90):.3f}", f"{ls.max():.3f}",
+                     f"{int((ls > 1.10).sum())}/{len(ls)}", f"{np.median(times[name]) * 1e3:.2f}"])
+    return markdown_table(["planner", "median / A*", "p90 / A*", "worst / A*", "runs > 1.10", "median plan ms"], rows)
 
 
 if __name__ == "__main__":
