@@ -39,7 +39,7 @@ _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
 # The compiled search takes its arrays in named bundles, so two cannot be swapped unnoticed.
 # numba compiles the field access away: the call costs the same as with flat arguments.
 GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded axes (m), flat uint8 flags
-Moves = namedtuple("Moves", "offset cell_offset step_len")  # per direction: node step, cell step, length (m)
+Moves = namedtuple("Moves", "offset cell_offset step_len dirs")  # per direction: node step, cell step, length (m; empty: uneven), (3,) step
 OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state")  # g in m; see _search for state
 GoalLinks = namedtuple("GoalLinks", "point flag nodes costs")  # goal (m), lattice nodes that see it, their costs (m)
 
@@ -120,9 +120,16 @@ def _mark_boxes(xs, ys, zs, boxes, first, last, grow, blocked, dirty):
 BOXES_PER_CHUNK = 50_000   # lattice marking checks the deadline between chunks of this many boxes
 
 
-def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Deadline | None = None):
-    """The padded lattice over ``boundary`` with ``boxes`` marked; None if ``deadline`` expires first."""
+def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Deadline | None = None,
+                  extra: list | None = None):
+    """The padded lattice over ``boundary`` with ``boxes`` marked; None if ``deadline`` expires first.
+
+    ``extra``: per axis, more coordinates (m) to put lattice planes at besides the even ones
+    (the lattice is then uneven: search it with ``search_lattice(..., spacing_m=None)``)."""
     axes = [lattice_axis(boundary[a], boundary[a + 3], r) for a in range(3)]
+    if extra is not None:
+        axes = [np.concatenate([[ax[0]], np.unique(np.concatenate([ax[1:-1], np.asarray(e, float)])), [ax[-1]]])
+                for ax, e in zip(axes, extra)]
     shape = tuple(len(ax) for ax in axes)
     blocked = np.zeros(shape, dtype=np.uint8)
     blocked[0, :, :] = blocked[-1, :, :] = 1
@@ -136,6 +143,42 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: D
         _mark_boxes(axes[0], axes[1], axes[2], boxes, first, min(first + BOXES_PER_CHUNK, len(boxes)),
                     2 * ROUNDING_GUARD_M, blocked, dirty)
     return Lattice(axes, shape, blocked.reshape(-1), dirty.reshape(-1))
+
+
+@numba.njit(cache=True, nogil=True)
+def _gap_middles(boundary, boxes, wider_than, narrower_than, out, counts):
+    """Per axis a, the middles of the gaps narrower than ``narrower_than`` (and wider than
+    ``wider_than``) m along a between two boxes whose cross-sections overlap, or between a box
+    and the boundary: out[a, :counts[a]]. Stops adding to an axis once its row is full."""
+    n = boxes.shape[0]
+    for a in range(3):
+        b1, b2 = (a + 1) % 3, (a + 2) % 3
+        for i in range(n):
+            for side in range(2):
+                gap = boxes[i, a] - boundary[a] if side == 0 else boundary[a + 3] - boxes[i, a + 3]
+                if wider_than < gap < narrower_than and counts[a] < out.shape[1]:
+                    out[a, counts[a]] = boundary[a] + gap / 2 if side == 0 else boundary[a + 3] - gap / 2
+                    counts[a] += 1
+            for j in range(n):
+                gap = boxes[j, a] - boxes[i, a + 3]
+                if not wider_than < gap < narrower_than or counts[a] >= out.shape[1]:
+                    continue
+                if (min(boxes[i, b1 + 3], boxes[j, b1 + 3]) > max(boxes[i, b1], boxes[j, b1])
+                        and min(boxes[i, b2 + 3], boxes[j, b2 + 3]) > max(boxes[i, b2], boxes[j, b2])):
+                    out[a, counts[a]] = boxes[i, a + 3] + gap / 2
+                    counts[a] += 1
+
+
+def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most: int = 64) -> list:
+    """Per axis, the middles (m) of up to ``most`` openings narrower than ``narrower_than`` m:
+    between two boxes facing each other along the axis, or between a box and the boundary.
+    A lattice coarser than such an opening may have no point in it; a plane through its
+    middle gives it one. O(boxes^2): meant for maps of up to a few thousand boxes."""
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    out = np.zeros((3, most))
+    counts = np.zeros(3, dtype=np.int64)
+    _gap_middles(np.ascontiguousarray(boundary, dtype=np.float64)[:6], boxes, 1e-9, float(narrower_than), out, counts)
+    return [np.unique(out[a, : counts[a]]) for a in range(3)]
 
 
 def _directions(shape):
@@ -169,7 +212,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
     ``goal_links.nodes`` at the extra cost ``goal_links.costs``.
     """
     xs, ys, zs, ny, nz, blocked, dirty = grid
-    offset, cell_offset, step_len = moves
+    offset, cell_offset, step_len, dirs = moves
     g, parent, heap_node, heap_key, heap_pos, state = open_set
     goal, goal_flag, goal_nodes, goal_costs = goal_links
     size = state[0]
@@ -178,6 +221,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
     goal_node = blocked.shape[0]
     sx = ny * nz
     gx, gy, gz = goal[0], goal[1], goal[2]
+    uniform = step_len.shape[0] > 0
     result = 0
     for _ in range(budget):
         if size == 0:
@@ -189,6 +233,9 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             break
         expansions += 1
         gu = g[u]
+        if not uniform:
+            ui, uj, uk = u // sx, (u // nz) % ny, u % nz
+            xu, yu, zu = xs[ui], ys[uj], zs[uk]
         if goal_flag[u]:
             for q in range(goal_nodes.shape[0]):
                 if goal_nodes[q] == u:
@@ -201,7 +248,13 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             v = u + offset[d]
             if blocked[v] or heap_pos[v] == CLOSED:
                 continue
-            ng = gu + step_len[d]
+            if uniform:
+                ng = gu + step_len[d]
+            else:   # an uneven lattice: the edge's own length
+                ex = xs[ui + dirs[d, 0]] - xu
+                ey = ys[uj + dirs[d, 1]] - yu
+                ez = zs[uk + dirs[d, 2]] - zu
+                ng = gu + math.sqrt(ex * ex + ey * ey + ez * ez)
             if heap_pos[v] != 0 and ng >= g[v]:
                 continue
             if dirty[u + cell_offset[d]]:
@@ -264,16 +317,17 @@ class AStar(Planner):
         return self.search_lattice(problem, checker, lat, deadline, stats, p.resolution_m)
 
     def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
-                       spacing_m: float) -> Result:
-        """The search on a lattice built by ``build_lattice`` at ``spacing_m``: the raw path
-        start..goal (no straight-line shortcut, no size check: ``search`` does those)."""
+                       spacing_m: float | None) -> Result:
+        """The search on a lattice built by ``build_lattice`` at even ``spacing_m`` (None: an
+        uneven lattice, each edge costing its own length): the raw path start..goal (no
+        straight-line shortcut, no size check: ``search`` does those)."""
         p = self.params
         start, goal = problem.start, problem.goal
         boundary, tree = checker_arrays(checker)
         n = lat.blocked.shape[0]
         stats.nodes = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)
-        step_len = np.linalg.norm(_dirs, axis=1) * spacing_m
+        step_len = np.linalg.norm(_dirs, axis=1) * spacing_m if spacing_m is not None else np.zeros(0)
         g = np.empty(n + 1)                            # valid where heap_pos != 0
         parent = np.empty(n, dtype=np.int8)            # valid where heap_pos != 0
         heap_node = np.empty(n + 1, dtype=np.int32)
@@ -296,7 +350,7 @@ class AStar(Planner):
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1
         grid = GridArrays(*lat.axes, lat.shape[1], lat.shape[2], lat.blocked, lat.dirty)
-        moves = Moves(offset, cell_offset, step_len)
+        moves = Moves(offset, cell_offset, step_len, _dirs)
         open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs)
         outcome = _SEARCHING

@@ -8,14 +8,17 @@ toward the new vertex, step by step, until it reaches it exactly (a checked fina
 the trees truly join) or is blocked. Then the trees swap roles.
 
 Once the trees join, the path is by default re-routed through both trees used as a roadmap:
-the trees keep growing for ``explore_factor`` times the iterations the join took, then A*
-searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
+A* searches the tree edges plus links from every vertex to its ``roadmap_neighbors`` nearest
 vertices within ``roadmap_radius_m`` (a link is checked only when it would shorten a route),
 so the path takes the shortest way among everything the trees explored: RRT-Connect's first
 path often takes a long way round, which no smoothing can undo. Because a seed's trees may
-never enter the shorter corridor at all, up to ``searches`` independent RRT-Connect searches
-(fresh trees, the same random stream) add their trees to that roadmap (``BiRRT._post_join``).
-How the defaults were chosen: docs/RESULTS.md, "Bi-RRT defaults" and "Bi-RRT's tail".
+never enter the shorter corridor at all, the roadmap also holds a coarse lattice route
+(``BiRRT._lead``: our A* on a lattice sized to the search, with planes through the openings
+narrower than its spacing). Only when the lattice finds nothing do the trees keep growing
+for ``explore_factor`` times the iterations the join took and up to ``searches`` independent
+RRT-Connect searches (fresh trees, the same random stream) add their trees to that roadmap
+(``BiRRT._post_join``). How the defaults were chosen: docs/RESULTS.md, "Bi-RRT defaults" and
+"Bi-RRT's tail".
 
 Speed: the sampling loop is compiled with numba. Randomness still comes only from the
 ``numpy.random.Generator`` passed in: samples are drawn from it in batches and consumed by the
@@ -32,7 +35,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams, build_lattice
+from planners.astar import AStar, AStarParams, build_lattice, narrow_gaps
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -51,6 +54,7 @@ HASH_CELLS_PER_STEP = 2    # hash cells per step (2-3 beat 1: docs/RESULTS.md)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
 WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
 WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances
+LEAD_GAP_BOXES = 2000      # the lead looks for openings narrower than its spacing on maps up to this size (O(n^2))
 MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
@@ -61,10 +65,11 @@ class BiRRTParams:
     ``batch``: random samples drawn per batch (the time limit is checked between batches);
     ``roadmap_radius_m``: re-route through both trees with edges up to this long (0 = off)
     to each vertex's ``roadmap_neighbors`` nearest vertices;
-    ``lead_cells`` / ``lead_cells_per_iteration`` / ``lead_max_cells``: that roadmap also holds a
-    coarse lattice route (``planners.astar`` on a lattice of this many points per iteration of
-    the first search, at least ``lead_cells`` and at most ``lead_max_cells``; ``lead_cells`` 0 =
-    none; see ``BiRRT._lead``). Only without a lattice route: ``explore_factor`` /
+    ``lead_cells`` / ``lead_cells_per_iteration`` / ``lead_cells_per_box`` / ``lead_max_cells``:
+    that roadmap also holds a coarse lattice route (``planners.astar`` on a lattice of the
+    larger of this many points per iteration of the first search and per box, at least
+    ``lead_cells`` and at most ``lead_max_cells``; ``lead_cells`` 0 = none; see
+    ``BiRRT._lead``). Only without a lattice route: ``explore_factor`` /
     ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
     free space for the re-route to choose from); ``searches``: at most this many independent
@@ -82,8 +87,9 @@ class BiRRTParams:
     roadmap_neighbors: int = 24
     explore_factor: float = 0.25
     explore_min: int = 100
-    lead_cells: int = 2048
+    lead_cells: int = 1024
     lead_cells_per_iteration: float = 1.0
+    lead_cells_per_box: float = 64.0
     lead_max_cells: int = 65536
     searches: int = 3
     search_budget_factor: float = 1.5
@@ -102,6 +108,7 @@ class BiRRTParams:
         check_number(self.explore_min, "explore minimum", minimum=0, integer=True)
         check_number(self.lead_cells, "lead cells", minimum=0, integer=True)
         check_number(self.lead_cells_per_iteration, "lead cells per iteration", minimum=0)
+        check_number(self.lead_cells_per_box, "lead cells per box", minimum=0)
         check_number(self.lead_max_cells, "lead max cells", minimum=0, integer=True)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
@@ -538,27 +545,36 @@ class BiRRT(Planner):
     def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats):
         """A coarse lattice route from start to goal as a chain for the roadmap, or None.
 
-        The lattice has ``lead_cells_per_iteration`` points per iteration the first search
-        took, between ``lead_cells`` and ``lead_max_cells``: a search that needed many iterations
-        met narrow passages, and the lattice search costs about 0.25 us a point against 1.5-3 us
-        an iteration, so the lead stays a fraction of the search. Its edges are checked exactly
-        (``planners.astar``), so the chain is as free as a tree edge. An opening narrower than
-        the spacing may hold no lattice point; the lead then goes another way and only the first
-        trees can find the opening (docs/RESULTS.md, "Bi-RRT's tail"). None when it is off,
-        finds nothing or runs out of time."""
+        Why a lattice: a bad seed's trees never enter the shorter corridor, and more random
+        searches find it only with the odds of any seed, each at the cost of the first. A
+        lattice search sees every corridor its points reach, for a fraction of that.
+
+        Its size: ``lead_cells_per_iteration`` points per iteration the first search took, or
+        ``lead_cells_per_box`` per box when that is more (the structure it must resolve), between
+        ``lead_cells`` and ``lead_max_cells``: a search that needed many iterations met narrow
+        passages, and the lattice search costs about 0.3 us a point against 1.5-3 us an
+        iteration, so the lead stays a fraction of the search. An opening narrower than the
+        spacing may hold no lattice point, so on maps of up to ``LEAD_GAP_BOXES`` boxes a
+        plane goes through the middle of every such gap between two facing boxes or a box and
+        the boundary (``planners.astar.narrow_gaps``). Every edge is checked exactly, so the
+        chain is as free as a tree edge. None when it is off, finds nothing or runs out of time."""
         p = self.params
         if p.lead_cells <= 0 or deadline.expired():
             return None
-        cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
+        cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells_per_box * len(checker.boxes), p.lead_cells),
+                    max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
-        lat = build_lattice(boundary, checker.boxes, r, deadline)
+        extra = narrow_gaps(boundary, checker.boxes, r) if len(checker.boxes) <= LEAD_GAP_BOXES else None
+        if extra is not None and not any(len(e) for e in extra):
+            extra = None
+        lat = build_lattice(boundary, checker.boxes, r, deadline, extra)
         if lat is None:
             return None
         before = checker.checks
         lead_stats = Stats()
         res = AStar(AStarParams(smoothing=SmoothingParams(enabled=False))).search_lattice(
-            problem, checker, lat, deadline, lead_stats, r)
+            problem, checker, lat, deadline, lead_stats, r if extra is None else None)
         # the compiled lattice search counts its checks in its stats only
         checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r

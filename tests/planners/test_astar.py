@@ -102,6 +102,32 @@ def test_w1_matches_dijkstra_and_weight_bound(k):
         assert np.all(collision.segments_free(m, rw.path[:-1], rw.path[1:]))
 
 
+@pytest.mark.parametrize("k", range(5))
+def test_uneven_lattice_matches_dijkstra(k):
+    """Extra lattice planes (as Bi-RRT's lead puts through narrow openings): each edge costs its
+    own length, and the search still finds the shortest lattice route."""
+    from planners.astar import narrow_gaps
+    from planners.problem import Stats
+
+    m = small_maps()[k]
+    start, goal = np.array([0.1, 0.1, 0.2]), np.array([3.9, 3.8, 1.7])
+    problem = Problem(m, start, goal, clearance=0.02)
+    checker = problem.checker()
+    if checker.segment_free(start, goal):
+        pytest.skip("straight line free")
+    r = 0.5
+    extra = [np.concatenate([g, [1.23, 2.71]]) for g in narrow_gaps(checker.boundary, checker.boxes, r)]
+    lat = build_lattice(checker.boundary, checker.boxes, r, extra=extra)
+    assert all(len(ax) > len(build_lattice(checker.boundary, checker.boxes, r).axes[a]) for a, ax in enumerate(lat.axes))
+    res = AStar(AStarParams(smoothing=RAW)).search_lattice(problem, checker, lat, Deadline(10), Stats(), None)
+    ref = dijkstra_cost(checker, lat, start, goal, r)
+    if not math.isfinite(ref):
+        assert res.status == Status.NO_PATH
+        return
+    assert res.ok and np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum() == pytest.approx(ref, rel=1e-9)
+    assert np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+
+
 def test_thin_off_lattice_wall_is_never_crossed():
     # walls 0.04 thick between lattice planes: every edge crossing them joins two free points
     m = maps.Map(boundary=[0, 0, 0, 4, 4, 1], blocks=[[1.93, 0, 0, 1.97, 3.0, 1], [1.93, 3.2, 0, 1.97, 4, 1]])

@@ -168,7 +168,7 @@ def test_lead_route_is_free_and_joins_start_and_goal():
     assert np.array_equal(path[0], problem.start) and np.array_equal(path[-1], problem.goal)
     assert np.all(checker.segments_free(path[:-1], path[1:]))
     assert stats.extra["lead_length"] == pytest.approx(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-    # 30,000 iterations ask for 30,000 lattice points: finer than the 2,048-point minimum
+    # 30,000 iterations ask for 30,000 lattice points: more than the minimum and 64 a box
     volume = np.prod(np.subtract(m.boundary[3:6], m.boundary[:3]))
     assert stats.extra["lead_resolution_m"] == pytest.approx((volume / 30_000) ** (1 / 3))
     # as a pair of joined trees: tree 0 is the path from the start, tree 1 the goal alone
@@ -178,18 +178,37 @@ def test_lead_route_is_free_and_joins_start_and_goal():
     assert np.array_equal(pts[ja], pts[jb])
 
 
-def test_without_a_lattice_route_independent_searches_run():
-    """A wall with a 0.4 m hole that no point of a 2,048-point lattice (0.79 m) lies in: the
-    lattice finds nothing, so the second opinions come from independent searches."""
-    wall = [[4.9, 0, 0, 5.1, 10, 5.2], [4.9, 0, 5.6, 5.1, 10, 10], [4.9, 0, 5.2, 5.1, 5.2, 5.6],
-            [4.9, 5.6, 5.2, 5.1, 10, 5.6]]
-    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=wall, name="hole")
+HOLE_WALL = [[4.9, 0, 0, 5.1, 10, 5.2], [4.9, 0, 5.6, 5.1, 10, 10], [4.9, 0, 5.2, 5.1, 5.2, 5.6],
+             [4.9, 5.6, 5.2, 5.1, 10, 5.6]]   # a wall at x = 5 with a 0.4 m hole round (5, 5.4, 5.4)
+
+
+def test_lead_lattice_gets_a_plane_through_an_opening_narrower_than_its_spacing():
+    """No point of the even 0.99 m lattice (1,024 points) lies in the hole, but the planes
+    through the middle of every narrower gap put one there: the lattice route goes through it."""
+    from planners.astar import narrow_gaps
+
+    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
     problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
-    params = BiRRTParams(lead_cells_per_iteration=0.0)
-    r = BiRRT(params).solve(problem, rng=np.random.default_rng(0))
+    gaps = narrow_gaps(np.asarray(m.boundary, float), problem.checker().boxes, 0.99)
+    assert len(gaps[0]) == 0 and gaps[1] == pytest.approx([5.4]) and gaps[2] == pytest.approx([5.4])
+    r = BiRRT(BiRRTParams(lead_cells_per_iteration=0.0)).solve(problem, rng=np.random.default_rng(0))
+    assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
+    assert r.stats.extra["searches"] == 1 and r.stats.extra["lead_length"] < 11.0   # through the hole
+    assert r.length < 10.5   # the wall spans the boundary, so the hole is the only way; straight: 10.39 m
+
+
+def test_without_a_lattice_route_independent_searches_run(monkeypatch):
+    """The same hole with the gap planes off: the even lattice finds nothing, so the second
+    opinions come from independent searches."""
+    import planners.birrt as birrt_module
+
+    monkeypatch.setattr(birrt_module, "LEAD_GAP_BOXES", 0)
+    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
+    problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
+    r = BiRRT(BiRRTParams(lead_cells_per_iteration=0.0)).solve(problem, rng=np.random.default_rng(0))
     assert r.ok and np.all(segments_free(m, r.path[:-1], r.path[1:]))
     assert "lead_length" not in r.stats.extra and r.stats.extra["searches"] >= 2
-    assert r.stats.extra["lead_resolution_m"] == pytest.approx((1000 / 2048) ** (1 / 3))
+    assert r.stats.extra["lead_resolution_m"] == pytest.approx((1000 / BiRRTParams().lead_cells) ** (1 / 3))
 
 
 def test_lead_spacing_shares_the_points_among_the_long_axes():
