@@ -146,39 +146,60 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: D
 
 
 @numba.njit(cache=True, nogil=True)
-def _gap_middles(boundary, boxes, wider_than, narrower_than, out, counts):
-    """Per axis a, the middles of the gaps narrower than ``narrower_than`` (and wider than
-    ``wider_than``) m along a between two boxes whose cross-sections overlap, or between a box
-    and the boundary: out[a, :counts[a]]. Stops adding to an axis once its row is full."""
+def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, counts):
+    """Per axis a, the gaps narrower than ``narrower_than`` (and wider than ``wider_than``) m
+    along a between two boxes whose cross-sections overlap, or between a box and the boundary:
+    their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). Stops adding to an
+    axis once its row is full."""
     n = boxes.shape[0]
+    room = middle.shape[1]
     for a in range(3):
         b1, b2 = (a + 1) % 3, (a + 2) % 3
+        order = np.argsort(boxes[:, a])
+        lows = boxes[order, a]
         for i in range(n):
             for side in range(2):
                 gap = boxes[i, a] - boundary[a] if side == 0 else boundary[a + 3] - boxes[i, a + 3]
-                if wider_than < gap < narrower_than and counts[a] < out.shape[1]:
-                    out[a, counts[a]] = boundary[a] + gap / 2 if side == 0 else boundary[a + 3] - gap / 2
+                if wider_than < gap < narrower_than and counts[a] < room:
+                    middle[a, counts[a]] = boundary[a] + gap / 2 if side == 0 else boundary[a + 3] - gap / 2
+                    width[a, counts[a]] = gap
                     counts[a] += 1
-            for j in range(n):
+            # the boxes whose low face lies within the gap widths above box i's high face
+            lo_i = np.searchsorted(lows, boxes[i, a + 3] + wider_than, side="right")
+            hi_i = np.searchsorted(lows, boxes[i, a + 3] + narrower_than, side="left")
+            for s in range(lo_i, hi_i):
+                j = order[s]
                 gap = boxes[j, a] - boxes[i, a + 3]
-                if not wider_than < gap < narrower_than or counts[a] >= out.shape[1]:
+                if not wider_than < gap < narrower_than or counts[a] >= room:
                     continue
                 if (min(boxes[i, b1 + 3], boxes[j, b1 + 3]) > max(boxes[i, b1], boxes[j, b1])
                         and min(boxes[i, b2 + 3], boxes[j, b2 + 3]) > max(boxes[i, b2], boxes[j, b2])):
-                    out[a, counts[a]] = boxes[i, a + 3] + gap / 2
+                    middle[a, counts[a]] = boxes[i, a + 3] + gap / 2
+                    width[a, counts[a]] = gap
                     counts[a] += 1
 
 
-def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most: int = 64) -> list:
-    """Per axis, the middles (m) of up to ``most`` openings narrower than ``narrower_than`` m:
-    between two boxes facing each other along the axis, or between a box and the boundary.
-    A lattice coarser than such an opening may have no point in it; a plane through its
-    middle gives it one. O(boxes^2): meant for maps of up to a few thousand boxes."""
+GAP_BUFFER = 4096   # gaps collected per axis before the narrowest are kept
+
+
+def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most=64) -> list:
+    """Per axis, the middles (m) of the ``most`` (an int, or one per axis) narrowest openings
+    narrower than ``narrower_than`` m: between two boxes facing each other along the axis, or
+    between a box and the boundary. A lattice coarser than such an opening may have no point in
+    it; a plane through its middle gives it one. Boxes sorted by their low face, so the cost
+    is O(n log n) plus the pairs closer than ``narrower_than``."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
-    out = np.zeros((3, most))
+    middle = np.zeros((3, GAP_BUFFER))
+    width = np.zeros((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
-    _gap_middles(np.ascontiguousarray(boundary, dtype=np.float64)[:6], boxes, 1e-9, float(narrower_than), out, counts)
-    return [np.unique(out[a, : counts[a]]) for a in range(3)]
+    _gap_middles(np.ascontiguousarray(boundary, dtype=np.float64)[:6], boxes, 1e-9, float(narrower_than),
+                 middle, width, counts)
+    most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
+    out = []
+    for a in range(3):
+        order = np.argsort(width[a, : counts[a]], kind="stable")[: int(most[a])]
+        out.append(np.unique(middle[a, order]))
+    return out
 
 
 def _directions(shape):

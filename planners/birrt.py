@@ -54,7 +54,7 @@ HASH_CELLS_PER_STEP = 2    # hash cells per step (2-3 beat 1: docs/RESULTS.md)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
 WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
 WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances
-LEAD_GAP_BOXES = 2000      # the lead looks for openings narrower than its spacing on maps up to this size (O(n^2))
+LEAD_GAP_BOXES = 200_000   # the lead looks for openings narrower than its spacing on maps up to this size
 MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
@@ -90,6 +90,7 @@ class BiRRTParams:
     lead_cells: int = 1024
     lead_cells_per_iteration: float = 1.0
     lead_cells_per_box: float = 64.0
+    lead_box_cells: int = 4096
     lead_max_cells: int = 65536
     searches: int = 3
     search_budget_factor: float = 1.5
@@ -109,6 +110,7 @@ class BiRRTParams:
         check_number(self.lead_cells, "lead cells", minimum=0, integer=True)
         check_number(self.lead_cells_per_iteration, "lead cells per iteration", minimum=0)
         check_number(self.lead_cells_per_box, "lead cells per box", minimum=0)
+        check_number(self.lead_box_cells, "lead box cells", minimum=0, integer=True)
         check_number(self.lead_max_cells, "lead max cells", minimum=0, integer=True)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
@@ -561,13 +563,18 @@ class BiRRT(Planner):
         p = self.params
         if p.lead_cells <= 0 or deadline.expired():
             return None
-        cells = min(max(p.lead_cells_per_iteration * used, p.lead_cells_per_box * len(checker.boxes), p.lead_cells),
-                    max(p.lead_max_cells, p.lead_cells))
+        by_boxes = min(p.lead_cells_per_box * len(checker.boxes), p.lead_box_cells)
+        cells = min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
-        extra = narrow_gaps(boundary, checker.boxes, r) if len(checker.boxes) <= LEAD_GAP_BOXES else None
-        if extra is not None and not any(len(e) for e in extra):
-            extra = None
+        extra = None
+        if len(checker.boxes) <= LEAD_GAP_BOXES:
+            # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
+            # forest): planes through them would multiply the lattice, not open a passage
+            lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
+            extra = [g if len(g) <= n else g[:0] for g, n in zip(narrow_gaps(boundary, checker.boxes, r, lines + 1), lines)]
+            if not any(len(g) for g in extra):
+                extra = None
         lat = build_lattice(boundary, checker.boxes, r, deadline, extra)
         if lat is None:
             return None

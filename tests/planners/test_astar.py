@@ -232,3 +232,34 @@ def test_hundreds_of_boxes_thin_wall_narrow_opening(tmp_path):
             a, b = res.path[i], res.path[i + 1]
             t = (4.985 - a[0]) / (b[0] - a[0])
             assert 2.02 < a[1] + t * (b[1] - a[1]) < 2.17
+
+
+def test_narrow_gaps_match_brute_force():
+    """Every gap narrower than the limit along an axis, between a box and the boundary or two
+    boxes whose cross-sections overlap, and only those; the narrowest kept when capped."""
+    from planners.astar import narrow_gaps
+
+    rng = np.random.default_rng(0)
+    bound = np.array([0, 0, 0, 10, 10, 10.0])
+    for _ in range(30):
+        n = int(rng.integers(1, 40))
+        c = rng.uniform(0, 10, (n, 3))
+        b = np.hstack([c, c + rng.uniform(0.1, 2, (n, 3))])
+        r = rng.uniform(0.2, 2)
+        got = narrow_gaps(bound, b, r, 10**6)
+        capped = narrow_gaps(bound, b, r, 2)
+        for a in range(3):
+            others = [(a + 1) % 3, (a + 2) % 3]
+            ref = []   # (width, middle)
+            for i in range(n):
+                for g, mid in ((b[i, a] - bound[a], (b[i, a] + bound[a]) / 2),
+                               (bound[a + 3] - b[i, a + 3], (b[i, a + 3] + bound[a + 3]) / 2)):
+                    if 1e-9 < g < r:
+                        ref.append((g, mid))
+                for j in range(n):
+                    g = b[j, a] - b[i, a + 3]
+                    if 1e-9 < g < r and all(min(b[i, x + 3], b[j, x + 3]) > max(b[i, x], b[j, x]) for x in others):
+                        ref.append((g, b[i, a + 3] + g / 2))
+            assert got[a] == pytest.approx(np.unique([m for _, m in ref]))
+            narrowest = sorted(ref)[:2]
+            assert len(capped[a]) <= 2 and set(np.round(capped[a], 9)) == set(np.round([m for _, m in narrowest], 9))
