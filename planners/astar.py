@@ -150,7 +150,7 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
     """Per axis a, the gaps narrower than ``narrower_than`` (and wider than ``wider_than``) m
     along a between two boxes whose cross-sections overlap, or between a box and the boundary:
     their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). Stops adding to an
-    axis once its row is full."""
+    axis once its row is full, and looks no further along it."""
     n = boxes.shape[0]
     room = middle.shape[1]
     for a in range(3):
@@ -158,6 +158,8 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
         order = np.argsort(boxes[:, a])
         lows = boxes[order, a]
         for i in range(n):
+            if counts[a] >= room:
+                break
             for side in range(2):
                 gap = boxes[i, a] - boundary[a] if side == 0 else boundary[a + 3] - boxes[i, a + 3]
                 if wider_than < gap < narrower_than and counts[a] < room:
@@ -187,14 +189,16 @@ def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, m
     narrower than ``narrower_than`` m: between two boxes facing each other along the axis, or
     between a box and the boundary. A lattice coarser than such an opening may have no point in
     it; a plane through its middle gives it one. Boxes sorted by their low face, so the cost
-    is O(n log n) plus the pairs closer than ``narrower_than``."""
+    is O(n log n) plus the pairs less than ``narrower_than`` apart along the axis (which on a
+    map of many small boxes is most of them: keep n to a few thousand). An axis stops at the
+    first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
     middle = np.zeros((3, GAP_BUFFER))
     width = np.zeros((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
     _gap_middles(np.ascontiguousarray(boundary, dtype=np.float64)[:6], boxes, 1e-9, float(narrower_than),
                  middle, width, counts)
-    most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
     out = []
     for a in range(3):
         order = np.argsort(width[a, : counts[a]], kind="stable")[: int(most[a])]

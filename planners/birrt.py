@@ -54,7 +54,7 @@ HASH_CELLS_PER_STEP = 2    # hash cells per step (2-3 beat 1: docs/RESULTS.md)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
 WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
 WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances
-LEAD_GAP_BOXES = 200_000   # the lead looks for openings narrower than its spacing on maps up to this size
+LEAD_GAP_BOXES = 2000      # the lead looks for openings narrower than its spacing on maps up to this size
 MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
