@@ -39,7 +39,8 @@ _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
 # The compiled search takes its arrays in named bundles, so two cannot be swapped unnoticed.
 # numba compiles the field access away: the call costs the same as with flat arguments.
 GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded axes (m), flat uint8 flags
-Moves = namedtuple("Moves", "offset cell_offset step_len dirs")  # per direction: node step, cell step, length (m; empty: uneven), (3,) step
+# per direction: node step, cell step, length (m; empty on an uneven lattice), (dx, dy, dz)
+Moves = namedtuple("Moves", "offset cell_offset step_len dirs")
 OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state")  # g in m; see _search for state
 GoalLinks = namedtuple("GoalLinks", "point flag nodes costs")  # goal (m), lattice nodes that see it, their costs (m)
 
@@ -187,21 +188,23 @@ GAP_BUFFER = 4096   # gaps collected per axis before the narrowest are kept
 def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most=64) -> list:
     """Per axis, the middles (m) of the ``most`` (an int, or one per axis) narrowest openings
     narrower than ``narrower_than`` m: between two boxes facing each other along the axis, or
-    between a box and the boundary. A lattice coarser than such an opening may have no point in
+    between a box and the boundary, inside the boundary. A lattice coarser than such an opening may have no point in
     it; a plane through its middle gives it one. Boxes sorted by their low face, so the cost
     is O(n log n) plus the pairs less than ``narrower_than`` apart along the axis (which on a
     map of many small boxes is most of them: keep n to a few thousand). An axis stops at the
     first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    boundary = np.ascontiguousarray(boundary, dtype=np.float64)[:6]
     most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
     middle = np.zeros((3, GAP_BUFFER))
     width = np.zeros((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
-    _gap_middles(np.ascontiguousarray(boundary, dtype=np.float64)[:6], boxes, 1e-9, float(narrower_than),
-                 middle, width, counts)
+    _gap_middles(boundary, boxes, 1e-9, float(narrower_than), middle, width, counts)
     out = []
     for a in range(3):
-        order = np.argsort(width[a, : counts[a]], kind="stable")[: int(most[a])]
+        # a gap between boxes that reach beyond the boundary may lie outside it: no plane there
+        inside = np.flatnonzero((middle[a, : counts[a]] > boundary[a]) & (middle[a, : counts[a]] < boundary[a + 3]))
+        order = inside[np.argsort(width[a, inside], kind="stable")][: int(most[a])]
         out.append(np.unique(middle[a, order]))
     return out
 

@@ -65,11 +65,12 @@ class BiRRTParams:
     ``batch``: random samples drawn per batch (the time limit is checked between batches);
     ``roadmap_radius_m``: re-route through both trees with edges up to this long (0 = off)
     to each vertex's ``roadmap_neighbors`` nearest vertices;
-    ``lead_cells`` / ``lead_cells_per_iteration`` / ``lead_cells_per_box`` / ``lead_max_cells``:
-    that roadmap also holds a coarse lattice route (``planners.astar`` on a lattice of the
-    larger of this many points per iteration of the first search and per box, at least
-    ``lead_cells`` and at most ``lead_max_cells``; ``lead_cells`` 0 = none; see
-    ``BiRRT._lead``). Only without a lattice route: ``explore_factor`` /
+    ``lead_cells`` / ``lead_cells_per_iteration`` / ``lead_cells_per_box`` / ``lead_max_cells`` /
+    ``lead_box_cells``: that roadmap also holds a coarse lattice route (``planners.astar`` on a
+    lattice of the larger of this many points per iteration of the first search and per box,
+    the latter up to ``lead_box_cells``, at least ``lead_cells`` and at most
+    ``lead_max_cells``; ``lead_cells`` 0 = none; see ``BiRRT._lead``). Only without a lattice
+    route: ``explore_factor`` /
     ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
     free space for the re-route to choose from); ``searches``: at most this many independent
@@ -552,13 +553,15 @@ class BiRRT(Planner):
         lattice search sees every corridor its points reach, for a fraction of that.
 
         Its size: ``lead_cells_per_iteration`` points per iteration the first search took, or
-        ``lead_cells_per_box`` per box when that is more (the structure it must resolve), between
-        ``lead_cells`` and ``lead_max_cells``: a search that needed many iterations met narrow
-        passages, and the lattice search costs about 0.3 us a point against 1.5-3 us an
-        iteration, so the lead stays a fraction of the search. An opening narrower than the
-        spacing may hold no lattice point, so on maps of up to ``LEAD_GAP_BOXES`` boxes a
-        plane goes through the middle of every such gap between two facing boxes or a box and
-        the boundary (``planners.astar.narrow_gaps``). Every edge is checked exactly, so the
+        ``lead_cells_per_box`` per box (up to ``lead_box_cells``) when that is more (the
+        structure it must resolve), between ``lead_cells`` and ``lead_max_cells``: a search that
+        needed many iterations met narrow passages, and the lattice search costs about 0.3 us a
+        point against 1.5-3 us an iteration, so the lead stays a fraction of the search.
+
+        An opening narrower than the spacing may hold no lattice point, so on maps of up to
+        ``LEAD_GAP_BOXES`` boxes a plane goes through the middle of every such gap between two
+        facing boxes or a box and the boundary (``planners.astar.narrow_gaps``), except on an
+        axis with more such gaps than planes (clutter). Every edge is checked exactly, so the
         chain is as free as a tree edge. None when it is off, finds nothing or runs out of time."""
         p = self.params
         if p.lead_cells <= 0 or deadline.expired():
@@ -572,7 +575,8 @@ class BiRRT(Planner):
             # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
             # forest): planes through them would multiply the lattice, not open a passage
             lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
-            extra = [g if len(g) <= n else g[:0] for g, n in zip(narrow_gaps(boundary, checker.boxes, r, lines + 1), lines)]
+            gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1)
+            extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
             if not any(len(g) for g in extra):
                 extra = None
         lat = build_lattice(boundary, checker.boxes, r, deadline, extra)
@@ -580,8 +584,9 @@ class BiRRT(Planner):
             return None
         before = checker.checks
         lead_stats = Stats()
-        res = AStar(AStarParams(smoothing=SmoothingParams(enabled=False))).search_lattice(
-            problem, checker, lat, deadline, lead_stats, r if extra is None else None)
+        # small slices: the time limit is checked every few milliseconds
+        lattice_search = AStar(AStarParams(expansions_per_slice=20_000, smoothing=SmoothingParams(enabled=False)))
+        res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if extra is None else None)
         # the compiled lattice search counts its checks in its stats only
         checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r

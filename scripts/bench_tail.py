@@ -50,6 +50,17 @@ def main(argv=None) -> int:
     if args.seeds < 1 or args.worlds < 0 or not 0 < args.door_min <= args.door_max:
         print("bench_tail: error: need --seeds >= 1, --worlds >= 0 and 0 < --door-min <= --door-max", file=sys.stderr)
         return 2
+    from planners.registry import entry
+
+    try:   # names first, so a typo costs no benchmark time
+        for name in args.planners.split(","):
+            entry(name)
+        unknown = [n for n in args.maps.split(",") if n not in maps.names()]
+        if unknown and not args.worlds:
+            raise ValueError(f"unknown map {unknown[0]!r} (bundled: {', '.join(maps.names())})")
+    except ValueError as exc:
+        print(f"bench_tail: error: {exc}", file=sys.stderr)
+        return 2
     if args.out:
         from sim.outputs import OutputError, check_file
 
@@ -125,8 +136,8 @@ def worlds(args) -> str:
                 r = pl.solve(problem, rng=np.random.default_rng(seed))
                 ratios[name].append(r.length / ref.length if r.ok else np.inf)
                 times[name].append(r.plan_time_s)
-        print(f"world {made}/{args.worlds}: " + ", ".join(f"{n} worst {max(ratios[n][-args.seeds:]):.3f}" for n in names),
-              file=sys.stderr, flush=True)
+        worst = ", ".join(f"{n} worst {max(ratios[n][-args.seeds:]):.3f}" for n in names)
+        print(f"world {made}/{args.worlds}: {worst}", file=sys.stderr, flush=True)
     rows = []
     for name in names:
         ls = np.array(ratios[name])

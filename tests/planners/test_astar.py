@@ -81,14 +81,20 @@ def small_maps():
     return out
 
 
-@pytest.mark.parametrize("k", range(5))
-def test_w1_matches_dijkstra_and_weight_bound(k):
+def small_problem(k):
+    """Small map k with a start and goal the straight line between which is blocked."""
     m = small_maps()[k]
     start, goal = np.array([0.1, 0.1, 0.2]), np.array([3.9, 3.8, 1.7])
     problem = Problem(m, start, goal, clearance=0.02)
     checker = problem.checker()
     if checker.segment_free(start, goal):
         pytest.skip("straight line free")
+    return m, start, goal, problem, checker
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_w1_matches_dijkstra_and_weight_bound(k):
+    m, start, goal, problem, checker = small_problem(k)
     r = 0.25
     res1 = AStar(AStarParams(weight=1, resolution_m=r, smoothing=RAW)).solve(problem)
     assert res1.ok
@@ -109,16 +115,12 @@ def test_uneven_lattice_matches_dijkstra(k):
     from planners.astar import narrow_gaps
     from planners.problem import Stats
 
-    m = small_maps()[k]
-    start, goal = np.array([0.1, 0.1, 0.2]), np.array([3.9, 3.8, 1.7])
-    problem = Problem(m, start, goal, clearance=0.02)
-    checker = problem.checker()
-    if checker.segment_free(start, goal):
-        pytest.skip("straight line free")
+    m, start, goal, problem, checker = small_problem(k)
     r = 0.5
     extra = [np.concatenate([g, [1.23, 2.71]]) for g in narrow_gaps(checker.boundary, checker.boxes, r)]
     lat = build_lattice(checker.boundary, checker.boxes, r, extra=extra)
-    assert all(len(ax) > len(build_lattice(checker.boundary, checker.boxes, r).axes[a]) for a, ax in enumerate(lat.axes))
+    even = build_lattice(checker.boundary, checker.boxes, r)
+    assert all(len(ax) > len(even.axes[a]) for a, ax in enumerate(lat.axes))
     res = AStar(AStarParams(smoothing=RAW)).search_lattice(problem, checker, lat, Deadline(10), Stats(), None)
     ref = dijkstra_cost(checker, lat, start, goal, r)
     if not math.isfinite(ref):
@@ -260,6 +262,8 @@ def test_narrow_gaps_match_brute_force():
                     g = b[j, a] - b[i, a + 3]
                     if 1e-9 < g < r and all(min(b[i, x + 3], b[j, x + 3]) > max(b[i, x], b[j, x]) for x in others):
                         ref.append((g, b[i, a + 3] + g / 2))
+            ref = [(g, mid) for g, mid in ref if bound[a] < mid < bound[a + 3]]   # boxes reach past 10 m
+            assert all(bound[a] < mid < bound[a + 3] for mid in got[a])
             assert got[a] == pytest.approx(np.unique([m for _, m in ref]))
             narrowest = sorted(ref)[:2]
             assert len(capped[a]) <= 2 and set(np.round(capped[a], 9)) == set(np.round([m for _, m in narrowest], 9))
