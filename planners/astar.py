@@ -338,7 +338,7 @@ class AStar(Planner):
         if checker.segment_free(start, goal):
             stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
-        boundary, tree = checker_arrays(checker)
+        boundary, _ = checker_arrays(checker)
         lat = build_lattice(boundary, checker.boxes, p.resolution_m, deadline)
         if lat is None or deadline.expired():
             return Result(Status.TIMEOUT, stats=stats)
@@ -351,7 +351,7 @@ class AStar(Planner):
         straight-line shortcut, no size check: ``search`` does those)."""
         p = self.params
         start, goal = problem.start, problem.goal
-        boundary, tree = checker_arrays(checker)
+        _, tree = checker_arrays(checker)
         n = lat.blocked.shape[0]
         stats.nodes = int(n - lat.blocked.sum())
         _dirs, offset, cell_offset = _directions(lat.shape)

@@ -120,7 +120,8 @@ def worlds(args) -> str:
     made = 0
     while made < args.worlds:
         m = walled_world(rng, door_min_m=args.door_min, door_max_m=args.door_max)
-        start, goal = rng.uniform(0.3, [19.7, 19.7, 3.7], 3), rng.uniform(0.3, [19.7, 19.7, 3.7], 3)
+        lo, hi = m.boundary[:3] + 0.3, m.boundary[3:6] - 0.3   # start and goal 0.3 m inside the boundary
+        start, goal = rng.uniform(lo, hi, 3), rng.uniform(lo, hi, 3)
         try:
             problem = Problem(m, start, goal, time_limit_s=10)
         except InvalidProblem:

@@ -21,7 +21,7 @@ def main(argv=None) -> int:
     from sim.blend import time_blended
     from sim.outputs import OutputError, atomic_output, check_file
     from sim.plot import plot_blend
-    from sim.trajectory import Limits, lower_bound_s, time_polyline
+    from sim.trajectory import Limits, lower_bound_s
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--map", default="flappy_bird", choices=maps.names())
@@ -45,7 +45,7 @@ def main(argv=None) -> int:
     limits = Limits()
     blend = time_blended(result.path, limits, checker.tree, checker.boundary)
     bound = lower_bound_s(result.length, limits)
-    title = (f"{args.map}: blend {blend.duration:.2f} s, stop {time_polyline(result.path, limits).duration:.2f} s, "
+    title = (f"{args.map}: blend {blend.duration:.2f} s, stop {blend.rest_to_rest_s:.2f} s, "
              f"lower bound {bound:.2f} s ({blend.duration / bound:.3f}x)")
     with atomic_output(args.out) as tmp:
         plot_blend(m, blend, tmp, view=args.view, title=title)

@@ -43,7 +43,7 @@ import numpy as np
 from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
 from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, placed, turn_angle
-from sim.trajectory import Limits, TrajectoryError, ruckig_move, sample_times, time_polyline
+from sim.trajectory import Limits, TrajectoryError, line_states, ruckig_move, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
 
@@ -148,7 +148,7 @@ class BlendedTrajectory:
             if piece.kind == "curve":
                 pos[sel], vel[sel], acc[sel] = piece.traj.states(local)
                 continue
-            q = np.array([np.concatenate(piece.traj.at_time(float(x))) for x in local])
+            q = line_states(piece.traj, local)
             pos[sel] = piece.origin + (q[:, :1] + piece.offset) * piece.direction
             vel[sel] = q[:, 1:2] * piece.direction
             acc[sel] = q[:, 2:3] * piece.direction
@@ -171,7 +171,7 @@ class BlendedTrajectory:
                 out[sel] = np.min([outside_distance(positions[sel], b) for b in piece.boxes], axis=0)
             else:
                 local = np.clip(t[sel] - piece.t0, 0.0, piece.duration)
-                s = np.array([piece.traj.at_time(float(x))[0][0] for x in local]) + piece.offset
+                s = line_states(piece.traj, local)[:, 0] + piece.offset
                 tol = EXTREMA_TOL_M * max(1.0, piece.length)   # the round-off its certificate allows
                 out[sel] = np.maximum(np.maximum(-s - tol, s - piece.length - tol), 0.0)
         return out

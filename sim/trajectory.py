@@ -81,7 +81,7 @@ class PolylineTrajectory:
             if not len(sel):
                 continue
             local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
-            q = np.array([[x[0] for x in traj.at_time(float(t))] for t in local]).reshape(len(local), 3)
+            q = line_states(traj, local)
             u = (b - a) / length
             pos[sel] = a + np.clip(q[:, :1] / length, 0.0, 1.0) * (b - a)
             vel[sel], acc[sel] = q[:, 1:2] * u, q[:, 2:] * u
@@ -90,6 +90,11 @@ class PolylineTrajectory:
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Positions (T, 3) at ``times`` (s)."""
         return self.states(times)[0]
+
+
+def line_states(traj, times) -> np.ndarray:
+    """Position, velocity and acceleration (T, 3) of a one-axis ruckig trajectory at ``times`` (s)."""
+    return np.array([[x[0] for x in traj.at_time(float(t))] for t in times], dtype=float).reshape(len(times), 3)
 
 
 def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
