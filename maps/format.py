@@ -34,6 +34,7 @@ class Map:
     ``boundary``: (6,) ``xmin ymin zmin xmax ymax zmax`` in metres.
     ``blocks``: (N, 6) in the same column order.
     ``colors``: (N, 3) block colours, 0-255.
+    ``lines``: (N,) the line of each block in its file (1-based; 0 for a map made in memory).
     """
 
     boundary: np.ndarray
@@ -41,6 +42,7 @@ class Map:
     colors: np.ndarray = field(default=None)  # type: ignore[assignment]
     name: str = "map"
     source: str = "<memory>"
+    lines: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         boundary = _numbers(self.boundary, "boundary", self.source).reshape(-1)
@@ -67,7 +69,11 @@ class Map:
             colors = colors.reshape(-1, 3)
             if len(colors) != len(blocks):
                 raise MapError(f"{self.source}: {len(colors)} colours for {len(blocks)} blocks")
-        for name, arr in (("boundary", boundary), ("blocks", blocks), ("colors", colors)):
+        lines = np.zeros(len(blocks), dtype=np.int64) if self.lines is None else \
+            np.asarray(self.lines, dtype=np.int64).reshape(-1)
+        if len(lines) != len(blocks):
+            raise MapError(f"{self.source}: {len(lines)} line numbers for {len(blocks)} blocks")
+        for name, arr in (("boundary", boundary), ("blocks", blocks), ("colors", colors), ("lines", lines)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
@@ -105,7 +111,8 @@ _NOT_FAST = str.maketrans("", "", "blockundary0123456789.eE+- \t\r\n")
 
 
 def _parse_fast(text: str):
-    """(records (R, 6), colours (R, 3), is_boundary (R,)) for a well-formed file, else None.
+    """(records (R, 6), colours (R, 3), is_boundary (R,), line numbers (R,)) for a well-formed
+    file, else None.
 
     Vectorised: token counts per line from the bytes, every number from one ``np.fromstring``
     (correctly rounded, as ``float``). Anything unusual (another character, a line of another
@@ -144,7 +151,7 @@ def _parse_fast(text: str):
     is_boundary = data[first + 1] == ord("o")   # "bo(undary)" against "bl(ock)"
     if is_boundary.sum() != 1 or np.any(records[:, :3] > records[:, 3:]):
         return None
-    return records, colours, is_boundary
+    return records, colours, is_boundary, np.searchsorted(newlines, first) + 1
 
 
 def _clean(text: str, source: str) -> str:
@@ -158,9 +165,9 @@ def parse_map(text: str, source: str = "<string>", name: str | None = None) -> M
     text = _clean(text, source)
     fast = _parse_fast(text)
     if fast is not None:
-        records, colours, is_boundary = fast
+        records, colours, is_boundary, lines = fast
         return Map(boundary=records[is_boundary][0], blocks=records[~is_boundary], colors=colours[~is_boundary],
-                   name=name or Path(source).stem, source=source)
+                   name=name or Path(source).stem, source=source, lines=lines[~is_boundary])
     return parse_lines(text, source, name)
 
 
@@ -172,6 +179,7 @@ def parse_lines(text: str, source: str = "<string>", name: str | None = None) ->
     boundary_line = 0
     blocks: list[list[float]] = []
     colors: list[list[float]] = []
+    lines: list[int] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
@@ -195,6 +203,7 @@ def parse_lines(text: str, source: str = "<string>", name: str | None = None) ->
         else:
             blocks.append(values[:6])
             colors.append(color)
+            lines.append(lineno)
     if boundary is None:
         what = "empty file" if not text.strip() else "no boundary line"
         raise MapError(f"{source}: {what}: a map needs exactly one 'boundary' record")
@@ -204,6 +213,7 @@ def parse_lines(text: str, source: str = "<string>", name: str | None = None) ->
         colors=np.array(colors, dtype=float).reshape(-1, 3),
         name=name or Path(source).stem,
         source=source,
+        lines=np.array(lines, dtype=np.int64),
     )
 
 

@@ -19,7 +19,9 @@ class Status(enum.Enum):
     SOLVED = "solved"
     NO_PATH = "no_path"      # the search space was exhausted (resolution-complete planners)
     TIMEOUT = "timeout"      # the time limit or iteration budget ran out first
-    INVALID = "invalid"      # a path failed the final exact re-check (a bug): it is dropped, never reported
+    INVALID = "invalid"      # a path failed the final exact re-check: never reported as solved
+    ERROR = "error"          # an external planner raised or died (planners.external)
+    MEMORY = "memory"        # an external planner exceeded its memory limit
 
 
 class InvalidProblem(ValueError):

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, fields
 
 from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
+from planners.external import ExternalParams, ExternalPlanner, SpecError, check_spec, is_spec
 from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP
 from planners.problem import InvalidProblem
 from planners.smoothing import SmoothingParams
@@ -27,7 +28,9 @@ class Entry:
     (e.g. with post-processing off, for like-for-like comparisons with peers);
     ``peer``: another project's planner, from the optional package of that name;
     ``fresh_process``: keeps process-global state (OMPL's RNG), so the benchmark runs each job
-    in a new process for its seed to mean what it says.
+    in a new process for its seed to mean what it says;
+    ``external``: someone else's planner (``FILE.py:NAME``), run in a child process
+    (``planners.external``): its path is judged as it is, never smoothed.
     """
 
     name: str
@@ -40,6 +43,7 @@ class Entry:
     summary: str = ""
     peer: str = ""
     fresh_process: bool = False
+    external: bool = False
 
 
 _ENTRIES = [
@@ -81,7 +85,18 @@ def names() -> list[str]:
 
 
 def entry(name: str) -> Entry:
-    """The entry of ``name`` (``ompl-rrtconnect`` and ``ompl_rrtconnect`` are the same name)."""
+    """The entry of ``name`` (``ompl-rrtconnect`` and ``ompl_rrtconnect`` are the same name), or
+    of a user's planner given as ``FILE.py:NAME`` / ``package.module:NAME`` (not registered:
+    checked, and made on the fly)."""
+    if is_spec(name):
+        try:
+            spec = check_spec(name)
+        except SpecError as exc:
+            raise UnknownPlanner(str(exc)) from None
+        return Entry(spec, ExternalPlanner, ExternalParams, seeded=True, external=True,
+                     options={"seed": "seed", "memory-limit": "memory_limit_bytes",
+                              "goal-tolerance": "goal_tolerance_m"},
+                     overrides={"spec": spec}, summary=f"the user's planner {spec} (run in a child process)")
     key = str(name).replace("-", "_")
     if key not in PLANNERS:
         raise UnknownPlanner(f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})")

@@ -31,6 +31,20 @@ def _number(text: str) -> float:
     return value
 
 
+def _bytes(text: str) -> int:
+    """A byte count: 123, 512M, 4G (binary multiples)."""
+    units = {"k": 1024, "m": 1024 ** 2, "g": 1024 ** 3, "t": 1024 ** 4}
+    t = text.strip().lower().removesuffix("b").removesuffix("i")
+    scale = units.get(t[-1:], 1)
+    try:
+        value = float(t[:-1] if t[-1:] in units else t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a byte count (e.g. 512M, 4G)") from None
+    if not math.isfinite(value) or value <= 0 or value > 2 ** 62:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive byte count")
+    return int(value)
+
+
 def parse_args(argv=None):
     # the defaults live in the dataclasses; the help texts quote them
     from planners import registry
@@ -44,7 +58,8 @@ def parse_args(argv=None):
     p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"))
     p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
     p.add_argument("--planner", default="astar",
-                   help="one of " + ", ".join(registry.names()) + " (default astar)")
+                   help="one of " + ", ".join(registry.names()) + " (default astar), or your own planner as "
+                        "FILE.py:NAME or package.module:NAME (the course's interface; run in a child process)")
     p.add_argument("--weight", type=_number, help=f"A* heuristic weight w >= 1 (default {AStarParams.weight:g})")
     p.add_argument("--resolution", type=_number,
                    help=f"A* lattice spacing in m (default {AStarParams.resolution_m:g})")
@@ -64,6 +79,11 @@ def parse_args(argv=None):
                         f"stop: rest-to-rest at every vertex (default {RunOptions.execution})")
     p.add_argument("--video", choices=VIDEO_CHOICES, default=RunOptions.video,
                    help=f"rollout animations: rollout.gif, rollout.mp4 (H.264) or both (default {RunOptions.video})")
+    p.add_argument("--goal-tolerance", type=_number, default=RunOptions.goal_tolerance_m,
+                   help="how far the path may end from the goal, m (default %(default)g; the course's rule is 0.3162)")
+    p.add_argument("--memory-limit", type=_bytes, default=None,
+                   help="memory limit of a FILE.py:NAME planner's child process, bytes (K, M, G suffixes; "
+                        "default 4G)")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
@@ -135,7 +155,8 @@ def _run(args, progress) -> tuple[int, str]:
                       time_limit_s=args.time_limit, clearance=args.clearance, out=args.out,
                       report=args.report, render=not args.no_render,
                       v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period,
-                      execution=args.execution, video=args.video)
+                      execution=args.execution, video=args.video, goal_tolerance_m=args.goal_tolerance,
+                      memory_limit_bytes=args.memory_limit)
     try:
         report, status = run(opts, progress)
     except BadInput as exc:
@@ -158,11 +179,14 @@ def summary(report: dict, status: int) -> str:
              + (f", length {report['length']:.3f} m" if report["status"] == "solved" else "")
              + f", planned in {seconds(report['plan_time_s'])}"]
     st = report["stats"]
+    if report.get("message"):
+        lines.append(f"  planner said: {report['message']}")
     lines.append(f"  search: {st.get('expansions', 0)} expansions, {st.get('nodes', 0)} nodes, "
                  f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
     v = report["verification"]
-    if v["segments"]:
-        lines.append(f"  verification: {v['segments']} segments, {v['ray_hits']} ray hits, "
+    count = v.get("segment_count", v["segments"])
+    if count:
+        lines.append(f"  verification: {count} segments, {v['ray_hits']} ray hits, "
                      f"exact re-check {'ok' if v['exact_ok'] else 'FAILED'}")
     e = report.get("execution")
     if e:
@@ -181,8 +205,11 @@ def summary(report: dict, status: int) -> str:
                      f"viewer.html in {out}/")
     if "report_path" in report:
         lines.append(f"  report: {report['report_path']}")
+    if report.get("planner_log"):
+        lines.append(f"  planner output (stdout and stderr): {report['planner_log']}")
     verdict = ("OK: path found, verified and executed without collision" if status == 0
-               else "FAILED (see status, verification and execution above)")
+               else report.get("verdict") or (f"{report['status'].upper()}: {report['message']}" if report.get("message")
+                                              else "FAILED (see status, verification and execution above)"))
     if status != 0 and v["ray_hits"] and report.get("warnings"):
         verdict += f"; {report['params']['clearance']:g} m clearance is below the ray validator's margin: " \
                    "a path that close to a box is reported as a hit"

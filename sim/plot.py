@@ -12,8 +12,12 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
 
 
-def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None) -> None:
+def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None,
+             bad_segments=None, marks=None) -> None:
     """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``.
+
+    ``bad_segments`` (S, 2, 3): segments drawn thick and red (colliding ones); ``marks`` (P, 3):
+    points marked with a red cross (where they enter a box).
 
     The boxes are drawn as their visible surface (``sim.mesh``); a map whose surface has more
     than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
@@ -36,6 +40,13 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
         path = np.asarray(path).reshape(-1, 3)
         if len(path):
             ax.plot(path[:, 0], path[:, 1], path[:, 2], styles[k % 4], lw=2, label=label)
+    if bad_segments is not None and len(bad_segments):
+        for k, (p, q) in enumerate(np.asarray(bad_segments, dtype=float).reshape(-1, 2, 3)):
+            ax.plot(*np.column_stack([p, q]), "-", color="red", lw=3.5, label="colliding segment" if k == 0 else None)
+    if marks is not None and len(marks):
+        m = np.asarray(marks, dtype=float).reshape(-1, 3)
+        ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="x", color="darkred", s=70, linewidths=2.5, depthshade=False,
+                   label="enters a box")
     if start is not None:
         ax.scatter(*start, color="green", s=40, label="start")
     if goal is not None:

@@ -17,6 +17,7 @@ WIDTH, HEIGHT = 640, 480
 PATH_RGB = (0.1, 0.35, 0.95)
 TRAIL_RGB = (0.95, 0.55, 0.05)
 ROBOT_RGB = (0.9, 0.1, 0.1)
+BAD_RGB = (1.0, 0.0, 0.0)     # colliding segments and their entry points (validation)
 
 
 class RendererUnavailable(RuntimeError):
@@ -61,7 +62,7 @@ class OSMesaRenderer:
 
     name = "osmesa"
 
-    def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT):
+    def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None):
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
         if os.environ["PYOPENGL_PLATFORM"] != "osmesa":
             raise RendererUnavailable(f"PYOPENGL_PLATFORM is {os.environ['PYOPENGL_PLATFORM']!r}, not osmesa")
@@ -81,6 +82,8 @@ class OSMesaRenderer:
             raise RendererUnavailable("OSMesaMakeCurrent failed")
         self.map = world_map
         self.path = np.asarray(path, dtype=float).reshape(-1, 3)
+        self.bad = np.zeros((0, 2, 3)) if bad_segments is None else np.asarray(bad_segments, float).reshape(-1, 2, 3)
+        self.marks = np.zeros((0, 3)) if marks is None else np.asarray(marks, float).reshape(-1, 3)
         eye, target, up, dist, radius = camera_for(world_map.boundary)
         self._view = _look_at(eye, target, up)
         self._proj = _perspective(40.0, width / height, max(dist - 3 * radius, dist * 0.01), dist + 3 * radius)
@@ -181,12 +184,17 @@ class OSMesaRenderer:
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_LIGHTING)
         self._polyline(self.path, PATH_RGB, 2.0)
+        for p, q in self.bad:
+            self._polyline([p, q], BAD_RGB, 5.0)
         if trail is not None and len(trail) > 1:
             self._polyline(trail, TRAIL_RGB, 3.0)
         GL.glEnable(GL.GL_LIGHTING)
         GL.glColor3d(*ROBOT_RGB)
         r = self._robot_radius
         self._box(np.asarray(robot) - r, np.asarray(robot) + r)
+        GL.glColor3d(*BAD_RGB)
+        for m in self.marks:
+            self._box(m - 0.7 * r, m + 0.7 * r)
         GL.glEnable(GL.GL_DEPTH_TEST)
         GL.glFinish()
         img = np.asarray(self._buf, dtype=np.uint8).reshape(self.height, self.width, 4)
@@ -203,7 +211,7 @@ class TinyRenderer:
 
     name = "tiny"
 
-    def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT):
+    def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None):
         import pybullet
         from sim.world import SCALE
 
@@ -217,6 +225,8 @@ class TinyRenderer:
         self._robot = world.add_marker(path[0], radius=radius * 0.02)
         path = np.asarray(path, dtype=float).reshape(-1, 3)
         world.load_near(path[:-1], path[1:])  # large maps: only the boxes along the path are drawn
+        for m in (() if marks is None else np.asarray(marks, float).reshape(-1, 3)):
+            world.add_marker(m, radius=radius * 0.015, rgba=(*BAD_RGB, 1.0))  # lines are not drawn here
 
     def frame(self, robot, trail=None) -> np.ndarray:
         self.world.move_marker(self._robot, robot)
@@ -228,10 +238,11 @@ class TinyRenderer:
         pass
 
 
-def make_renderer(world, path):
-    """OSMesa when it works, else TinyRenderer with one warning."""
+def make_renderer(world, path, bad_segments=None, marks=None):
+    """OSMesa when it works, else TinyRenderer with one warning. ``bad_segments`` (S, 2, 3) are
+    drawn red, ``marks`` (P, 3) as small red cubes (colliding segments and their entry points)."""
     try:
-        return OSMesaRenderer(world.map, path)
+        return OSMesaRenderer(world.map, path, bad_segments=bad_segments, marks=marks)
     except RendererUnavailable as exc:
         log.warning("%s; falling back to PyBullet's TinyRenderer", exc)
-        return TinyRenderer(world, path)
+        return TinyRenderer(world, path, bad_segments=bad_segments, marks=marks)

@@ -1,11 +1,15 @@
 """The plan -> verify -> execute -> render pipeline behind ``scripts/run_sim.py`` and the benchmark."""
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
 import logging
 import math
 import numbers
 import os
+import re
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,7 +19,8 @@ import numpy as np
 import maps
 from planners.collision import segments_free, world_tree
 from planners import registry
-from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, path_length
+from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
+                              path_length)
 from sim.outputs import OutputError, Staging, check_dir, check_file
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
@@ -56,6 +61,8 @@ class RunOptions:
     period_s: float = DEFAULT_PERIOD_S  # control period
     execution: str = "blend"           # blend | stop (see sim.blend)
     video: str = "both"                # gif | mp4 | both: the rollout animations written
+    goal_tolerance_m: float = 1e-6     # how far the path's last point may be from the goal
+    memory_limit_bytes: int | None = None  # a user's planner's (FILE.py:NAME) child process limit
     extra: dict = field(default_factory=dict)
 
 
@@ -73,7 +80,7 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
     for flag, value in (("--out", opts.out), ("--report", opts.report)):
         if value is not None and not str(value).strip():
             raise BadInput(f"{flag} must not be an empty path")
-    out = Path(opts.out) if opts.out else Path("runs") / f"{map_name}-{planner_name}"
+    out = Path(opts.out) if opts.out else Path("runs") / re.sub(r"[^\w.-]+", "_", f"{map_name}-{planner_name}")
     report = (Path(opts.report) if opts.report else out / "report.json") if opts.write_report else None
     report_in_out = report is not None and not opts.report
     try:
@@ -132,11 +139,21 @@ def prepare(opts: RunOptions, progress=None):
         raise BadInput(f"--seed must be an integer >= 0, got {opts.seed}")
     if not (math.isfinite(opts.period_s) and opts.period_s > 0):
         raise BadInput(f"--control-period must be > 0 s, got {opts.period_s}")
+    if not (math.isfinite(opts.goal_tolerance_m) and opts.goal_tolerance_m >= 0):
+        raise BadInput(f"--goal-tolerance must be a finite number >= 0 m, got {opts.goal_tolerance_m}")
+    if opts.memory_limit_bytes is not None:
+        from planners.external import MIN_MEMORY_LIMIT_BYTES
+
+        if not (isinstance(opts.memory_limit_bytes, numbers.Integral) and opts.memory_limit_bytes >= MIN_MEMORY_LIMIT_BYTES):
+            raise BadInput(f"--memory-limit must be a whole number of bytes >= {MIN_MEMORY_LIMIT_BYTES} "
+                           f"({MIN_MEMORY_LIMIT_BYTES // 1024 ** 2} MiB), got {opts.memory_limit_bytes}")
     if opts.video not in VIDEO_CHOICES:
         raise BadInput(f"--video must be one of {', '.join(VIDEO_CHOICES)}, got {opts.video!r}")
     if opts.execution not in EXECUTION_MODES:
         raise BadInput(f"--execution must be one of {', '.join(EXECUTION_MODES)}, got {opts.execution!r}")
     try:
+        if opts.memory_limit_bytes is not None and not registry.entry(opts.planner).external:
+            raise BadInput("--memory-limit is for a planner given as FILE.py:NAME (run in a child process)")
         planner = registry.make_planner(opts.planner, **planner_options(opts), **opts.extra)
         planner.preflight(problem)
         limits = Limits(opts.v_max, opts.a_max, opts.j_max)
@@ -220,6 +237,24 @@ def plan(problem: Problem, planner, seed: int, progress=None, label: str = "plan
         done.set()
 
 
+def verification_fields(val: dict) -> dict:
+    """The report's ``verification`` from a validation report (``sim.validate``): counts, and
+    for a path that fails, the validation report's fields too (``segments`` is then the list)."""
+    out = {"segments": len(val["segments"]), "ray_hits": val["ray_hits"],
+           "exact_ok": val["colliding_segments"] == 0 and not val["outside_boundary"]}
+    if not val["valid"]:
+        out.update({k: val[k] for k in ("segments", "first_collision", "outside_boundary", "start_error_m",
+                                        "goal_error_m", "reasons", "colliding_segments")})
+        out["segment_count"] = len(val["segments"])
+    return out
+
+
+def _preview(path, limits):
+    from sim.validate import preview
+
+    return preview(path, limits.v_max)
+
+
 def verify(world, world_map, path: np.ndarray) -> dict:
     """Re-check every segment exactly and with PyBullet ray tests."""
     if len(path) < 2:
@@ -251,18 +286,38 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
               "start": problem.start.tolist(), "goal": problem.goal.tolist()}
     if warnings:
         report["warnings"] = warnings
-    result = plan(problem, planner, seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
-    report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
-                   "plan_time_s": result.plan_time_s, "stats": result.stats.as_dict()})
-    ok = result.ok
-    report["verification"] = {"segments": 0, "ray_hits": 0, "exact_ok": False}
-    report["execution"] = None
-    report["renderer"] = "none"
-    report["frames"] = []
-    with Staging(outputs.out) as staging:
-        if result.ok:
-            ok = _verify_execute_render(opts, world_map, problem, result, limits, report, staging, progress)
-        return _finish_report(report, outputs, staging, ok)
+    external = registry.entry(opts.planner).external
+    log_tmp = None
+    if external:   # the child's output, kept as OUT/planner.log
+        fd, log_tmp = tempfile.mkstemp(prefix="boxplan-planner-", suffix=".log")
+        os.close(fd)
+        planner.params = dataclasses.replace(planner.params, log_path=log_tmp)
+        report["planner_file"], _, report["planner_name"] = opts.planner.rpartition(":")
+    try:
+        result = plan(problem, planner, seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
+        stats = result.stats.as_dict()
+        stats.pop("judgement", None)
+        report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
+                       "plan_time_s": result.plan_time_s, "stats": stats})
+        if external and stats.get("message"):
+            report["message"] = stats["message"]
+        ok = result.ok
+        report["verification"] = {"segments": 0, "ray_hits": 0, "exact_ok": False}
+        report["execution"] = None
+        report["renderer"] = "none"
+        report["frames"] = []
+        with Staging(outputs.out) as staging:
+            if log_tmp is not None and (opts.write_report or opts.render):
+                with open(log_tmp, "rb") as src, open(staging.path("planner.log"), "wb") as dst:
+                    dst.write(src.read())
+                report["planner_log"] = str(outputs.out / "planner.log")
+            if len(result.path) and result.status in (Status.SOLVED, Status.INVALID):
+                ok = _verify_execute_render(opts, world_map, problem, result, limits, report, staging, progress)
+            return _finish_report(report, outputs, staging, ok)
+    finally:
+        if log_tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(log_tmp)
 
 
 def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits, report: dict,
@@ -271,29 +326,47 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
 
     progress(f"building the PyBullet world ({len(world_map.blocks)} boxes; large maps load the boxes "
              f"near the path only) ...")
+    from sim.validate import bad_segments, validation_report, verdict_line
+
     with World(world_map, progress) as world:
-        progress(f"verifying {len(result.path) - 1} segments with PyBullet ray tests ...")
-        report["verification"] = verify(world, world_map, result.path)
-        ok = report["verification"]["ray_hits"] == 0 and report["verification"]["exact_ok"]
+        progress(f"verifying {len(result.path) - 1} segments exactly and with PyBullet ray tests ...")
+        val = validation_report(world, world_map, result.path, problem.start, problem.goal, problem.clearance,
+                                opts.goal_tolerance_m)
+        report["verification"] = verification_fields(val)
+        ok = report["verification"]["ray_hits"] == 0 and val["valid"] and result.ok
+        if not val["valid"]:
+            report["status"] = Status.INVALID.value
+            report["verdict"] = verdict_line(val)
+            if opts.render:
+                segs, entries = bad_segments(val)
+                times, positions = _preview(result.path, limits)
+                report["renderer"], report["frames"] = render_outputs(
+                    world, world_map, problem.start, problem.goal, result.path, times, positions, staging, progress,
+                    opts.video, bad_segments=segs, marks=entries, executed=False)
+                report["animations"] = animation_files(opts.video)
+                report["viewer"] = "viewer.html"
+            return False
         if not opts.execute:
             return ok
         progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
-        rollout, info = _time_and_execute(opts, world, problem, result.path, limits)
+        rollout, info = _time_and_execute(opts, world, problem.checker(), result.path, limits)
         report["execution"] = {"mode": opts.execution, **rollout.report(), **info}
         ok = ok and rollout.collisions == 0
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         if opts.render:
-            report["renderer"], report["frames"] = render_outputs(world, world_map, problem, result, rollout,
-                                                                  staging, progress, opts.video)
+            report["renderer"], report["frames"] = render_outputs(
+                world, world_map, problem.start, problem.goal, result.path, rollout.times, rollout.positions,
+                staging, progress, opts.video)
             report["animations"] = animation_files(opts.video)
             report["viewer"] = "viewer.html"
     return ok
 
 
-def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits: Limits):
-    """Time ``path`` (rest-to-rest, or blended through certified fillets) and execute it; a
-    blended corner whose steps fail the rollout's checks falls back to an unmoved stop."""
+def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
+    """Time ``path`` (rest-to-rest, or blended through certified fillets inside ``checker``'s
+    boxes) and execute it; a blended corner whose steps fail the rollout's checks falls back to
+    an unmoved stop. ``opts`` needs ``execution`` and ``period_s``."""
     from sim.blend import time_blended
     from sim.rollout import execute
     from sim.trajectory import lower_bound_s, time_polyline
@@ -302,7 +375,6 @@ def _time_and_execute(opts: RunOptions, world, problem, path: np.ndarray, limits
         try:
             if opts.execution == "stop":
                 return time_polyline(path, limits)
-            checker = problem.checker()
             return time_blended(path, limits, checker.tree, checker.boundary, force_stop=frozenset(force_stop))
         except TrajectoryError as exc:  # limits ruckig refuses for this path
             raise BadInput(str(exc)) from None
@@ -362,10 +434,13 @@ def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -
         np.savetxt(fh, np.column_stack([times, positions]), fmt="%.17g", delimiter=",")
 
 
-def render_outputs(world, world_map, problem, result, rollout, staging: Staging, progress, video: str = "both"):
+def render_outputs(world, world_map, start, goal, path, times, positions, staging: Staging, progress,
+                   video: str = "both", bad_segments=None, marks=None, executed: bool = True):
     """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``), a 3-D plot and the
-    interactive viewer (``sim.viewer``), staged;
-    returns (renderer name, frame paths)."""
+    interactive viewer (``sim.viewer``) of ``path`` and the motion ``times`` (T,) / ``positions``
+    (T, 3), staged; ``bad_segments`` (S, 2, 3) and ``marks`` (P, 3) are drawn red (colliding
+    segments, entry points); ``executed`` False: the motion is a preview along the path, not a
+    rollout. Returns (renderer name, frame paths)."""
     from PIL import Image
 
     from sim.plot import plot_map
@@ -375,12 +450,13 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
     frames_dir = staging.subdir("frames")
     if len(world_map.blocks) > 10_000:
         progress(f"rendering: merging the faces of {len(world_map.blocks)} boxes into one surface ...")
-    renderer = make_renderer(world, result.path)
-    picks = np.unique(np.linspace(0, len(rollout.positions) - 1, N_FRAMES).round().astype(int))
+    renderer = make_renderer(world, path, bad_segments, marks)
+    length = path_length(path)
+    picks = np.unique(np.linspace(0, len(positions) - 1, N_FRAMES).round().astype(int))
     names, images, rgb = [], [], []
     try:
         for k, i in enumerate(picks):
-            img = Image.fromarray(renderer.frame(rollout.positions[i], rollout.positions[: i + 1]))
+            img = Image.fromarray(renderer.frame(positions[i], positions[: i + 1]))
             rgb.append(np.ascontiguousarray(np.asarray(img.convert("RGB"))))
             img.save(frames_dir / f"{k:04d}.png")
             names.append(f"frames/{k:04d}.png")
@@ -396,12 +472,15 @@ def render_outputs(world, world_map, problem, result, rollout, staging: Staging,
         progress("encoding rollout.mp4 (H.264) ...")
         write_mp4(staging.path("rollout.mp4"), rgb, VIDEO_FPS)
     progress("plotting the map, path and executed trajectory ...")
-    plot_map(world_map, {"path": result.path, "executed": rollout.positions}, staging.path("plot.png"),
-             title=f"{world_map.name}: {result.length:.2f} m", start=problem.start, goal=problem.goal)
+    shown = {"path": path, "executed": positions} if executed else {"path": path}
+    bad = len(bad_segments) if bad_segments is not None else 0
+    verdict = f", {bad} colliding segment{'' if bad == 1 else 's'}" if bad else ""
+    plot_map(world_map, shown, staging.path("plot.png"), title=f"{world_map.name}: {length:.2f} m{verdict}",
+             start=start, goal=goal, bad_segments=bad_segments, marks=marks)
     progress("writing the interactive viewer ...")
-    write_viewer(staging.path("viewer.html"), world_map, result.path, rollout.times, rollout.positions,
-                 problem.start, problem.goal, f"{world_map.name}: {result.length:.2f} m path, "
-                 f"{rollout.times[-1]:.2f} s execution")
+    motion = f"{times[-1]:.2f} s execution" if executed else "not executed (preview along the path)"
+    write_viewer(staging.path("viewer.html"), world_map, path, times, positions, start, goal,
+                 f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks)
     return renderer.name, names
 
 

@@ -53,8 +53,10 @@ def _marker(p: np.ndarray, name: str, color: str, size: float, symbol: str = "ci
 
 
 def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, positions: np.ndarray,
-                 start: np.ndarray, goal: np.ndarray, title: str) -> None:
-    """Write the viewer for a map, its planned path (K, 3) and the executed rollout (T,) / (T, 3)."""
+                 start: np.ndarray, goal: np.ndarray, title: str, bad_segments=None, marks=None) -> None:
+    """Write the viewer for a map, its planned path (K, 3) and the executed rollout (T,) / (T, 3).
+
+    ``bad_segments`` (S, 2, 3) are drawn red (colliding segments), ``marks`` (P, 3) as red crosses."""
     from plotly.offline import get_plotlyjs
 
     times = np.asarray(times, dtype=float)
@@ -69,7 +71,21 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
     b = np.asarray(world_map.boundary, dtype=float)
     traces = [_mesh_trace(world_map), _line(np.asarray(planned, float), "planned path", "#1f77b4", 5, "dash"),
               _line(curve, "executed", "#2ca02c", 4), _marker(start, "start", "#2ca02c", 6, "diamond"),
-              _marker(goal, "goal", "#ff7f0e", 6, "diamond"), _marker(positions[0], "robot", "#ff0000", 10)]
+              _marker(goal, "goal", "#ff7f0e", 6, "diamond")]
+    if bad_segments is not None and len(bad_segments):
+        segs = np.asarray(bad_segments, dtype=float).reshape(-1, 2, 3)
+        # one trace, segments separated by gaps (null points)
+        pts = np.concatenate([segs, np.full((len(segs), 1, 3), np.nan)], axis=1).reshape(-1, 3)
+        trace = _line(np.nan_to_num(pts), "colliding segments", "#d62728", 9)
+        for axis, key in enumerate("xyz"):
+            trace[key] = [None if np.isnan(v) else round(float(v), 6) for v in pts[:, axis]]
+        traces.append(trace)
+    if marks is not None and len(marks):
+        m = np.asarray(marks, dtype=float).reshape(-1, 3)
+        traces.append({"type": "scatter3d", "mode": "markers", "name": "enters a box", "x": _round(m[:, 0]),
+                       "y": _round(m[:, 1]), "z": _round(m[:, 2]),
+                       "marker": {"color": "#8b0000", "size": 6, "symbol": "x"}})
+    traces.append(_marker(positions[0], "robot", "#ff0000", 10))
     span = np.maximum(b[3:] - b[:3], 1e-9)
     layout = {"title": {"text": title}, "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
               "legend": {"x": 0, "y": 1},

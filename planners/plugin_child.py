@@ -1,0 +1,213 @@
+"""The child process that runs someone else's code (a planner or a collision checker).
+
+Run as a script by ``planners.external``: ``python plugin_child.py REQUEST.npz RESULT.npz FD``.
+It imports nothing of ours (only the standard library and NumPy), so a user's module named
+``maps`` or ``planners`` is theirs, and a crash here cannot touch the parent's state. It writes
+one byte to file descriptor FD when the user's module is imported ("R") and one when the timed
+call starts ("P"), so the parent starts the time limit at the right moment.
+
+Result keys: ``status`` (solved, no_path, error, memory, interface), ``message`` (one line),
+``path`` (K, 3) for a planner, ``answers`` / ``raised`` for a checker, ``plan_time_s``,
+``setup_time_s``.
+"""
+import importlib
+import importlib.util
+import inspect
+import os
+import sys
+import time
+import traceback
+
+
+def _signal(fd, byte):
+    try:
+        os.write(fd, byte)
+    except OSError:
+        pass
+
+
+def _load(spec, planner_dir):
+    """(the named object, a description of it) or raises LookupError with a one-line reason."""
+    target, _, name = spec.rpartition(":")
+    if target.endswith(".py"):
+        path = os.path.abspath(target)
+        sys.path[0] = os.path.dirname(path)   # as `python FILE.py` would set it
+        mod_name = os.path.splitext(os.path.basename(path))[0]
+        module_spec = importlib.util.spec_from_file_location(mod_name, path)
+        if module_spec is None:
+            raise LookupError(f"{target}: cannot be imported as a Python file")
+        module = importlib.util.module_from_spec(module_spec)
+        sys.modules[mod_name] = module
+        module_spec.loader.exec_module(module)
+    else:
+        sys.path[0] = os.getcwd()               # as `python -m` would set it
+        try:
+            module = importlib.import_module(target)
+        except ModuleNotFoundError as exc:
+            if exc.name and (target == exc.name or target.startswith(exc.name + ".")):
+                raise LookupError(f"no module named {target!r}") from None
+            raise
+    if not hasattr(module, name):
+        public = [n for n in dir(module) if not n.startswith("_")]
+        raise LookupError(f"{target} has no {name!r} (it defines: {', '.join(public)[:200] or 'nothing'})")
+    return getattr(module, name)
+
+
+def _arity_ok(func, count):
+    try:
+        inspect.signature(func).bind(*range(count))
+        return True
+    except TypeError:
+        return False
+    except ValueError:   # no signature (a builtin): let the call decide
+        return True
+
+
+def _describe(obj):
+    kind = type(obj).__name__
+    return f"a {kind}" if not inspect.isclass(obj) else f"class {obj.__name__}"
+
+
+def _as_array(value, np):
+    if value is None:
+        return None
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"plan() returned {type(value).__name__}, not an array of numbers ({exc})") from None
+    return arr
+
+
+def main():
+    request, result_path, fd = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    import numpy as np
+
+    req = dict(np.load(request, allow_pickle=False))
+    spec = str(req["spec"])
+    mode = str(req["mode"])
+    out = {"status": "error", "message": "", "plan_time_s": 0.0, "setup_time_s": 0.0}
+
+    def finish():
+        np.savez(result_path, **{k: (np.asarray(v) if not isinstance(v, str) else np.asarray(v)) for k, v in out.items()})
+
+    try:
+        obj = _load(spec, None)
+    except LookupError as exc:
+        out.update(status="interface", message=str(exc))
+        finish()
+        return
+    except MemoryError:
+        out.update(status="memory", message="ran out of memory while importing")
+        traceback.print_exc()
+        finish()
+        return
+    except BaseException as exc:  # the user's module failed on import
+        traceback.print_exc()
+        out.update(status="error", message=_last_line(exc, "importing"))
+        finish()
+        return
+    _signal(fd, b"R")
+    seed = int(req["seed"])
+    np.random.seed(seed % 2**32)
+    import random
+
+    random.seed(seed)
+    try:
+        if mode == "planner":
+            _plan(obj, req, out, fd, np)
+        else:
+            _check(obj, req, out, fd, np)
+    except _Interface as exc:
+        out.update(status="interface", message=str(exc))
+    except MemoryError:
+        traceback.print_exc()
+        out.update(status="memory", message="MemoryError: the call ran out of memory")
+    except BaseException as exc:
+        traceback.print_exc()
+        out.update(status="error", message=_last_line(exc, "planning" if mode == "planner" else "checking"))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    finish()
+
+
+class _Interface(Exception):
+    """The named object does not have the interface asked for."""
+
+
+def _last_line(exc, when):
+    text = "".join(traceback.format_exception_only(type(exc), exc)).strip().splitlines()
+    return f"{text[-1] if text else type(exc).__name__} (while {when})"
+
+
+def _plan(obj, req, out, fd, np):
+    boundary, blocks, start, goal = req["boundary"], req["blocks"], req["start"], req["goal"]
+    if inspect.isclass(obj):
+        if not _arity_ok(obj, 2):
+            raise _Interface(f"{obj.__name__} is a class, but {obj.__name__}(boundary, blocks) does not fit its "
+                             f"constructor {inspect.signature(obj)}")
+        if not callable(getattr(obj, "plan", None)):
+            raise _Interface(f"class {obj.__name__} has no plan(start, goal) method")
+        t0 = time.perf_counter()
+        _signal(fd, b"P")
+        instance = obj(boundary, blocks)
+        t1 = time.perf_counter()
+        path = instance.plan(start, goal)
+        t2 = time.perf_counter()
+        out["setup_time_s"], out["plan_time_s"] = t1 - t0, t2 - t1
+    elif callable(obj):
+        if not _arity_ok(obj, 4):
+            raise _Interface(f"{getattr(obj, '__name__', obj)!s} is a function, but it does not take "
+                             f"(boundary, blocks, start, goal): {inspect.signature(obj)}")
+        _signal(fd, b"P")
+        t1 = time.perf_counter()
+        path = obj(boundary, blocks, start, goal)
+        out["plan_time_s"] = time.perf_counter() - t1
+    else:
+        raise _Interface(f"found {_describe(obj)}, not a planner class (NAME(boundary, blocks).plan(start, goal)) "
+                         f"or function (NAME(boundary, blocks, start, goal))")
+    arr = _as_array(path, np)
+    if arr is None or arr.size == 0:
+        out.update(status="no_path", message="plan() returned " + ("None" if arr is None else "an empty path"))
+        return
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        out.update(status="error", message=f"plan() returned an array of shape {arr.shape}, not (K, 3)")
+        return
+    out.update(status="solved", path=arr)
+
+
+def _check(obj, req, out, fd, np):
+    """Call a segment-vs-box checker on every case; record what it returned (1 true, 0 false,
+    -1 raised, -2 returned something that is not a truth value)."""
+    if not callable(obj) or inspect.isclass(obj):
+        raise _Interface(f"found {_describe(obj)}, not a function FUNC(p0, p1, box_or_boxes)")
+    if not _arity_ok(obj, 3):
+        raise _Interface(f"{getattr(obj, '__name__', obj)!s} does not take (p0, p1, box_or_boxes): "
+                         f"{inspect.signature(obj)}")
+    p0, p1, boxes, first = req["p0"], req["p1"], req["boxes"], req["first"]
+    n = len(p0)
+    answers = np.full(n, -1, dtype=np.int8)
+    errors = []
+    _signal(fd, b"P")
+    t0 = time.perf_counter()
+    many = str(req["signature"]) == "segment-boxes"
+    for i in range(n):
+        arg = boxes[first[i]:first[i + 1]] if many else boxes[first[i]]
+        try:
+            value = obj(p0[i].copy(), p1[i].copy(), arg.copy())
+        except MemoryError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a checker raising on a case is a finding
+            if len(errors) < 3:
+                errors.append(f"case {i}: {_last_line(exc, 'checking')}")
+                traceback.print_exc()
+            continue
+        try:
+            answers[i] = 1 if bool(np.asarray(value).item() if np.ndim(value) == 0 else value) else 0
+        except (TypeError, ValueError):
+            answers[i] = -2
+    out["plan_time_s"] = time.perf_counter() - t0
+    out.update(status="solved", answers=answers, message="; ".join(errors))
+
+
+if __name__ == "__main__":
+    main()
