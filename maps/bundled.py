@@ -21,6 +21,12 @@ SCENARIOS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float
 }
 
 
+# The shortest path lengths known for the scenarios (m, at the default 0.01 m clearance), the
+# yardstick of the benchmarks and of validate.py --suite.
+BEST_KNOWN_M = {"single_cube": 7.8706, "maze": 70.156, "flappy_bird": 24.270, "monza": 72.552, "window": 24.052,
+                "tower": 26.535, "room": 10.485}
+
+
 def names() -> list[str]:
     """The bundled map names."""
     return list(SCENARIOS)

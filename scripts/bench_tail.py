@@ -21,8 +21,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-BEST_KNOWN_M = {"single_cube": 7.8706, "maze": 70.156, "flappy_bird": 24.270, "monza": 72.552, "window": 24.052,
-                "tower": 26.535, "room": 10.485}   # the shortest lengths known for the bundled scenarios
+from maps.bundled import BEST_KNOWN_M  # noqa: E402  (the shortest lengths known for the bundled scenarios)
 
 
 def main(argv=None) -> int:

@@ -184,10 +184,10 @@ class OSMesaRenderer:
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_LIGHTING)
         self._polyline(self.path, PATH_RGB, 2.0)
-        for p, q in self.bad:
-            self._polyline([p, q], BAD_RGB, 5.0)
         if trail is not None and len(trail) > 1:
             self._polyline(trail, TRAIL_RGB, 3.0)
+        for p, q in self.bad:
+            self._polyline([p, q], BAD_RGB, 5.0)
         GL.glEnable(GL.GL_LIGHTING)
         GL.glColor3d(*ROBOT_RGB)
         r = self._robot_radius

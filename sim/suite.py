@@ -1,0 +1,137 @@
+"""Grading a user's planner on a suite of problems (``scripts/validate.py --suite``).
+
+A suite is ``bundled`` (the seven maps with their scenarios) or a JSON file: a list (or an
+object with ``"problems"``) of ``{"map": NAME_OR_FILE, "start": [x, y, z], "goal": [x, y, z],
+"name": optional}``; relative map paths are taken from the JSON file's folder. Each problem is
+one ``sim.run.run`` of the planner (each in its own child process), executed but not rendered,
+its report in ``OUT/<name>/report.json``. The problems run one after another, or on a Dask
+cluster (``scheduler``), where each is one task.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import maps
+from maps.bundled import BEST_KNOWN_M
+from sim.run import BadInput, RunOptions
+
+
+@dataclass(frozen=True)
+class SuiteProblem:
+    name: str
+    map: str
+    start: tuple | None   # None: the bundled scenario
+    goal: tuple | None
+
+
+def load_suite(which: str) -> list[SuiteProblem]:
+    """The problems of ``bundled`` or of a suite JSON file; raises BadInput (one line)."""
+    if which == "bundled":
+        return [SuiteProblem(n, n, None, None) for n in maps.names()]
+    p = Path(which)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInput(f"{which}: no such suite file (or say --suite bundled)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{which}: cannot read: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise BadInput(f"{which}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    items = doc.get("problems") if isinstance(doc, dict) else doc
+    if not isinstance(items, list) or not items:
+        raise BadInput(f"{which}: a suite is a non-empty list of {{\"map\", \"start\", \"goal\"}} objects")
+    out, seen = [], set()
+    for k, item in enumerate(items):
+        if not isinstance(item, dict) or "map" not in item:
+            raise BadInput(f"{which}: problem {k} needs a \"map\"")
+        m = str(item["map"])
+        if m not in maps.names():
+            m = str((p.parent / m)) if not Path(m).is_absolute() else m
+        start, goal = item.get("start"), item.get("goal")
+        for key, v in (("start", start), ("goal", goal)):
+            if v is not None and not (isinstance(v, list) and len(v) == 3
+                                      and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                              and math.isfinite(x) for x in v)):
+                raise BadInput(f"{which}: problem {k}: {key} must be 3 finite numbers")
+        if (start is None) != (goal is None) or (start is None and m not in maps.names()):
+            raise BadInput(f"{which}: problem {k}: give both start and goal (only bundled maps have defaults)")
+        name = re.sub(r"[^\w.-]+", "_", str(item.get("name") or Path(m).stem))
+        base, i = name, 2
+        while name in seen:
+            name, i = f"{base}-{i}", i + 1
+        seen.add(name)
+        out.append(SuiteProblem(name, m, tuple(start) if start else None, tuple(goal) if goal else None))
+    return out
+
+
+def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s: float, clearance: float,
+                goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int) -> dict:
+    """One problem: a row of the suite's table (runs wherever it is called: here or a Dask worker)."""
+    from sim.run import run
+
+    opts = RunOptions(map=problem.map, start=problem.start, goal=problem.goal, planner=planner, seed=seed,
+                      time_limit_s=time_limit_s, clearance=clearance, goal_tolerance_m=goal_tolerance_m,
+                      memory_limit_bytes=memory_limit_bytes, out=str(Path(out_dir) / problem.name), render=False)
+    row = {"problem": problem.name, "map": problem.map}
+    try:
+        report, code = run(opts)
+    except BadInput as exc:
+        row.update(status="bad input", verdict=str(exc), exit=2)
+        return row
+    e = report.get("execution") or {}
+    verdict = report.get("verdict") or (f"{report['status']}: {report['message']}" if report.get("message") else "")
+    if code == 0:
+        verdict = "valid, executed without collision"
+    elif report["status"] == "solved" and e.get("collisions"):
+        verdict = f"execution: {e['collisions']} blocked steps"
+    best = BEST_KNOWN_M.get(problem.map) if problem.start is None else None
+    row.update(status=report["status"], verdict=verdict, exit=code,
+               length=report["length"] if len(report.get("path", [])) else None,
+               best=best, plan_time_s=report["plan_time_s"], executed_s=e.get("duration_s"),
+               report=report.get("report_path"))
+    return row
+
+
+def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_limit_s: float, clearance: float,
+              goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int = 0, scheduler: str | None = None,
+              progress=None) -> list[dict]:
+    """Every problem's row, in the suite's order; on a Dask scheduler when ``scheduler`` is given."""
+    args = (planner, str(Path(out_dir).resolve()), time_limit_s, clearance, goal_tolerance_m, memory_limit_bytes, seed)
+    if scheduler is None:
+        rows = []
+        for p in problems:
+            if progress is not None:
+                progress(f"{p.name}: planning with {planner} ...")
+            rows.append(run_problem(p, *args))
+        return rows
+    from distributed import Client, as_completed
+
+    with Client(scheduler, timeout=10) as client:
+        futures = {client.submit(run_problem, p, *args, pure=False): p for p in problems}
+        done = {}
+        for fut in as_completed(futures):
+            row = fut.result()
+            done[row["problem"]] = row
+            if progress is not None:
+                progress(f"{row['problem']}: {row['status']}")
+    return [done[p.name] for p in problems]
+
+
+def suite_table(rows: list[dict]) -> str:
+    """A Markdown table of the suite's rows."""
+    def num(v, fmt):
+        return "–" if v is None else format(v, fmt)
+
+    head = "| problem | status | verdict | length m | × best known | plan time s | executed s |\n" \
+           "| --- | --- | --- | --- | --- | --- | --- |"
+    lines = [head]
+    for r in rows:
+        ratio = r["length"] / r["best"] if r.get("length") and r.get("best") else None
+        verdict = str(r.get("verdict", "")).replace("|", "/")
+        lines.append(f"| {r['problem']} | {r['status']} | {verdict[:110]} | {num(r.get('length'), '.3f')} | "
+                     f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |")
+    return "\n".join(lines)
