@@ -1,0 +1,308 @@
+"""Testing someone's segment-versus-box checker against the exact verdict (``check_checker.py``).
+
+``make_cases`` builds a seeded suite of adversarial cases by category (touching a face, an
+edge, a corner; lying in a face's plane; parallel to a face at 0 and 1e-12; inside; zero
+length; endpoints on the surface; a 1e-3 m thick box; 1e6 m and 1e-9 m segments; boxes whose
+decimal coordinates float32 rounds inwards; random segments near random boxes). Touching
+cases use dyadic coordinates, so that they touch exactly, not within round-off. The truth of
+every case comes from ``planners.exact`` (exact on the doubles given, no guard).
+
+``audit`` runs the user's function on every case in a child process (``planners.external``)
+and counts, per category, the **false free** (it says free; the segment touches or crosses a
+box: dangerous) and the **false blocked** (it says blocked; the segment is free), with up to
+three examples each, re-run once more in a fresh child to make sure they are really misjudged.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planners.exact import hits
+from planners.external import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, run_child
+
+GUARD_M = 1e-9                 # planners.collision's documented over-blocking band
+SIGNATURES = ("segment-box", "segment-boxes")
+MAX_EXAMPLES = 3
+CATEGORIES = ("face_touch", "edge_touch", "corner_touch", "in_face_plane", "parallel_offset", "near_parallel",
+              "inside", "zero_length", "endpoint_on_surface", "thin_box", "long_segment", "short_segment",
+              "float32_box", "random")
+
+
+@dataclass
+class Cases:
+    """Segments ``p0``/``p1`` (M, 3), each with the boxes ``boxes[first[i]:first[i+1]]`` (rows of
+    9: xmin ymin zmin xmax ymax zmax r g b), its category and its exact truth (True: collides)."""
+
+    p0: np.ndarray
+    p1: np.ndarray
+    boxes: np.ndarray
+    first: np.ndarray
+    category: list
+    truth: np.ndarray = field(default=None)      # type: ignore[assignment]
+    near: np.ndarray = field(default=None)       # type: ignore[assignment]  free, but within GUARD_M
+
+    def case_boxes(self, i: int) -> np.ndarray:
+        return self.boxes[self.first[i]:self.first[i + 1]]
+
+
+def _dyadic_box(rng) -> np.ndarray:
+    lo = rng.integers(-16, 16, 3) / 8.0
+    size = rng.integers(1, 24, 3) / 8.0
+    return np.concatenate([lo, lo + size])
+
+
+def _face_point(rng, box, axis, side) -> np.ndarray:
+    lo, hi = box[:3], box[3:]
+    p = lo + (hi - lo) * (rng.integers(1, 8, 3) / 8.0)
+    p[axis] = hi[axis] if side else lo[axis]
+    return p
+
+
+def _outward(axis, side) -> np.ndarray:
+    n = np.zeros(3)
+    n[axis] = 1.0 if side else -1.0
+    return n
+
+
+def _gen_case(cat: str, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    box = _dyadic_box(rng)
+    lo, hi = box[:3], box[3:]
+    axis, side = int(rng.integers(3)), bool(rng.integers(2))
+    n = _outward(axis, side)
+    if cat == "face_touch":                       # from outside to a point on a face (or just short)
+        p1 = _face_point(rng, box, axis, side)
+        p0 = p1 + n * rng.integers(1, 16) / 8.0 + rng.integers(-4, 5, 3) / 64.0 * (1 - np.abs(n))
+        if rng.random() < 0.3:
+            p1 = p1 + n * 2.0 ** -30              # just short of it: free
+    elif cat == "edge_touch":                     # through a point of an edge, from outside to outside
+        a, b = [k for k in range(3) if k != axis][:2]
+        e = lo + (hi - lo) * (rng.integers(1, 8, 3) / 8.0)
+        sa, sb = bool(rng.integers(2)), bool(rng.integers(2))
+        e[a], e[b] = (hi[a] if sa else lo[a]), (hi[b] if sb else lo[b])
+        w = np.zeros(3)
+        w[axis] = rng.integers(-2, 3) / 4.0
+        w[a], w[b] = (1.0 if sa else -1.0), -(1.0 if sb else -1.0)
+        off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
+        shift = np.zeros(3)
+        shift[a] = off * (1 if sa else -1)
+        shift[b] = off * (1 if sb else -1)
+        p0, p1 = e + w / 2 + shift, e - w / 2 + shift
+    elif cat == "corner_touch":                   # through a corner, from outside to outside
+        s = rng.integers(0, 2, 3).astype(bool)
+        c = np.where(s, hi, lo)
+        sign = np.where(s, 1.0, -1.0)
+        w = sign * np.roll([1.0, -1.0, -1.0], axis)   # outwards along one axis for t > 0, another for t < 0
+        off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
+        p0, p1 = c + w / 4 + sign * off, c - w / 4 + sign * off
+    elif cat == "in_face_plane":                  # lying in a face's plane, over the face or beside it
+        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
+        if rng.random() < 0.4:
+            t = [k for k in range(3) if k != axis][int(rng.integers(2))]
+            p0[t] = hi[t] + rng.integers(1, 8) / 8.0
+            p1[t] = hi[t] + rng.integers(1, 8) / 8.0
+        p0 = p0 - (p1 - p0) * rng.integers(0, 3) / 2.0
+    elif cat == "parallel_offset":                # parallel to a face at 0 or 1e-12 in or out
+        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
+        t = [k for k in range(3) if k != axis][int(rng.integers(2))]
+        p0[t], p1[t] = lo[t] - 0.5, hi[t] + 0.5
+        off = rng.choice([0.0, 1e-12, -1e-12])
+        p0[axis] += n[axis] * off
+        p1[axis] += n[axis] * off
+    elif cat == "near_parallel":                  # moves by < 1e-6 across a face plane while crossing the box
+        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
+        t = [k for k in range(3) if k != axis][int(rng.integers(2))]
+        p0[t], p1[t] = lo[t] - 0.5, hi[t] + 0.5
+        d = float(rng.choice([1e-12, 1e-9, 3e-7]))
+        p0[axis] += n[axis] * d * 0.5             # starts just outside ...
+        p1[axis] -= n[axis] * d * 0.5             # ... ends just inside
+    elif cat == "inside":
+        p0 = lo + (hi - lo) * rng.uniform(0.05, 0.95, 3)
+        p1 = lo + (hi - lo) * rng.uniform(0.05, 0.95, 3)
+    elif cat == "zero_length":
+        kind = int(rng.integers(3))
+        p0 = (lo + (hi - lo) * rng.uniform(0.1, 0.9, 3) if kind == 0 else
+              _face_point(rng, box, axis, side) if kind == 1 else hi + rng.uniform(0.01, 1.0, 3))
+        p1 = p0.copy()
+    elif cat == "endpoint_on_surface":            # one end on a face, an edge or a corner; the other anywhere
+        p0 = _face_point(rng, box, axis, side)
+        if rng.random() < 0.5:
+            k = (axis + 1) % 3
+            p0[k] = hi[k] if rng.random() < 0.5 else lo[k]
+        p1 = p0 + rng.integers(-8, 9, 3) / 8.0
+        if not np.any(p1 != p0):
+            p1 = p0 + n
+    elif cat == "thin_box":                       # a 1e-3 m plate, crossed or just missed
+        box[axis + 3] = box[axis] + 1e-3
+        lo, hi = box[:3], box[3:]
+        p0 = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
+        p1 = p0.copy()
+        p0[axis], p1[axis] = lo[axis] - rng.uniform(0.01, 1), hi[axis] + rng.uniform(0.01, 1)
+        if rng.random() < 0.3:
+            t = (axis + 1) % 3
+            p0[t] = p1[t] = hi[t] + 1e-6
+    elif cat == "long_segment":                   # 1e6 m long, crossing or passing just by
+        c = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        if rng.random() < 0.4:
+            c = hi + 1e-3 * rng.uniform(0.5, 1.0)
+        p0, p1 = c - 5e5 * u, c + 5e5 * u
+    elif cat == "short_segment":                  # 1e-9 m across a face, or just outside it
+        p = _face_point(rng, box, axis, side)
+        inside = rng.random() < 0.6
+        p0 = p + n * (0.5e-9 if inside else 1.5e-9)
+        p1 = p - n * (0.5e-9 if inside else -0.5e-9)
+    elif cat == "float32_box":                    # decimal faces float32 moves inwards: touch or cross by less
+        for _ in range(100):
+            lo = np.round(rng.uniform(-5, 5, 3), 1)
+            hi = lo + np.round(rng.uniform(0.2, 3, 3), 1)
+            f_lo = np.float32(lo).astype(float) > lo
+            f_hi = np.float32(hi).astype(float) < hi
+            choices = [(k, False) for k in range(3) if f_lo[k]] + [(k, True) for k in range(3) if f_hi[k]]
+            if choices:
+                break
+        box = np.concatenate([lo, hi])
+        axis, side = choices[int(rng.integers(len(choices)))]
+        n = _outward(axis, side)
+        face = hi[axis] if side else lo[axis]
+        shift = abs(float(np.float32(face)) - face)
+        p1 = lo + (hi - lo) * rng.uniform(0.2, 0.8, 3)
+        p1[axis] = face - n[axis] * shift * rng.choice([0.0, 0.25, 0.5])
+        p0 = p1 + n * rng.uniform(0.1, 1.0)
+    else:                                         # random segments near random boxes
+        box = np.concatenate([rng.uniform(-2, 2, 3), np.zeros(3)])
+        box[3:] = box[:3] + rng.uniform(0.01, 2, 3)
+        lo, hi = box[:3], box[3:]
+        p0 = rng.uniform(lo - 1, hi + 1)
+        p1 = rng.uniform(lo - 1, hi + 1)
+    return np.asarray(p0, float), np.asarray(p1, float), np.asarray(box, float)
+
+
+def make_cases(n: int = 2000, seed: int = 0, signature: str = "segment-box") -> Cases:
+    """About ``n`` cases spread over the categories (at least 8 each), seeded. With
+    ``segment-boxes`` each case also holds 0-3 other random boxes (the truth is over all)."""
+    rng = np.random.default_rng(seed)
+    per = max(8, n // len(CATEGORIES))
+    p0s, p1s, boxes, first, cats = [], [], [], [0], []
+    for cat in CATEGORIES:
+        for _ in range(per):
+            a, b, box = _gen_case(cat, rng)
+            these = [box]
+            if signature == "segment-boxes":
+                for _k in range(int(rng.integers(0, 4))):
+                    lo = rng.uniform(-6, 6, 3)
+                    these.append(np.concatenate([lo, lo + rng.uniform(0.05, 1.5, 3)]))
+                order = rng.permutation(len(these))
+                these = [these[k] for k in order]
+            p0s.append(a)
+            p1s.append(b)
+            for bx in these:
+                boxes.append(np.concatenate([bx, [120.0, 120.0, 120.0]]))
+            first.append(len(boxes))
+            cats.append(cat)
+    cases = Cases(np.array(p0s), np.array(p1s), np.array(boxes), np.array(first, dtype=np.int64), cats)
+    truth = np.zeros(len(p0s), dtype=bool)
+    near = np.zeros(len(p0s), dtype=bool)
+    for i in range(len(p0s)):
+        bx = cases.case_boxes(i)[:, :6]
+        truth[i] = hits(cases.p0[i], cases.p1[i], bx)[0].any()
+        near[i] = not truth[i] and hits(cases.p0[i], cases.p1[i], bx, GUARD_M)[0].any()
+    cases.truth, cases.near = truth, near
+    return cases
+
+
+def _request(cases: Cases, signature: str, seed: int, index=None) -> dict:
+    idx = np.arange(len(cases.p0)) if index is None else np.asarray(index)
+    rows = [cases.case_boxes(i) for i in idx]
+    first = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    return {"mode": np.asarray("checker"), "signature": np.asarray(signature), "seed": np.asarray(seed),
+            "p0": cases.p0[idx], "p1": cases.p1[idx], "boxes": np.vstack(rows), "first": first}
+
+
+def _run(spec, cases, signature, seed, time_limit_s, memory_limit, log_path, index=None):
+    out = run_child(spec, _request(cases, signature, seed, index), time_limit_s, memory_limit, log_path)
+    if out.status == "interface":
+        raise SpecError(out.message)
+    if out.status != "solved":
+        raise AuditError(f"{spec}: {out.status}: {out.message}")
+    return np.asarray(out.data["answers"]), str(out.data.get("message", ""))
+
+
+class AuditError(RuntimeError):
+    """The checker could not be audited (it died, hung, or raised on every case): bad input."""
+
+
+def call_text(func: str, p0, p1, boxes, signature: str) -> str:
+    """A Python call that reproduces one case (exact doubles, via repr)."""
+    def arr(a):
+        return "np.array(" + repr([float(v) for v in np.ravel(a)]) + ")"
+    arg = arr(boxes[0]) if signature == "segment-box" else \
+        "np.array(" + repr([[float(v) for v in row] for row in boxes]) + ")"
+    return f"{func}({arr(p0)}, {arr(p1)}, {arg})"
+
+
+def audit(spec: str, signature: str = "segment-box", returns: str = "collides", n: int = 2000, seed: int = 0,
+          time_limit_s: float = 120.0, memory_limit_bytes: int = DEFAULT_MEMORY_LIMIT_BYTES,
+          log_path: str | None = None) -> dict:
+    """The report of ``check_checker.py`` (see docs/INTERFACE.md); raises SpecError or AuditError."""
+    if signature not in SIGNATURES:
+        raise SpecError(f"--signature must be one of {', '.join(SIGNATURES)}, got {signature!r}")
+    if returns not in ("collides", "free"):
+        raise SpecError(f"--returns must be collides or free, got {returns!r}")
+    cases = make_cases(n, seed, signature)
+    own_log = log_path is None
+    if own_log:
+        fd, log_path = tempfile.mkstemp(prefix="boxplan-checker-", suffix=".log")
+        os.close(fd)
+    try:
+        answers, errors = _run(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path)
+        if np.all(answers < 0):
+            raise AuditError(f"{spec} raised or returned no truth value on every one of the {len(answers)} cases"
+                             + (f" (first: {errors.split('; ')[0]})" if errors else ""))
+        said_collides = (answers == 1) if returns == "collides" else (answers == 0)
+        answered = answers >= 0
+        false_free = answered & cases.truth & ~said_collides
+        false_blocked = answered & ~cases.truth & said_collides
+        picks = {}
+        for kind, mask in (("false_free", false_free), ("false_blocked", false_blocked)):
+            for cat in CATEGORIES:
+                idx = [i for i in np.flatnonzero(mask) if cases.category[i] == cat]
+                idx.sort(key=lambda i: (len(cases.case_boxes(i)), float(np.linalg.norm(cases.p1[i] - cases.p0[i]))))
+                picks[(kind, cat)] = idx[:MAX_EXAMPLES]
+        chosen = sorted({i for v in picks.values() for i in v})
+        confirmed = set()
+        if chosen:   # a second, fresh run on the examples alone: each must be misjudged again
+            again, _ = _run(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path, chosen)
+            confirmed = {i for i, a in zip(chosen, again) if a == answers[i]}
+    finally:
+        if own_log:
+            os.unlink(log_path)
+    func = spec.rpartition(":")[2]
+    report = {"function": spec, "signature": signature, "returns": returns, "seed": seed,
+              "cases": int(len(answers)), "false_free": int(false_free.sum()), "false_blocked": int(false_blocked.sum()),
+              "false_blocked_within_guard": int((false_blocked & cases.near).sum()),
+              "errors": int((answers < 0).sum()), "categories": {}}
+    for cat in CATEGORIES:
+        in_cat = np.array([c == cat for c in cases.category])
+        entry = {"cases": int(in_cat.sum()), "false_free": int((false_free & in_cat).sum()),
+                 "false_blocked": int((false_blocked & in_cat).sum()),
+                 "false_blocked_within_guard": int((false_blocked & in_cat & cases.near).sum()),
+                 "errors": int(((answers < 0) & in_cat).sum()), "examples": []}
+        for kind in ("false_free", "false_blocked"):
+            for i in picks[(kind, cat)]:
+                if i not in confirmed:
+                    continue
+                bx = cases.case_boxes(i)
+                ex = {"kind": kind, "p0": cases.p0[i].tolist(), "p1": cases.p1[i].tolist(),
+                      "returned": bool(answers[i]), "truth": "collides" if cases.truth[i] else "free",
+                      "call": call_text(func, cases.p0[i], cases.p1[i], bx, signature)}
+                ex["block" if signature == "segment-box" else "blocks"] = bx[0].tolist() if signature == "segment-box" \
+                    else bx.tolist()
+                entry["examples"].append(ex)
+        report["categories"][cat] = entry
+    if errors:
+        report["error_examples"] = errors
+    return report
