@@ -36,6 +36,11 @@ def _slab(a: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple
     """Float slab test of one segment a + t d, t in [0, 1], against K boxes lo..hi (K, 3):
     (tmin, tmax) (K,), a miss where tmin > tmax. Axes with d == 0 compare exactly."""
     k = len(lo)
+    with np.errstate(over="ignore"):   # |t| beyond 1e308 overflows to inf of the right sign: still right
+        return _slab_loop(a, d, lo, hi, k)
+
+
+def _slab_loop(a, d, lo, hi, k):
     tmin = np.zeros(k)
     tmax = np.ones(k)
     for i in range(3):

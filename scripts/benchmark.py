@@ -47,7 +47,8 @@ def parse_args(argv=None):
     bitstar_s = entry("ompl_bitstar").overrides["time_budget_s"]
     p = _Parser(description=__doc__)
     p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
-    p.add_argument("--planners", type=_list(str), default=["astar", "birrt"])
+    p.add_argument("--planners", type=_list(str), default=["astar", "birrt"],
+                   help="comma list of registered planners and your own as FILE.py:NAME (default astar,birrt)")
     p.add_argument("--weights", type=_list(float), default=[1.0, 2.0, 5.0])
     p.add_argument("--resolutions", type=_list(float), default=[0.1])
     p.add_argument("--runs", type=int, default=5, help="seeds (and timing repeats) per configuration")
@@ -72,7 +73,7 @@ def parse_args(argv=None):
 def validate(args):
     import maps
     from planners.peers import available
-    from planners.registry import names as planner_names
+    from planners.registry import UnknownPlanner, entry
 
     args.maps = args.maps or maps.names()
     for m in args.maps:
@@ -83,8 +84,10 @@ def validate(args):
         if m not in maps.names():
             raise SystemExit(_bad(f"{m}: map files need a start and goal; the benchmark takes bundled maps"))
     for pl in args.planners:
-        if pl not in planner_names():
-            raise SystemExit(_bad(f"unknown planner {pl!r} (choose from {', '.join(planner_names())})"))
+        try:
+            entry(pl)
+        except UnknownPlanner as exc:
+            raise SystemExit(_bad(str(exc)))
     if any(w < 1 for w in args.weights):
         raise SystemExit(_bad("weights must be >= 1"))
     if any(r <= 0 for r in args.resolutions):

@@ -100,11 +100,12 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGTERM, interrupted)
     signal.signal(signal.SIGINT, interrupted)
+    from planners.problem import InvalidProblem
     from sim.run import BadInput
 
     try:
         return _suite(args, progress) if args.suite else _one(args, progress)
-    except BadInput as exc:
+    except (BadInput, InvalidProblem) as exc:
         sys.stderr.write(f"validate: error: {exc}\n")
         return 2
 

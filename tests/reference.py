@@ -70,3 +70,20 @@ def segment_box_distance(p0, p1, boxes, iters=80):
             a = np.where(left, a, m1)
         best[:, k] = np.minimum(best[:, k], dist(a)[:, k])
     return best.min(axis=1) if len(boxes) else np.full(len(p0), np.inf)
+
+
+def reference_entry(p0, p1, box, grow=0.0):
+    """The exact smallest t in [0, 1] with p0 + t (p1 - p0) in the closed box grown by ``grow``
+    (None when there is none): per axis, the exact interval where the coordinate is inside."""
+    g = Fraction(grow)
+    lo_t, hi_t = Fraction(0), Fraction(1)
+    for i in range(3):
+        a, b = Fraction(float(p0[i])), Fraction(float(p1[i]))
+        lo, hi = Fraction(float(box[i])) - g, Fraction(float(box[i + 3])) + g
+        if a == b:
+            if not lo <= a <= hi:
+                return None
+            continue
+        ends = sorted([(lo - a) / (b - a), (hi - a) / (b - a)])
+        lo_t, hi_t = max(lo_t, ends[0]), min(hi_t, ends[1])
+    return lo_t if lo_t <= hi_t else None

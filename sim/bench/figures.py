@@ -63,6 +63,7 @@ def planners_figure(rows: list[dict], path: Path) -> bool:
     from planners import registry
 
     planners_ = [p for p in registry.names() if any(r["planner"] == p for r in rows)]
+    planners_ += sorted({r["planner"] for r in rows if registry.is_spec(r["planner"])})  # users' FILE.py:NAME
     if not planners_:
         return False
     solved = _solved(rows)

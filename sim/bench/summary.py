@@ -62,7 +62,7 @@ def summarize(rows: list[dict]) -> list[dict]:
         for peer in ("ompl_rrtconnect", "skimage_mcp"):  # the reference peers of the time ratios
             res = key[3] if peer == "skimage_mcp" else ""
             pk = (key[0], peer, "", res)
-            ours = key[1] in registry.ours()
+            ours = key[1] in registry.ours() or registry.is_spec(key[1])
             row[f"time_vs_{peer}"] = (row["time_med"] / med_time[pk]) if pk in med_time and ours else math.nan
         out.append(row)
     return out

@@ -1,0 +1,74 @@
+"""planners.pathfile: every format reads the same points; every defect is a named error."""
+import json
+
+import numpy as np
+import pytest
+
+from planners.pathfile import PathFileError, load_path
+
+PTS = np.array([[1.0, 5.0, 1.5], [0.1 + 0.2, 7.25, 1.5], [9.0, 7.0, 1.5]])
+
+
+def _write_all(tmp_path):
+    files = {}
+    np.save(tmp_path / "p.npy", PTS)
+    files["npy"] = tmp_path / "p.npy"
+    np.savetxt(tmp_path / "p.txt", PTS)
+    files["txt"] = tmp_path / "p.txt"
+    np.savetxt(tmp_path / "p.csv", PTS, delimiter=",", fmt="%.17g")
+    files["csv"] = tmp_path / "p.csv"
+    (tmp_path / "h.csv").write_text("x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in PTS) + "\n")
+    files["csv header"] = tmp_path / "h.csv"
+    (tmp_path / "t.csv").write_text("t,x,y,z\n" + "\n".join(f"{k}," + ",".join(repr(float(v)) for v in r) for k, r in enumerate(PTS)))
+    files["trajectory.csv"] = tmp_path / "t.csv"
+    (tmp_path / "l.json").write_text(json.dumps(PTS.tolist()))
+    files["json list"] = tmp_path / "l.json"
+    (tmp_path / "r.json").write_text(json.dumps({"map": "room", "path": PTS.tolist(), "status": "solved"}))
+    files["report.json"] = tmp_path / "r.json"
+    return files
+
+
+def test_every_format_reads_the_same_doubles(tmp_path):
+    for kind, f in _write_all(tmp_path).items():
+        got = load_path(f)
+        assert got.dtype == np.float64 and np.array_equal(got, PTS), kind
+
+
+@pytest.mark.parametrize("name, content, needle", [
+    ("nan.txt", "1 2 3\n1 nan 3\n", "nan.txt:2: not a finite number"),
+    ("inf.csv", "1,2,3\ninf,2,3\n", "inf.csv:2: not a finite number"),
+    ("two.txt", "1 2\n3 4\n", "two.txt:1: 2 columns"),
+    ("ragged.txt", "1 2 3\n4 5 6 7\n", "ragged.txt:2: 4 columns, expected 3"),
+    ("empty.txt", "", "empty file"),
+    ("comments.txt", "# nothing\n\n", "no points"),
+    ("words.csv", "1,2,3\nfoo,bar,baz\n", "words.csv:2: not a row of numbers"),
+    ("header.csv", "a,b\n1,2\n", "header.csv:1: a header must name columns x, y and z"),
+    ("bad.json", "[[1, 2, 3], [4, 5]]", "point 1 is not a triple"),
+    ("broken.json", "[[1, 2, 3],", "broken.json:1: not valid JSON"),
+    ("nopath.json", '{"map": "room"}', 'must have a "path"'),
+    ("nanjson.json", '[[1, 2, NaN]]', "point 0 is not finite"),
+    ("bin.txt", b"\xff\xfe\x00\x01", "undecodable bytes"),
+])
+def test_bad_files_are_named_errors(tmp_path, name, content, needle):
+    f = tmp_path / name
+    f.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(PathFileError, match=None) as err:
+        load_path(f)
+    assert needle in str(err.value) and name in str(err.value)
+
+
+def test_bad_npy_and_missing_files(tmp_path):
+    np.save(tmp_path / "a.npy", np.zeros((3, 2)))
+    np.save(tmp_path / "o.npy", np.array(["a", "b"]))
+    np.save(tmp_path / "n.npy", np.array([[0, 0, np.inf]]))
+    (tmp_path / "t.npy").write_bytes(b"\x93NUMPY trunc")
+    for f, needle in [("a.npy", "shape (3, 2)"), ("o.npy", "dtype"), ("n.npy", "not finite"), ("t.npy", "not a readable"),
+                      ("missing.txt", "no such file"), (".", "not a regular file")]:
+        with pytest.raises(PathFileError) as err:
+            load_path(tmp_path / f)
+        assert needle in str(err.value)
+
+
+def test_a_single_point_is_a_path(tmp_path):
+    (tmp_path / "one.txt").write_text("1 2 3\n")
+    assert load_path(tmp_path / "one.txt").shape == (1, 3)

@@ -1,0 +1,229 @@
+"""validate.py --path: every path file format, from our planners, OMPL as most users set it up,
+and hand-made defects; the verdict and the named first collision against the rational reference."""
+import json
+
+import numpy as np
+import pytest
+
+import maps
+from cli import ROOT, assert_bad_input, run
+from planners import registry
+from planners.problem import Problem
+from reference import _sat_hit, reference_entry, reference_free
+from sim.validate import ValidateOptions, validate
+
+VALIDATE = ROOT / "scripts" / "validate.py"
+
+
+def reference_first_collision(world_map, path):
+    """(segment, block, entry t) of the first colliding segment by the rational reference, or None."""
+    blocks = np.asarray(world_map.blocks)
+    for i in range(len(path) - 1):
+        entries = [(reference_entry(path[i], path[i + 1], b), k) for k, b in enumerate(blocks)
+                   if _sat_hit(path[i], path[i + 1], b)]
+        if entries:
+            t, k = min(entries)
+            return i, k, float(t)
+    return None
+
+
+def save(path, points, kind):
+    """Write points in one of the formats; returns the file."""
+    if kind == "npy":
+        f = path.with_suffix(".npy")
+        np.save(f, points)
+    elif kind == "txt":
+        f = path.with_suffix(".txt")
+        np.savetxt(f, points, fmt="%.17g")
+    elif kind == "csv":
+        f = path.with_suffix(".csv")
+        f.write_text("x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in p) for p in points) + "\n")
+    elif kind == "csv-noheader":
+        f = path.with_name(path.name + "-nh.csv")
+        np.savetxt(f, points, fmt="%.17g", delimiter=",")
+    elif kind == "json":
+        f = path.with_suffix(".json")
+        f.write_text(json.dumps(np.asarray(points).tolist()))
+    else:  # an object with "path", as our report.json
+        f = path.with_name(path.name + "-report.json")
+        f.write_text(json.dumps({"map": "x", "path": np.asarray(points).tolist()}))
+    return f
+
+
+FORMATS = ["npy", "txt", "csv", "csv-noheader", "json", "report"]
+
+
+def judge(tmp_path, world, points, kind="npy", **kw):
+    f = save(tmp_path / f"p{len(list(tmp_path.iterdir()))}", points, kind)
+    opts = ValidateOptions(map=world, path=str(f), render=False, execute=False, out=str(tmp_path / f"o-{f.name}"), **kw)
+    return validate(opts)
+
+
+def check_against_reference(report, code, world_map, points, clearance=0.0):
+    everywhere = np.array([-1e300, -1e300, -1e300, 1e300, 1e300, 1e300])   # the boxes alone
+    free = reference_free(everywhere, world_map.blocks, points[:-1], points[1:], grow=clearance)
+    first = reference_first_collision(world_map, points) if clearance == 0 else None
+    assert [s["free_exact"] for s in report["segments"]] == free.tolist()
+    if first is None and clearance == 0:
+        assert report["first_collision"] is None
+    elif first is not None:
+        seg, block, t = first
+        assert report["first_collision"] == seg
+        s = report["segments"][seg]
+        assert s["block"] == block and s["map_line"] == int(world_map.lines[block])
+        assert s["entry_t"] == pytest.approx(t, abs=1e-12)
+        np.testing.assert_allclose(s["entry_point"], points[seg] + t * (points[seg + 1] - points[seg]), atol=1e-12)
+        assert code == 1 and not report["valid"]
+        assert report["verdict"].startswith(f"INVALID: segment {seg} of {len(points) - 1} enters block {block}")
+
+
+@pytest.mark.parametrize("planner", ["astar", "birrt"])
+def test_our_planners_paths_are_valid_in_every_format(tmp_path, planner):
+    m = maps.load_map("room")
+    s, g = maps.scenario("room")
+    result = registry.make_planner(planner).solve(Problem(m, s, g), rng=np.random.default_rng(0))
+    for kind in FORMATS:
+        report, code = judge(tmp_path, "room", result.path, kind)
+        assert code == 0 and report["valid"], (kind, report["reasons"])
+        assert report["colliding_segments"] == 0 and report["ray_hits"] == 0
+        assert min(seg["clearance_m"] for seg in report["segments"]) >= 0.01 - 1e-9
+
+
+def test_ompl_with_only_a_state_validity_checker_is_caught(tmp_path):
+    pytest.importorskip("ompl")
+    from ompl_naive import naive_rrtconnect_path
+
+    invalid = 0
+    for k, name in enumerate(maps.names()):
+        m = maps.load_map(name)
+        s, g = maps.scenario(name)
+        points = naive_rrtconnect_path(m, s, g)
+        if points is None:
+            continue
+        report, code = judge(tmp_path, name, points, FORMATS[k % len(FORMATS)])
+        check_against_reference(report, code, m, points)
+        ref_free = reference_free(m.boundary, m.blocks, points[:-1], points[1:])
+        assert report["valid"] == bool(ref_free.all())
+        invalid += not report["valid"]
+        print(name, "valid" if report["valid"] else report["verdict"])
+    # measured: most of its paths touch or cross a box (49 of 70 over seeds 0-9)
+    assert invalid >= 1
+
+
+def test_a_straight_line_through_a_wall(tmp_path):
+    m = maps.load_map("room")
+    s, g = maps.scenario("room")
+    points = np.array([s, g])
+    for kind in FORMATS:
+        report, code = judge(tmp_path, "room", points, kind)
+        check_against_reference(report, code, m, points)
+        assert report["segments"][0]["depth_m"] > 0 and not report["segments"][0]["free_pybullet"]
+
+
+def test_grazing_a_face_exactly_is_a_collision_and_a_hair_above_is_not(tmp_path):
+    m = maps.load_map("single_cube")        # block 4.5 4.5 2.5 5.5 5.5 3.5
+    s, g = np.array([4.0, 5.0, 3.5]), np.array([6.0, 5.0, 3.5])
+    report, code = judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g)
+    assert code == 1 and report["first_collision"] == 0
+    seg = report["segments"][0]
+    assert seg["block"] == 0 and seg["entry_t"] == 0.25 and seg["entry_point"] == [4.5, 5.0, 3.5]
+    assert seg["depth_m"] == 0.0 and seg["clearance_m"] == 0.0 and not seg["free_pybullet"]
+    lift = np.nextafter(3.5, 4.0)
+    s2, g2 = s.copy(), g.copy()
+    s2[2] = g2[2] = lift
+    report, code = judge(tmp_path, "single_cube", np.array([s2, g2]), start=s2, goal=g2)
+    assert code == 0 and report["segments"][0]["free_exact"]
+    assert report["warnings"], "PyBullet's margin blocks it: said as a warning, not a verdict"
+
+
+def test_leaving_the_boundary_by_1e_9(tmp_path):
+    m = maps.load_map("single_cube")
+    s, g = maps.scenario("single_cube")
+    top = m.boundary[5]
+    points = np.array([s, [s[0], s[1], top + 1e-9], [g[0], g[1], top], g])
+    report, code = judge(tmp_path, "single_cube", points, "txt")
+    assert code == 1 and report["outside_boundary"] == [1] and report["first_collision"] is None
+    assert "vertex 1 is outside the boundary by 1e-09 m" in report["verdict"]
+    points[1, 2] = top
+    assert judge(tmp_path, "single_cube", points, "txt")[1] == 0
+
+
+def test_ending_short_of_the_goal(tmp_path):
+    m = maps.load_map("single_cube")
+    s, g = maps.scenario("single_cube")
+    top = m.boundary[5] - 0.5
+    points = np.array([s, [s[0], s[1], top], [g[0], g[1], top], g - [0.2, 0, 0]])
+    report, code = judge(tmp_path, "single_cube", points, "csv")
+    assert code == 1 and report["goal_error_m"] == pytest.approx(0.2)
+    assert "0.2 m from the goal" in report["verdict"] and "--goal-tolerance 0.3162" in report["verdict"]
+    report, code = judge(tmp_path, "single_cube", points, "csv", goal_tolerance=0.3162)
+    assert code == 0
+
+
+def test_clearance_inflates_the_boxes(tmp_path):
+    m = maps.load_map("single_cube")
+    s, g = np.array([4.0, 5.0, 3.505]), np.array([6.0, 5.0, 3.505])
+    assert judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g)[1] == 0
+    report, code = judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g, clearance=0.01)
+    assert code == 1 and "clearance zone only" in report["verdict"]
+    seg = report["segments"][0]
+    assert seg["depth_m"] == pytest.approx(0.005) and seg["penetration_m"] == 0.0
+
+
+def test_cli_valid_executes_and_renders_invalid_draws_red(tmp_path):
+    m = maps.load_map("room")
+    s, g = maps.scenario("room")
+    good = registry.make_planner("astar").solve(Problem(m, s, g)).path
+    f = save(tmp_path / "good", good, "csv")
+    r = run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "good-out", "--video", "gif")
+    assert r.returncode == 0, r.stderr
+    assert "VALID:" in r.stdout
+    report = json.loads((tmp_path / "good-out" / "report.json").read_text())
+    e = report["execution"]
+    assert e["collisions"] == 0 and e["mode"] == "blend" and e["first_contact_s"] is None
+    for name in ("trajectory.csv", "plot.png", "viewer.html", "rollout.gif", "frames/0000.png"):
+        assert (tmp_path / "good-out" / name).exists(), name
+    bad = save(tmp_path / "bad", np.array([s, g]), "npy")
+    r = run(VALIDATE, "--map", "room", "--path", bad, "--out", tmp_path / "bad-out", "--video", "gif")
+    assert r.returncode == 1
+    assert "INVALID: segment 0 of 1 enters block 3 (map line 18)" in r.stdout
+    out = tmp_path / "bad-out"
+    report = json.loads((out / "report.json").read_text())
+    assert report["execution"] is None and not (out / "trajectory.csv").exists()
+    html = (out / "viewer.html").read_text()
+    assert "colliding segments" in html and "enters a box" in html
+    from PIL import Image
+
+    img = np.asarray(Image.open(out / "plot.png").convert("RGB")).astype(int)
+    assert ((img[..., 0] > 200) & (img[..., 1] < 60) & (img[..., 2] < 60)).sum() > 200   # red segment drawn
+    frame = np.asarray(Image.open(out / "frames" / "0039.png").convert("RGB")).astype(int)
+    assert ((frame[..., 0] > 220) & (frame[..., 1] < 40) & (frame[..., 2] < 40)).sum() > 30
+    r = run(VALIDATE, "--map", "room", "--path", bad, "--out", tmp_path / "anyway", "--no-render", "--execute-anyway")
+    assert r.returncode == 1
+    e = json.loads((tmp_path / "anyway" / "report.json").read_text())["execution"]
+    assert e["collisions"] > 0 and 0 < e["first_contact_s"] < e["duration_s"]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--map", "room", "--path", "{nan}"], "not a finite number"),
+    (["--map", "room", "--path", "{missing}"], "no such file"),
+    (["--map", "nowhere", "--path", "{nan}"], "nowhere"),
+    (["--map", "room"], "give either"),
+    (["--path", "{nan}"], "--path needs --map"),
+    (["--map", "room", "--path", "{good}", "--clearance", "-1"], "--clearance must be"),
+    (["--map", "room", "--path", "{good}", "--goal-tolerance", "nan"], "not a finite number"),
+    (["--map", "room", "--path", "{good}", "--report", "{good}"], "refusing to replace an input"),
+    (["--suite", "bundled"], "--suite needs --planner"),
+    (["--suite", "bundled", "--planner", "nofile.py:X"], "nofile.py: no such file"),
+    (["--suite", "nosuite.json", "--planner", "{plugin}:StraightLine"], "no such suite file"),
+    (["--suite", "bundled", "--planner", "{plugin}:StraightLine", "--scheduler", "tcp://127.0.0.1:1"], "cannot connect"),
+    (["--suite", "bundled", "--planner", "{plugin}:StraightLine", "--scheduler", "nonsense"], "expected tcp://HOST:PORT"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, args, needle):
+    (tmp_path / "nan.txt").write_text("1 5 1.5\n1 nan 2\n")
+    np.save(tmp_path / "good.npy", np.array([[1.0, 5.0, 1.5], [1.0, 5.0, 1.6]]))
+    names = {"nan": tmp_path / "nan.txt", "missing": tmp_path / "none.csv", "good": tmp_path / "good.npy",
+             "plugin": ROOT / "tests" / "plugins" / "straight.py"}
+    r = run(VALIDATE, *[a.format(**names) for a in args], "--out", tmp_path / "o", cwd=tmp_path)
+    assert_bad_input(r, needle)
+    assert not (tmp_path / "o" / "report.json").exists()
