@@ -73,6 +73,13 @@ def check_spec(spec: str) -> str:
     return str(spec)
 
 
+def absolute_spec(spec: str) -> str:
+    """``FILE.py:NAME`` with FILE made absolute (for processes with another working directory,
+    e.g. Dask workers); module specs are returned as they are."""
+    target, _, name = str(spec).rpartition(":")
+    return f"{os.path.abspath(target)}:{name}" if target.endswith(".py") else str(spec)
+
+
 @dataclass(frozen=True)
 class ChildOutcome:
     """What the child did: ``status`` solved | no_path | error | memory | timeout | interface."""
@@ -240,7 +247,18 @@ class ExternalPlanner:
         return {"memory_limit_bytes": self.params.memory_limit_bytes}
 
     def preflight(self, problem: Problem) -> None:
+        """The spec names a file and an object with the course's interface (a child imports it
+        and looks, calling nothing); raises SpecError. A module that fails on import is left to
+        ``solve``, where it is the planner's ``error``."""
         check_spec(self.params.spec)
+        with tempfile.TemporaryDirectory(prefix="boxplan-probe-") as tmp:
+            empty = np.zeros((0, 9))
+            request = {"mode": np.asarray("probe"), "boundary": np.zeros((1, 9)), "blocks": empty,
+                       "start": np.zeros(3), "goal": np.zeros(3), "seed": np.asarray(0)}
+            out = run_child(self.params.spec, request, 10.0, self.params.memory_limit_bytes,
+                            os.path.join(tmp, "probe.log"))
+        if out.status == "interface":
+            raise SpecError(out.message)
 
     def solve(self, problem: Problem, checker=None, rng=None) -> Result:
         from planners.exact import judge_path

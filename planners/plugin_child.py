@@ -113,7 +113,7 @@ def main():
 
     random.seed(seed)
     try:
-        if mode == "planner":
+        if mode in ("planner", "probe"):
             _plan(obj, req, out, fd, np)
         else:
             _check(obj, req, out, fd, np)
@@ -139,14 +139,31 @@ def _last_line(exc, when):
     return f"{text[-1] if text else type(exc).__name__} (while {when})"
 
 
-def _plan(obj, req, out, fd, np):
-    boundary, blocks, start, goal = req["boundary"], req["blocks"], req["start"], req["goal"]
+def _planner_kind(obj):
+    """"class" or "function" for an object with the course's interface; raises _Interface."""
     if inspect.isclass(obj):
         if not _arity_ok(obj, 2):
             raise _Interface(f"{obj.__name__} is a class, but {obj.__name__}(boundary, blocks) does not fit its "
                              f"constructor {inspect.signature(obj)}")
         if not callable(getattr(obj, "plan", None)):
             raise _Interface(f"class {obj.__name__} has no plan(start, goal) method")
+        return "class"
+    if callable(obj):
+        if not _arity_ok(obj, 4):
+            raise _Interface(f"{getattr(obj, '__name__', obj)!s} is a function, but it does not take "
+                             f"(boundary, blocks, start, goal): {inspect.signature(obj)}")
+        return "function"
+    raise _Interface(f"found {_describe(obj)}, not a planner class (NAME(boundary, blocks).plan(start, goal)) "
+                     f"or function (NAME(boundary, blocks, start, goal))")
+
+
+def _plan(obj, req, out, fd, np):
+    boundary, blocks, start, goal = req["boundary"], req["blocks"], req["start"], req["goal"]
+    kind = _planner_kind(obj)
+    if str(req["mode"]) == "probe":
+        out.update(status="solved", message=kind)
+        return
+    if kind == "class":
         t0 = time.perf_counter()
         _signal(fd, b"P")
         instance = obj(boundary, blocks)
@@ -154,17 +171,11 @@ def _plan(obj, req, out, fd, np):
         path = instance.plan(start, goal)
         t2 = time.perf_counter()
         out["setup_time_s"], out["plan_time_s"] = t1 - t0, t2 - t1
-    elif callable(obj):
-        if not _arity_ok(obj, 4):
-            raise _Interface(f"{getattr(obj, '__name__', obj)!s} is a function, but it does not take "
-                             f"(boundary, blocks, start, goal): {inspect.signature(obj)}")
+    else:
         _signal(fd, b"P")
         t1 = time.perf_counter()
         path = obj(boundary, blocks, start, goal)
         out["plan_time_s"] = time.perf_counter() - t1
-    else:
-        raise _Interface(f"found {_describe(obj)}, not a planner class (NAME(boundary, blocks).plan(start, goal)) "
-                         f"or function (NAME(boundary, blocks, start, goal))")
     arr = _as_array(path, np)
     if arr is None or arr.size == 0:
         out.update(status="no_path", message="plan() returned " + ("None" if arr is None else "an empty path"))

@@ -132,6 +132,9 @@ def validate(args):
             import distributed  # noqa: F401
         except ImportError:
             raise SystemExit(_bad("--scheduler needs dask.distributed: pip install -e '.[cluster]'"))
+        from planners.external import absolute_spec
+
+        args.planners = [absolute_spec(p) if entry(p).external else p for p in args.planners]
 
 
 def _bad(msg: str) -> int:

@@ -62,8 +62,6 @@ def main(argv=None) -> int:
             check_file(args.report, "report (--report)")
             if os.path.realpath(args.report) == os.path.realpath(args.function.rpartition(":")[0]):
                 raise SpecError(f"{args.report}: is the checker's own file; refusing to replace it with the report")
-        sys.stderr.write(f"check_checker: {args.function} ({args.signature}, true means {returns}) on about "
-                         f"{args.cases} cases, seed {args.seed} ...\n")
         report = audit(args.function, args.signature, returns, args.cases, args.seed, args.time_limit, memory)
     except (SpecError, AuditError, OutputError) as exc:
         sys.stderr.write(f"check_checker: error: {exc}\n")
@@ -75,7 +73,8 @@ def main(argv=None) -> int:
 
 
 def text(report: dict) -> str:
-    lines = [f"{report['function']}: {report['cases']} cases, {report['false_free']} false free (dangerous), "
+    lines = [f"{report['function']} ({report['signature']}, true means {report['returns']}), seed {report['seed']}: "
+             f"{report['cases']} cases, {report['false_free']} false free (dangerous), "
              f"{report['false_blocked']} false blocked ({report['false_blocked_within_guard']} of them within 1e-9 m "
              f"of a box), {report['errors']} raised or returned no truth value", "",
              f"{'category':22} {'cases':>6} {'false free':>11} {'false blocked':>14}"]

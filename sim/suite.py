@@ -110,6 +110,10 @@ def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_lim
         return rows
     from distributed import Client, as_completed
 
+    from planners.external import absolute_spec
+
+    args = (absolute_spec(planner),) + args[1:]   # the workers may run elsewhere in the file system
+
     with Client(scheduler, timeout=10) as client:
         futures = {client.submit(run_problem, p, *args, pure=False): p for p in problems}
         done = {}
@@ -130,7 +134,7 @@ def suite_table(rows: list[dict]) -> str:
            "| --- | --- | --- | --- | --- | --- | --- |"
     lines = [head]
     for r in rows:
-        ratio = r["length"] / r["best"] if r.get("length") and r.get("best") else None
+        ratio = r["length"] / r["best"] if r.get("length") and r.get("best") and r["status"] == "solved" else None
         verdict = str(r.get("verdict", "")).replace("|", "/")
         lines.append(f"| {r['problem']} | {r['status']} | {verdict[:110]} | {num(r.get('length'), '.3f')} | "
                      f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |")
