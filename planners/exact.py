@@ -22,14 +22,17 @@ the segment inside that box), and its clearance (Euclidean distance to the neare
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+import numba
 import numpy as np
 
 from planners.collision import BoxTree, _overlapping, distance_to_boxes, world_tree
 
 MARGIN_REL = 2.0 ** -20   # ~1e-6: the float filter's margin, relative to the coordinates' size
+SQRT3 = math.sqrt(3.0)
 
 
 def _slab(a: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -79,8 +82,11 @@ def exact_interval(a, b, lo, hi, grow: float = 0.0) -> tuple[Fraction, Fraction]
 
 def margin(*arrays) -> float:
     """The float filter's margin for these coordinates (metres)."""
-    size = max((float(np.max(np.abs(x))) for x in arrays if np.size(x)), default=0.0)
-    return MARGIN_REL * max(1.0, size)
+    size = 1.0
+    for x in arrays:
+        if np.size(x):
+            size = max(size, float(np.abs(x).max()))
+    return MARGIN_REL * size
 
 
 def hits(a: np.ndarray, b: np.ndarray, boxes: np.ndarray, grow: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -133,37 +139,61 @@ def depth(a: np.ndarray, b: np.ndarray, box: np.ndarray, t_in: float, grow: floa
     return float(max(0.0, inner.max()))
 
 
+@numba.njit(cache=True, nogil=True)
+def _gap2_at(a, d, t, lo, hi) -> float:
+    """Squared distance from a + t d to the box lo..hi."""
+    g = 0.0
+    for i in range(3):
+        x = a[i] + t * d[i]
+        e = max(lo[i] - x, x - hi[i], 0.0)
+        g += e * e
+    return g
+
+
+@numba.njit(cache=True, nogil=True)
+def _distances(a, b, boxes, out):
+    d = b - a
+    ts = np.empty(8)
+    for k in range(boxes.shape[0]):
+        lo, hi = boxes[k, :3], boxes[k, 3:]
+        n = 2
+        ts[0], ts[1] = 0.0, 1.0
+        for i in range(3):
+            if d[i] != 0.0:
+                for f in (lo[i], hi[i]):
+                    t = (f - a[i]) / d[i]
+                    if 0.0 < t < 1.0:
+                        ts[n] = t
+                        n += 1
+        ts[:n].sort()
+        best = min(_gap2_at(a, d, 0.0, lo, hi), _gap2_at(a, d, 1.0, lo, hi))
+        for j in range(n - 1):
+            t0, t1 = ts[j], ts[j + 1]
+            mid = 0.5 * (t0 + t1)
+            num, den = 0.0, 0.0
+            for i in range(3):   # on this piece gap_i = c + s t, s = -d_i below the box, +d_i above, 0 inside
+                x = a[i] + mid * d[i]
+                if x < lo[i]:
+                    num += (lo[i] - a[i]) * -d[i]
+                    den += d[i] * d[i]
+                elif x > hi[i]:
+                    num += (a[i] - hi[i]) * d[i]
+                    den += d[i] * d[i]
+            t = min(max(-num / den, t0), t1) if den > 0.0 else mid
+            best = min(best, _gap2_at(a, d, t, lo, hi), _gap2_at(a, d, t1, lo, hi))
+        out[k] = math.sqrt(best)
+
+
 def segment_box_distance(a: np.ndarray, b: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """Euclidean distance (m) of segment a-b to each box (K, 6); 0 where it touches.
 
     The squared distance is convex and piecewise quadratic in t, with breaks where the point
     crosses a face plane: its minimum is at a break, an end, or a piece's stationary point."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
-    if not len(boxes):
-        return np.zeros(0)
-    lo, hi = boxes[:, :3], boxes[:, 3:]
-    d = b - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        br = np.concatenate([(lo - a) / d, (hi - a) / d], axis=1)          # (K, 6)
-    br = np.where(np.isfinite(br) & (br > 0) & (br < 1), br, 0.0)
-    ts = np.sort(np.concatenate([np.zeros((len(boxes), 1)), np.ones((len(boxes), 1)), br], axis=1), axis=1)
-    cand = [ts]
-    mid = 0.5 * (ts[:, :-1] + ts[:, 1:])                                   # (K, 7) one point per piece
-    p = a[None, None, :] + mid[:, :, None] * d[None, None, :]
-    below = p < lo[:, None, :]
-    above = p > hi[:, None, :]
-    # on a piece, gap_i = c_i + s_i t with s_i = -d_i below the box, +d_i above, 0 inside
-    s = np.where(below, -d, np.where(above, d, 0.0))
-    c = np.where(below, lo[:, None, :] - a, np.where(above, a - hi[:, None, :], 0.0))
-    den = (s * s).sum(axis=2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tstar = np.where(den > 0, -(c * s).sum(axis=2) / den, mid)
-    cand.append(np.clip(tstar, ts[:, :-1], ts[:, 1:]))
-    t = np.concatenate(cand, axis=1)
-    q = a[None, None, :] + t[:, :, None] * d[None, None, :]
-    gap = np.maximum(np.maximum(lo[:, None, :] - q, q - hi[:, None, :]), 0.0)
-    return np.sqrt((gap * gap).sum(axis=2)).min(axis=1)
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    out = np.empty(len(boxes))
+    if len(boxes):
+        _distances(np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), boxes, out)
+    return out
 
 
 def boxes_near(tree: BoxTree, lo, hi) -> np.ndarray:
@@ -211,8 +241,14 @@ def analyse_path(world_map, path: np.ndarray, clearance: float = 0.0) -> list[Se
         idx = boxes_near(tree, lo, hi)
         cand = blocks[idx]
         dist = segment_box_distance(a, b, cand)
+        nearest = float(dist.min()) if len(dist) else float("inf")
+        # far from every box (the clearance inflates a box in each axis: its corners are sqrt(3)
+        # c away), by more than the float error of the distance: free, nothing to decide
+        if nearest > clearance * SQRT3 + 4 * margin(a, b, cand, clearance):
+            out.append(SegmentVerdict(i, True, nearest))
+            continue
         hit, entry = hits(a, b, cand, clearance)
-        v = SegmentVerdict(i, not hit.any(), float(dist.min()) if len(dist) else float("inf"))
+        v = SegmentVerdict(i, not hit.any(), nearest)
         if hit.any():
             order = np.flatnonzero(hit)
             k = order[np.lexsort((idx[order], entry[order]))[0]]

@@ -14,6 +14,7 @@ Rules (the README's "Outputs" section says the same to users):
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import signal
@@ -93,6 +94,18 @@ def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
                               f"refusing to replace it with the {what}")
     check_dir(p.parent, f"directory of the {what}")
     return p
+
+
+def json_safe(value):
+    """``value`` with every non-finite float (a clearance with no box at all: infinity) as None,
+    so that ``json.dumps(..., allow_nan=False)`` writes standard JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
 
 
 def _umask() -> int:

@@ -21,7 +21,7 @@ from planners.collision import segments_free, world_tree
 from planners import registry
 from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
                               path_length)
-from sim.outputs import OutputError, Staging, check_dir, check_file
+from sim.outputs import OutputError, Staging, check_dir, check_file, json_safe
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
@@ -418,7 +418,7 @@ def _finish_report(report: dict, outputs: OutputPlan, staging: Staging, ok: bool
         report["report_path"] = str(outputs.report)
         staged = staging.path("report.json") if outputs.report_in_out else staging.external(outputs.report)
         with open(staged, "w") as fh:
-            fh.write(json.dumps(report, indent=2) + "\n")
+            fh.write(json.dumps(json_safe(report), indent=2, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
         staging.commit(last=outputs.report)

@@ -28,7 +28,7 @@ import numpy as np
 import maps
 from planners.exact import judge_path
 from planners.pathfile import PathFileError, load_path
-from sim.outputs import OutputError, Staging, check_dir, check_file
+from sim.outputs import OutputError, Staging, check_dir, check_file, json_safe
 from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, animation_files, render_outputs,
                      write_trajectory_csv)
 from sim.trajectory import Limits, TrajectoryError, check_limits
@@ -231,7 +231,7 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
         in_out = not opts.report
         staged = staging.path("report.json") if in_out else staging.external(report_path)
         with open(staged, "w") as fh:
-            fh.write(json.dumps(report, indent=1, allow_nan=False) + "\n")
+            fh.write(json.dumps(json_safe(report), indent=1, allow_nan=False) + "\n")
         staging.commit(last=report_path)
     return report, 0 if ok else 1
 

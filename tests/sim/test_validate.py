@@ -227,3 +227,21 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, needle):
     r = run(VALIDATE, *[a.format(**names) for a in args], "--out", tmp_path / "o", cwd=tmp_path)
     assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_a_map_without_boxes_writes_standard_json(tmp_path):
+    (tmp_path / "empty.txt").write_text("boundary 0 0 0 10 10 10\n")
+    np.savetxt(tmp_path / "p.txt", [[1, 1, 1], [9, 9, 9]])
+    r = run(VALIDATE, "--map", tmp_path / "empty.txt", "--path", tmp_path / "p.txt", "--out", tmp_path / "o",
+            "--no-render")
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "o" / "report.json").read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    report = json.loads(text)
+    assert report["segments"][0]["clearance_m"] is None and report["execution"]["min_clearance"] is None
+
+
+def test_a_single_point_path(tmp_path):
+    s = np.array([1.0, 5.0, 1.5])
+    report, code = judge(tmp_path, "room", s[None], start=s, goal=s)
+    assert code == 0 and len(report["segments"]) == 1 and report["length"] == 0.0
