@@ -92,7 +92,10 @@ def _seed_ompl(seed: int) -> bool:
     return True
 
 
-def _ompl_problem(problem: Problem, checker):
+def _ompl_space_information(boundary, point_free, start, goal, motion_validator=None):
+    """OMPL's space information over ``boundary`` (6,) with ``point_free`` as its state validity
+    checker and ``motion_validator`` (a factory of ``si``; None: OMPL's own, sampling each motion),
+    and a problem definition from ``start`` to ``goal``: (ob, si, pdef, objects to keep alive)."""
     from ompl import base as ob
     from ompl import util as ou
 
@@ -100,11 +103,26 @@ def _ompl_problem(problem: Problem, checker):
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
     for i in range(3):
-        bounds.setLow(i, float(checker.boundary[i]))
-        bounds.setHigh(i, float(checker.boundary[i + 3]))
+        bounds.setLow(i, float(boundary[i]))
+        bounds.setHigh(i, float(boundary[i + 3]))
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: checker.point_free((s[0], s[1], s[2])))
+    si.setStateValidityChecker(lambda s: point_free((s[0], s[1], s[2])))
+    validator = motion_validator(si) if motion_validator is not None else None
+    if validator is not None:
+        si.setMotionValidator(validator)
+    si.setup()
+    pdef = ob.ProblemDefinition(si)
+    a, b = space.allocState(), space.allocState()
+    for i in range(3):
+        a[i] = float(start[i])
+        b[i] = float(goal[i])
+    pdef.setStartAndGoalStates(a, b)
+    return ob, si, pdef, (space, validator, a, b)
+
+
+def _ompl_problem(problem: Problem, checker):
+    from ompl import base as ob
 
     class ExactMotionValidator(ob.MotionValidator):
         """Our exact segment test as OMPL's motion validator (no discretisation)."""
@@ -112,16 +130,35 @@ def _ompl_problem(problem: Problem, checker):
         def checkMotion(self, s1, s2, *last_valid):
             return checker.segment_free((s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2]))
 
-    validator = ExactMotionValidator(si)
-    si.setMotionValidator(validator)
-    si.setup()
-    pdef = ob.ProblemDefinition(si)
-    start, goal = space.allocState(), space.allocState()
-    for i in range(3):
-        start[i] = float(problem.start[i])
-        goal[i] = float(problem.goal[i])
-    pdef.setStartAndGoalStates(start, goal)
-    return ob, si, pdef, (space, validator, start, goal)
+    return _ompl_space_information(checker.boundary, checker.point_free, problem.start, problem.goal,
+                                   ExactMotionValidator)
+
+
+def ompl_as_usually_set_up(world_map, start, goal, seed: int | None = None, time_s: float = 2.0,
+                           simplify: bool = False):
+    """OMPL's RRTConnect the way most users set it up: a state validity checker only (the exact
+    point test on the map's closed boxes), so OMPL's default DiscreteMotionValidator checks each
+    motion at samples 1 % of the space's extent apart. Returns its (K, 3) path, unverified (for
+    ``scripts/bench_validate.py`` and the tests: what validation catches), or None."""
+    from ompl import geometric as og
+
+    from planners.collision import points_free
+
+    if seed is not None:
+        _seed_ompl(int(seed) + 1)   # OMPL refuses seed 0
+    _ob, si, pdef, keep = _ompl_space_information(world_map.boundary,
+                                                  lambda p: bool(points_free(world_map, [p])[0]), start, goal)
+    planner = og.RRTConnect(si)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    planner.solve(float(time_s))
+    if not pdef.hasExactSolution():
+        return None
+    path = pdef.getSolutionPath()
+    if simplify:
+        og.PathSimplifier(si).simplifyMax(path)
+    del keep
+    return np.array([[path.getState(k)[i] for i in range(3)] for k in range(path.getStateCount())])
 
 
 class OMPLPlanner(PeerPlanner):

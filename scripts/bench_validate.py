@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""What validation catches: OMPL's RRTConnect set up the way most users set it up (a state
+validity checker only: its default motion validator samples each motion) on the bundled maps,
+seeds 0 .. N-1, raw and after its simplifier, every path judged by validate's two checkers.
+
+  bench_validate.py [--maps a,b] [--seeds N] [--out DIR]
+
+Writes DIR/paths/*.npy (the paths, each from a fresh process, as OMPL's RNG is process-wide)
+and DIR/validate.md (the table, also printed). Needs the optional OMPL (pip install -e '.[peers]').
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        sys.stderr.write(f"bench_validate: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _one(map_name: str, seed: int, simplify: bool, out: str) -> int:
+    import numpy as np
+
+    import maps
+    from planners.peers import ompl_as_usually_set_up
+
+    m = maps.load_map(map_name)
+    s, g = maps.scenario(map_name)
+    path = ompl_as_usually_set_up(m, s, g, seed=seed, simplify=simplify)
+    if path is not None:
+        np.save(out, path)
+    return 0
+
+
+def main(argv=None) -> int:
+    p = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--maps", default=None, help="comma list (default: the seven bundled maps)")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--out", default="runs/bench_validate")
+    p.add_argument("--one", nargs=4, metavar=("MAP", "SEED", "SIMPLIFY", "FILE"), help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.one:
+        return _one(args.one[0], int(args.one[1]), args.one[2] == "1", args.one[3])
+    import numpy as np
+
+    import maps
+    from planners.peers import available
+    from sim.outputs import OutputError, check_dir, write_atomic
+    from sim.validate import validation_report
+    from sim.world import World
+
+    if not available().get("ompl"):
+        p.error("needs OMPL: pip install -e '.[peers]'")
+    names = [n for n in (args.maps or ",".join(maps.names())).split(",") if n]
+    for n in names:
+        if n not in maps.names():
+            p.error(f"{n!r} is not a bundled map ({', '.join(maps.names())})")
+    if not 1 <= args.seeds <= 1000:
+        p.error("--seeds must be from 1 to 1000")
+    try:
+        out = check_dir(args.out, "output directory (--out)")
+    except OutputError as exc:
+        p.error(str(exc))
+    (out / "paths").mkdir(parents=True, exist_ok=True)
+    rows = []
+    total = {"raw": [0, 0], "simplified": [0, 0]}
+    for n in names:
+        m = maps.load_map(n)
+        s, g = maps.scenario(n)
+        row = {"map": n}
+        with World(m) as world:
+            for kind, flag in (("raw", "0"), ("simplified", "1")):
+                invalid, paths, depths, times = 0, 0, [], []
+                for seed in range(args.seeds):
+                    f = out / "paths" / f"{n}-{kind}-{seed}.npy"
+                    if f.exists():
+                        f.unlink()
+                    subprocess.run([sys.executable, __file__, "--one", n, str(seed), flag, str(f)], check=True,
+                                   stdout=subprocess.DEVNULL)
+                    if not f.exists():
+                        continue
+                    path = np.load(f)
+                    t0 = time.perf_counter()
+                    val = validation_report(world, m, path, s, g)
+                    times.append(time.perf_counter() - t0)
+                    paths += 1
+                    if not val["valid"]:
+                        invalid += 1
+                        first = val["segments"][val["first_collision"]] if val["first_collision"] is not None else None
+                        if first is not None:
+                            depths.append(first["depth_m"])
+                row[kind] = (invalid, paths, float(np.median(depths)) if depths else None,
+                             float(np.median(times)) if times else None)
+                total[kind][0] += invalid
+                total[kind][1] += paths
+                sys.stderr.write(f"bench_validate: {n} {kind}: {invalid} of {paths} paths touch or cross a box\n")
+        rows.append(row)
+    lines = ["| map | raw: touch or cross a box | median depth of the first collision, m | "
+             "simplified: touch or cross a box | validation, median ms a path |", "| --- | --- | --- | --- | --- |"]
+    for r in rows:
+        (ri, rn, rd, rt), (si, sn, _sd, _st) = r["raw"], r["simplified"]
+        lines.append(f"| {r['map']} | {ri} of {rn} | {'–' if rd is None else f'{rd:.3g}'} | {si} of {sn} | "
+                     f"{'–' if rt is None else f'{rt * 1e3:.2f}'} |")
+    lines.append(f"| all | {total['raw'][0]} of {total['raw'][1]} | | {total['simplified'][0]} of "
+                 f"{total['simplified'][1]} | |")
+    table = "\n".join(lines)
+    write_atomic(out / "validate.md", f"# OMPL RRTConnect with a state validity checker only, seeds 0-{args.seeds - 1}\n\n"
+                                      f"{table}\n")
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
