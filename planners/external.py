@@ -226,7 +226,6 @@ class ExternalParams:
     seed: int = 0
     log_path: str | None = None
     goal_tolerance_m: float = 1e-6
-    smoothing: object = None
 
 
 class ExternalPlanner:
@@ -237,7 +236,6 @@ class ExternalPlanner:
     nothing), ``timeout``, ``error``, ``memory``. ``plan_time_s`` is its ``plan()`` call alone."""
 
     name = "external"
-    reported = {"memory_limit_bytes": "memory_limit_bytes"}
 
     def __init__(self, params: ExternalParams):
         self.params = params

@@ -122,3 +122,14 @@ class UsesGlobalRandom:
         top = self.boundary[0, 5] - 0.05
         x = np.random.uniform(0, 1e-3)
         return np.array([start, [start[0] + x, start[1], top], [goal[0], goal[1], top], goal])
+
+
+class Segfaults:
+    """Dies of SIGSEGV inside C code."""
+
+    def __init__(self, boundary, blocks):
+        pass
+
+    def plan(self, start, goal):
+        import ctypes
+        return ctypes.string_at(0)

@@ -73,7 +73,7 @@ def test_a_hang_is_killed_at_the_time_limit(tmp_path, name):
     r, report, wall, _ = sim(tmp_path, plugin(name), "--time-limit", "2")
     assert r.returncode == 1 and report["status"] == "timeout"
     assert "time limit" in r.stdout
-    assert wall < 2 + 12, wall     # start-up of both processes, PyBullet and the kill included
+    assert wall < 2 + 8, wall      # the limit, plus both processes' start-up and the kill
 
 
 def test_unbounded_allocation_is_status_memory(tmp_path):
@@ -91,15 +91,18 @@ def test_a_megabyte_of_output_goes_to_the_log(tmp_path):
 
 @pytest.mark.parametrize("name, status, needle", [
     ("misbehaving:Exits", "error", "exited with status 3"),
+    ("misbehaving:Segfaults", "error", "died of signal SIGSEGV"),
     ("misbehaving:NeedsMissingModule", "error", "No module named 'pqdict_not_installed_here'"),
     ("misbehaving:ReturnsNothing", "no_path", "returned None"),
     ("misbehaving:ReturnsGarbage", "error", "plan() returned str, not an array of numbers"),
     ("misbehaving:ReturnsNaN", "error", "point 1 is not finite"),
 ])
 def test_other_failures_are_statuses(tmp_path, name, status, needle):
-    r, report, _, _ = sim(tmp_path, plugin(name))
+    r, report, _, out = sim(tmp_path, plugin(name))
     assert r.returncode == 1 and report["status"] == status, r.stdout + r.stderr
     assert needle in r.stdout, r.stdout
+    assert report["message"] and "Traceback" not in r.stderr    # our outputs whole, our process fine
+    assert (out / "planner.log").exists()
 
 
 @pytest.mark.parametrize("spec, needle", [

@@ -100,10 +100,11 @@ def test_ompl_with_only_a_state_validity_checker_is_caught(tmp_path):
         points = naive_rrtconnect_path(m, s, g)
         if points is None:
             continue
-        report, code = judge(tmp_path, name, points, FORMATS[k % len(FORMATS)])
-        check_against_reference(report, code, m, points)
         ref_free = reference_free(m.boundary, m.blocks, points[:-1], points[1:])
-        assert report["valid"] == bool(ref_free.all())
+        for kind in FORMATS:
+            report, code = judge(tmp_path, name, points, kind)
+            check_against_reference(report, code, m, points)
+            assert report["valid"] == bool(ref_free.all())
         invalid += not report["valid"]
         print(name, "valid" if report["valid"] else report["verdict"])
     # measured: most of its paths touch or cross a box (49 of 70 over seeds 0-9)
@@ -123,11 +124,13 @@ def test_a_straight_line_through_a_wall(tmp_path):
 def test_grazing_a_face_exactly_is_a_collision_and_a_hair_above_is_not(tmp_path):
     m = maps.load_map("single_cube")        # block 4.5 4.5 2.5 5.5 5.5 3.5
     s, g = np.array([4.0, 5.0, 3.5]), np.array([6.0, 5.0, 3.5])
-    report, code = judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g)
-    assert code == 1 and report["first_collision"] == 0
-    seg = report["segments"][0]
-    assert seg["block"] == 0 and seg["entry_t"] == 0.25 and seg["entry_point"] == [4.5, 5.0, 3.5]
-    assert seg["depth_m"] == 0.0 and seg["clearance_m"] == 0.0 and not seg["free_pybullet"]
+    for kind in FORMATS:
+        report, code = judge(tmp_path, "single_cube", np.array([s, g]), kind, start=s, goal=g)
+        assert code == 1 and report["first_collision"] == 0
+        seg = report["segments"][0]
+        assert seg["block"] == 0 and seg["entry_t"] == 0.25 and seg["entry_point"] == [4.5, 5.0, 3.5]
+        assert seg["depth_m"] == 0.0 and seg["clearance_m"] == 0.0 and not seg["free_pybullet"]
+        check_against_reference(report, code, m, np.array([s, g]))
     lift = np.nextafter(3.5, 4.0)
     s2, g2 = s.copy(), g.copy()
     s2[2] = g2[2] = lift
@@ -141,9 +144,10 @@ def test_leaving_the_boundary_by_1e_9(tmp_path):
     s, g = maps.scenario("single_cube")
     top = m.boundary[5]
     points = np.array([s, [s[0], s[1], top + 1e-9], [g[0], g[1], top], g])
-    report, code = judge(tmp_path, "single_cube", points, "txt")
-    assert code == 1 and report["outside_boundary"] == [1] and report["first_collision"] is None
-    assert "vertex 1 is outside the boundary by 1e-09 m" in report["verdict"]
+    for kind in FORMATS:
+        report, code = judge(tmp_path, "single_cube", points, kind)
+        assert code == 1 and report["outside_boundary"] == [1] and report["first_collision"] is None
+        assert "vertex 1 is outside the boundary by 1e-09 m" in report["verdict"]
     points[1, 2] = top
     assert judge(tmp_path, "single_cube", points, "txt")[1] == 0
 
@@ -153,9 +157,10 @@ def test_ending_short_of_the_goal(tmp_path):
     s, g = maps.scenario("single_cube")
     top = m.boundary[5] - 0.5
     points = np.array([s, [s[0], s[1], top], [g[0], g[1], top], g - [0.2, 0, 0]])
-    report, code = judge(tmp_path, "single_cube", points, "csv")
-    assert code == 1 and report["goal_error_m"] == pytest.approx(0.2)
-    assert "0.2 m from the goal" in report["verdict"] and "--goal-tolerance 0.3162" in report["verdict"]
+    for kind in FORMATS:
+        report, code = judge(tmp_path, "single_cube", points, kind)
+        assert code == 1 and report["goal_error_m"] == pytest.approx(0.2)
+        assert "0.2 m from the goal" in report["verdict"] and "--goal-tolerance 0.3162" in report["verdict"]
     report, code = judge(tmp_path, "single_cube", points, "csv", goal_tolerance=0.3162)
     assert code == 0
 
