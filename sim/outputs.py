@@ -96,6 +96,20 @@ def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
     return p
 
 
+def check_distinct(outputs: dict, inputs: dict) -> None:
+    """Refuse (OutputError, one line) an output file that is one of the run's existing input
+    files or another of its outputs: each dict maps a description to a path (symlinks followed)."""
+    seen: dict[str, str] = {}
+    for what, path in inputs.items():
+        if path is not None and os.path.isfile(path):
+            seen.setdefault(os.path.realpath(path), f"the {what}")
+    for what, path in outputs.items():
+        real = os.path.realpath(path)
+        if real in seen:
+            raise OutputError(f"{path}: the {what} would replace {seen[real]}; choose another path")
+        seen[real] = f"the {what}"
+
+
 def json_safe(value):
     """``value`` with every non-finite float (a clearance with no box at all: infinity) as None,
     so that ``json.dumps(..., allow_nan=False)`` writes standard JSON."""

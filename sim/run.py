@@ -21,7 +21,7 @@ from planners.collision import segments_free, world_tree
 from planners import registry
 from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
                               path_length)
-from sim.outputs import OutputError, Staging, check_dir, check_file, json_safe
+from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
@@ -94,6 +94,13 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
                 check_file(out / name)
         if report is not None:
             check_file(report, "report (--report)" if opts.report else "report")
+            written = {"report (--report)" if opts.report else "report": report, "planner log": out / "planner.log"}
+            if opts.execute:
+                written["trajectory CSV"] = out / "trajectory.csv"
+            if opts.render:
+                written.update({"plot": out / "plot.png", "viewer": out / "viewer.html"})
+                written.update({name: out / name for name in animation_files(opts.video)})
+            check_distinct(written, {"map file": opts.map})
     except OutputError as exc:
         raise BadInput(str(exc)) from None
     return OutputPlan(out, report, report_in_out)

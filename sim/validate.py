@@ -28,7 +28,7 @@ import numpy as np
 import maps
 from planners.exact import judge_path
 from planners.pathfile import PathFileError, load_path
-from sim.outputs import OutputError, Staging, check_dir, check_file, json_safe
+from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
 from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, animation_files, render_outputs,
                      write_trajectory_csv)
 from sim.trajectory import Limits, TrajectoryError, check_limits
@@ -184,9 +184,10 @@ def _prepare(opts: ValidateOptions):
                                           if opts.render else []):
             check_file(out / name)
         check_file(report, "report (--report)" if opts.report else "report")
-        for given, what in ((opts.map, "the map"), (opts.path, "the path file")):
-            if os.path.exists(given) and os.path.realpath(given) == os.path.realpath(report):
-                raise OutputError(f"{report}: is {what}; refusing to replace an input with the report")
+        written = {"report (--report)" if opts.report else "report": report, "trajectory CSV": out / "trajectory.csv"}
+        if opts.render:
+            written.update({name: out / name for name in ["plot.png", "viewer.html"] + animation_files(opts.video)})
+        check_distinct(written, {"map file": opts.map, "path file": opts.path})
     except OutputError as exc:
         raise BadInput(str(exc)) from None
     return world_map, path, start, goal, limits, out, report

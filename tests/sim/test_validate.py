@@ -217,7 +217,7 @@ def test_cli_valid_executes_and_renders_invalid_draws_red(tmp_path):
     (["--path", "{nan}"], "--path needs --map"),
     (["--map", "room", "--path", "{good}", "--clearance", "-1"], "--clearance must be"),
     (["--map", "room", "--path", "{good}", "--goal-tolerance", "nan"], "not a finite number"),
-    (["--map", "room", "--path", "{good}", "--report", "{good}"], "refusing to replace an input"),
+    (["--map", "room", "--path", "{good}", "--report", "{good}"], "would replace the path file"),
     (["--suite", "bundled"], "--suite needs --planner"),
     (["--suite", "bundled", "--planner", "nofile.py:X"], "nofile.py: no such file"),
     (["--suite", "nosuite.json", "--planner", "{plugin}:StraightLine"], "no such suite file"),
