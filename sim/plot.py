@@ -12,6 +12,11 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
 
 
+def plain(text: str) -> str:
+    """Text matplotlib shows as it is: a ``$`` (e.g. in a map's file name) would start mathtext."""
+    return str(text).replace("$", r"\$")
+
+
 def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None,
              bad_segments=None, marks=None) -> None:
     """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``.
@@ -59,7 +64,7 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(title)
+    ax.set_title(plain(title))
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(path_file, dpi=110, format="png")
@@ -98,7 +103,7 @@ def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -
     ax.set_aspect("equal")
     ax.set_xlabel(f"{view[0]} [m]")
     ax.set_ylabel(f"{view[1]} [m]")
-    ax.set_title(title)
+    ax.set_title(plain(title))
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path_file, dpi=110, format="png")

@@ -96,10 +96,17 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
                         "zaxis": {"range": [b[2], b[5]], "title": "z (m)"}}}
     data = {"t": _round(times[pick]), "x": _round(positions[pick, 0]), "y": _round(positions[pick, 1]),
             "z": _round(positions[pick, 2]), "v": _round(speed[pick])}
-    html = _PAGE.format(title=_escape(title), plotly=get_plotlyjs(), traces=json.dumps(traces),
-                        layout=json.dumps(layout), samples=json.dumps(data), last=len(pick) - 1,
+    html = _PAGE.format(title=_escape(title), plotly=get_plotlyjs(), traces=_script_json(traces),
+                        layout=_script_json(layout), samples=_script_json(data), last=len(pick) - 1,
                         robot=len(traces) - 1)
     Path(path).write_text(html, encoding="utf-8")
+
+
+def _script_json(value) -> str:
+    """JSON safe inside an inline <script>: ``<``, ``>`` and ``&`` as \\u escapes (a map named
+    ``</script>.txt`` or ``<!--x.txt`` cannot end or comment out the script), standard JSON only."""
+    text = json.dumps(value, allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
 def _escape(text: str) -> str:

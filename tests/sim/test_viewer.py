@@ -78,3 +78,33 @@ def test_play_button_advances_the_time(tmp_path):
         errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not errors, errors
     assert value > 10
+
+
+@pytest.mark.parametrize("name", ["<!--<script>", "</script><b>x", "x$\\foo$ & 'q' \"r\""])
+def test_a_hostile_map_name_still_draws(tmp_path, name):
+    from selenium.webdriver.common.by import By
+
+    m = maps.load_map("room")
+    start, goal = maps.scenario("room")
+    import dataclasses
+    m = dataclasses.replace(m, name=name)
+    times = np.linspace(0, 1, 11)
+    positions = start + (goal - start) * times[:, None]
+    path = tmp_path / "viewer.html"
+    write_viewer(path, m, np.array([start, goal]), times, positions, start, goal, f"{name}: test")
+    with offline_chromium() as driver:
+        open_viewer(driver, path)
+        time.sleep(0.5)
+        readout = driver.find_element(By.ID, "readout").text
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+        title = driver.title
+    assert not errors, errors
+    assert readout.startswith("t = 0.00 s") and title == f"{name}: test"
+
+
+def test_a_dollar_in_a_plot_title_is_text(tmp_path):
+    from sim.plot import plot_map
+
+    m = maps.load_map("single_cube")
+    plot_map(m, {"path": np.array(maps.scenario("single_cube"))}, tmp_path / "p.png", title="x$\\foo$.txt: 1 m")
+    assert (tmp_path / "p.png").stat().st_size > 1000
