@@ -16,17 +16,23 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 def _number(text: str) -> float:
     try:
-        return float(text)
+        return float(text)   # NaN and infinity are refused, naming the option, where each is checked
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        sys.stderr.write(f"import_mesh: error: {message}\n")
+        raise SystemExit(2)
 
 
 def main(argv=None) -> int:
     from maps.format import format_map
     from maps.mesh_import import DEFAULT_MAX_VOXELS, MeshImportError, import_mesh
-    from sim.outputs import OutputError, check_file, write_atomic
+    from sim.outputs import OutputError, check_distinct, check_file, write_atomic
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = _Parser(description=__doc__.splitlines()[0])
     p.add_argument("mesh", help="mesh file (anything trimesh reads: STL, OBJ, PLY, glTF/GLB, OFF, ...)")
     p.add_argument("--pitch", type=_number, required=True, help="voxel size in m")
     p.add_argument("--out", required=True, help="map file to write")
@@ -38,6 +44,9 @@ def main(argv=None) -> int:
         if not args.out.strip():
             raise OutputError("--out must not be an empty path")
         check_file(args.out, "map file (--out)")
+        check_distinct({"map file (--out)": args.out}, {"mesh": args.mesh})
+        if not args.max_voxels >= 1:
+            raise OutputError(f"--max-voxels must be at least 1, got {args.max_voxels:g}")
         t0 = time.perf_counter()
         world, rep = import_mesh(args.mesh, args.pitch, args.margin, args.max_voxels)
         write_atomic(args.out, format_map(world))

@@ -34,14 +34,37 @@ def building():
     return trimesh.util.concatenate(parts)
 
 
+FORMATS = ("stl", "obj", "ply", "glb", "off")   # what trimesh writes and import_mesh reads back
+
+
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print(__doc__.strip(), file=sys.stderr)
+    import argparse
+    import os
+
+    class _Parser(argparse.ArgumentParser):
+        def error(self, message):  # one line, exit 2
+            sys.stderr.write(f"make_example_mesh: error: {message}\n")
+            raise SystemExit(2)
+
+    p = _Parser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("out", help=f"mesh file to write ({', '.join('.' + f for f in FORMATS)})")
+    args = p.parse_args(argv)
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from sim.outputs import OutputError, atomic_output, check_file
+
+    kind = os.path.splitext(args.out)[1].lower().lstrip(".")
+    try:
+        if kind not in FORMATS:
+            raise OutputError(f"{args.out}: unknown mesh format {'.' + kind if kind else '(no extension)'}; "
+                              f"use one of {', '.join('.' + f for f in FORMATS)}")
+        check_file(args.out, "mesh file")
+        mesh = building()
+        with atomic_output(args.out) as tmp:   # an existing file is replaced whole, or not at all
+            mesh.export(tmp, file_type=kind)
+    except OutputError as exc:
+        sys.stderr.write(f"make_example_mesh: error: {exc}\n")
         return 2
-    mesh = building()
-    mesh.export(argv[0])
-    print(f"wrote {argv[0]}: {len(mesh.faces)} triangles, bounds {mesh.bounds.round(2).tolist()}")
+    print(f"wrote {args.out}: {len(mesh.faces)} triangles, bounds {mesh.bounds.round(2).tolist()}")
     return 0
 
 
