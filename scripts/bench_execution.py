@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -13,24 +12,28 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 def main(argv=None) -> int:
     import maps
+    from planners import registry
     from sim.bench.execution import execution_rows, execution_table
+    from sim.cli import Parser, bundled_maps, count, names_list
     from sim.outputs import OutputError, check_file, write_atomic
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--maps", default=",".join(maps.names()))
-    p.add_argument("--planners", default="astar,birrt")
-    p.add_argument("--seeds", type=int, default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
+    p = Parser(prog="bench_execution", description=__doc__.splitlines()[0])
+    p.add_argument("--maps", type=bundled_maps, default=maps.names())
+    p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
+                   help=f"comma list of our planners ({', '.join(registry.ours())})")
+    p.add_argument("--seeds", type=count(1, 1000), default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
-    if args.seeds < 1:
-        p.error("--seeds must be at least 1")
+    for name in args.planners:
+        if name.replace("-", "_") not in registry.ours():
+            p.error(f"{name!r} is not one of our planners ({', '.join(registry.ours())})")
     try:
         if args.out:
             check_file(args.out, "table")
     except OutputError as exc:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2
-    rows = execution_rows(args.maps.split(","), args.planners.split(","), seeds=tuple(range(args.seeds)),
+    rows = execution_rows(args.maps, [n.replace("-", "_") for n in args.planners], seeds=tuple(range(args.seeds)),
                           progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     table = execution_table(rows)
     print(table)

@@ -8,7 +8,6 @@ compiled linear scan. Prints medians of 3 repeats: ``bench_nn.py --map monza --s
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -86,13 +85,18 @@ def linear(samples, root, step):
     return _linear_loop(samples, P, step)
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__)
+def main(argv=None) -> int:
+    from sim.cli import Parser, count, positive
+
+    p = Parser(prog="bench_nn", description=__doc__)
     p.add_argument("--map", default="monza")
-    p.add_argument("--steps", type=int, default=30000)
-    p.add_argument("--step", type=float, default=1.5)
-    args = p.parse_args()
-    m = maps.load_map(args.map)
+    p.add_argument("--steps", type=count(100, 10_000_000), default=30000)
+    p.add_argument("--step", type=positive, default=1.5)
+    args = p.parse_args(argv)
+    try:
+        m = maps.load_map(args.map)
+    except maps.MapError as exc:
+        p.error(str(exc))
     root = maps.scenario(args.map)[0] if args.map in maps.names() else (m.boundary[:3] + m.boundary[3:]) / 2
     rng = np.random.default_rng(0)
     samples = rng.uniform(m.boundary[:3], m.boundary[3:], (args.steps, 3))

@@ -3,7 +3,6 @@
 (100 to 100,000 boxes). Writes DIR/scale.csv, DIR/scale.md and DIR/scale.png. Exit 2 on bad input."""
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import os
@@ -15,16 +14,21 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__)
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from sim.cli import Parser
+
+    p = Parser(prog="bench_scale", description=__doc__)
     p.add_argument("--out", default="runs/scale", help="output directory (default runs/scale)")
     p.add_argument("--quick", action="store_true", help="sizes up to 10,000 boxes only")
     p.add_argument("--results-md", help="also copy the table here (e.g. docs/SCALE.md) with the figure beside it")
     args = p.parse_args(argv)
     from sim.bench import scale
-    from sim.outputs import OutputError, check_dir, write_atomic
+    from sim.outputs import OutputError, check_dir, check_file, write_atomic
 
     try:
         out = check_dir(args.out, "output directory (--out)")
+        if args.results_md:   # before the sweep, not after it
+            check_file(args.results_md, "results page (--results-md)")
     except OutputError as exc:
         sys.stderr.write(f"bench_scale: error: {exc}\n")
         return 2

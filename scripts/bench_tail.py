@@ -15,7 +15,6 @@ worlds none of the defaults were tuned on.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -35,14 +34,16 @@ def main(argv=None) -> int:
     from sim.bench.tables import markdown_table
     from sim.outputs import write_atomic
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, help="seeds per map (default 40) or per world (default 10)")
+    from sim.cli import Parser, count, positive
+
+    p = Parser(prog="bench_tail", description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=count(1, 100_000), help="seeds per map (default 40) or per world (default 10)")
     p.add_argument("--maps", default=",".join(maps.names()))
     p.add_argument("--planners", default="birrt,birrt_nolead,birrt_one")
     p.add_argument("--out")
-    p.add_argument("--worlds", type=int, default=0, help="random walled worlds instead of the bundled maps")
-    p.add_argument("--door-min", type=float, default=0.5, help="narrowest door of the walled worlds, m")
-    p.add_argument("--door-max", type=float, default=1.5, help="widest door of the walled worlds, m")
+    p.add_argument("--worlds", type=count(0, 10_000), default=0, help="random walled worlds instead of the bundled maps")
+    p.add_argument("--door-min", type=positive, default=0.5, help="narrowest door of the walled worlds, m")
+    p.add_argument("--door-max", type=positive, default=1.5, help="widest door of the walled worlds, m")
     args = p.parse_args(argv)
     if args.seeds is None:
         args.seeds = 10 if args.worlds else 40

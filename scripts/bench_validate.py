@@ -15,7 +15,6 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -106,7 +105,7 @@ def main(argv=None) -> int:
     lines = ["| map | raw: touch or cross a box | median depth of the first collision, m | "
              "simplified: touch or cross a box | validation, median ms a path |", "| --- | --- | --- | --- | --- |"]
     for r in rows:
-        (ri, rn, rd, rt), (si, sn, _sd, _st) = r["raw"], r["simplified"]
+        (ri, rn, rd, rt), (si, sn) = r["raw"], r["simplified"][:2]
         lines.append(f"| {r['map']} | {ri} of {rn} | {'–' if rd is None else f'{rd:.3g}'} | {si} of {sn} | "
                      f"{'–' if rt is None else f'{rt * 1e3:.2f}'} |")
     lines.append(f"| all | {total['raw'][0]} of {total['raw'][1]} | | {total['simplified'][0]} of "

@@ -17,12 +17,6 @@ from pathlib import Path
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        sys.stderr.write(f"benchmark: error: {message}\n")
-        raise SystemExit(2)
-
-
 def _list(kind):
     def parse(text: str):
         items = [t.strip() for t in text.split(",") if t.strip()]
@@ -41,29 +35,33 @@ def _list(kind):
 
 
 def parse_args(argv=None):
+    from sim.cli import Parser, count, number, positive, scheduler_address
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
     from planners.registry import entry
 
     bitstar_s = entry("ompl_bitstar").overrides["time_budget_s"]
-    p = _Parser(description=__doc__)
+    p = Parser(prog="benchmark", description=__doc__)
     p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
     p.add_argument("--planners", type=_list(str), default=["astar", "birrt"],
                    help="comma list of registered planners and your own as FILE.py:NAME (default astar,birrt)")
     p.add_argument("--weights", type=_list(float), default=[1.0, 2.0, 5.0])
     p.add_argument("--resolutions", type=_list(float), default=[0.1])
-    p.add_argument("--runs", type=int, default=5, help="seeds (and timing repeats) per configuration")
+    p.add_argument("--runs", type=count(1, 100_000), default=5, help="seeds (and timing repeats) per configuration")
     p.add_argument("--peers", type=_list(str), default=None,
                    help="comma list of ompl,skimage (default: those installed); 'none' for none")
-    p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: timings stay clean)")
-    p.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler")
-    p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S, help="planning budget per run, s")
-    p.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE_M, help="distance kept from boxes, m")
-    p.add_argument("--bitstar-time", type=float, default=bitstar_s, help=f"BIT* time budget in s (default {bitstar_s:g})")
+    cores = os.cpu_count() or 1
+    p.add_argument("--jobs", type=count(1, cores), default=1,
+                   help=f"local worker processes, at most the {cores} cores (default 1: timings stay clean)")
+    p.add_argument("--scheduler", type=scheduler_address, default=None,
+                   help="address of a Dask distributed scheduler, tcp://HOST:PORT")
+    p.add_argument("--time-limit", type=positive, default=DEFAULT_TIME_LIMIT_S, help="planning budget per run, s")
+    p.add_argument("--clearance", type=number, default=DEFAULT_CLEARANCE_M, help="distance kept from boxes, m")
+    p.add_argument("--bitstar-time", type=positive, default=bitstar_s, help=f"BIT* time budget in s (default {bitstar_s:g})")
     p.add_argument("--raw", action="store_true",
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--no-execution", action="store_true",
                    help="skip the execution table (rest-to-rest vs blended timing of our planners' paths)")
-    p.add_argument("--execution-seeds", type=int, default=5,
+    p.add_argument("--execution-seeds", type=count(1, 1000), default=5,
                    help="seeds 0 .. N-1 of the seeded planners in the execution table (default 5)")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
@@ -128,10 +126,11 @@ def validate(args):
         if not have[peer]:
             raise SystemExit(_bad(f"peer {peer} is not installed: pip install -e '.[peers]'"))
     if args.scheduler:
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            raise SystemExit(_bad("--scheduler needs dask.distributed: pip install -e '.[cluster]'"))
+        from sim.cli import check_scheduler
+
+        problem = check_scheduler(args.scheduler)
+        if problem:
+            raise SystemExit(_bad(problem))
         from planners.external import absolute_spec
 
         args.planners = [absolute_spec(p) if entry(p).external else p for p in args.planners]

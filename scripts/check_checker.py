@@ -16,17 +16,11 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from run_sim import _bytes, _number  # noqa: E402
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        sys.stderr.write(f"check_checker: error: {message}\n")
-        raise SystemExit(2)
+from sim.cli import Parser, byte_count as _bytes, number as _number  # noqa: E402
 
 
 def parse_args(argv=None):
-    p = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = Parser(prog="check_checker", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("function", help="FILE.py:FUNC or package.module:FUNC")
     p.add_argument("--signature", choices=("segment-box", "segment-boxes"), default="segment-box")
     p.add_argument("--returns", choices=("collides", "free"), default=None,

@@ -5,7 +5,6 @@ curve coloured by speed.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -23,11 +22,13 @@ def main(argv=None) -> int:
     from sim.plot import plot_blend
     from sim.trajectory import Limits, lower_bound_s
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from sim.cli import Parser, count
+
+    p = Parser(prog="plot_blend", description=__doc__.splitlines()[0])
     p.add_argument("--map", default="flappy_bird", choices=maps.names())
     p.add_argument("--planner", default="astar", choices=registry.ours())
     p.add_argument("--view", default="xy", choices=["xy", "xz", "yz"])
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=count(0, 2 ** 63 - 1), default=0)
     p.add_argument("--out", required=True, help="PNG file to write")
     args = p.parse_args(argv)
     try:

@@ -2,10 +2,8 @@
 """Plan, verify, execute and render one problem headless. Exit 0 ok, 1 failed, 2 bad input."""
 from __future__ import annotations
 
-import argparse
 import contextlib
 import logging
-import math
 import os
 import signal
 import sys
@@ -15,34 +13,9 @@ import time
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"run_sim: error: {message}\n")
-        raise SystemExit(2)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def _bytes(text: str) -> int:
-    """A byte count: 123, 512M, 4G (binary multiples)."""
-    units = {"k": 1024, "m": 1024 ** 2, "g": 1024 ** 3, "t": 1024 ** 4}
-    t = text.strip().lower().removesuffix("b").removesuffix("i")
-    scale = units.get(t[-1:], 1)
-    try:
-        value = float(t[:-1] if t[-1:] in units else t) * scale
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a byte count (e.g. 512M, 4G)") from None
-    if not math.isfinite(value) or value <= 0 or value > 2 ** 62:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive byte count")
-    return int(value)
+from sim.cli import Parser, byte_count as _bytes, number as _number  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -53,7 +26,7 @@ def parse_args(argv=None):
     from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, VIDEO_CHOICES, RunOptions
     from sim.trajectory import Limits
 
-    p = _Parser(description=__doc__)
+    p = Parser(prog="run_sim", description=__doc__)
     p.add_argument("--map", required=True, help="bundled map name or path to a map file")
     p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"))
     p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))

@@ -18,13 +18,8 @@ import time
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from run_sim import _bytes, _number, _hard_exit  # noqa: E402  (the same option types as run_sim)
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"validate: error: {message}\n")
-        raise SystemExit(2)
+from run_sim import _hard_exit  # noqa: E402
+from sim.cli import Parser, byte_count as _bytes, number as _number, scheduler_address  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -32,7 +27,7 @@ def parse_args(argv=None):
     from sim.run import EXECUTION_MODES, VIDEO_CHOICES
     from sim.trajectory import Limits
 
-    p = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = Parser(prog="validate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     one = p.add_argument_group("one path")
     one.add_argument("--map", help="bundled map name or map file")
     one.add_argument("--path", help="path file: CSV (header optional), whitespace text, .npy, or JSON "
@@ -58,7 +53,7 @@ def parse_args(argv=None):
                        help=f"per problem, s (default {DEFAULT_TIME_LIMIT_S:g})")
     suite.add_argument("--memory-limit", type=_bytes, default=None, help="per problem, bytes (K/M/G; default 4G)")
     suite.add_argument("--seed", type=int, default=0, help="NumPy's global seed in the planner's process")
-    suite.add_argument("--scheduler", help="run the problems on a Dask scheduler, tcp://HOST:PORT")
+    suite.add_argument("--scheduler", type=scheduler_address, help="run the problems on a Dask scheduler, tcp://HOST:PORT")
     p.add_argument("--clearance", type=_number, default=None,
                    help=f"boxes are inflated by this, m (default 0 for --path: touching is a collision; "
                         f"{DEFAULT_CLEARANCE_M:g} for --suite, as for our planners)")
@@ -181,7 +176,11 @@ def _suite(args, progress) -> int:
     except OutputError as exc:
         raise BadInput(str(exc)) from None
     if args.scheduler:
-        _check_scheduler(args.scheduler)
+        from sim.cli import check_scheduler
+
+        problem = check_scheduler(args.scheduler)
+        if problem:
+            raise BadInput(problem)
     clearance = DEFAULT_CLEARANCE_M if args.clearance is None else args.clearance
     rows = run_suite(problems, args.planner, out, args.time_limit, clearance, args.goal_tolerance, args.memory_limit,
                      args.seed, args.scheduler, progress)
@@ -194,26 +193,6 @@ def _suite(args, progress) -> int:
     print(table)
     print(f"\n{good} of {len(rows)} problems valid; reports in {out}/<problem>/report.json, table in {out}/suite.md")
     return 0 if good == len(rows) else 1
-
-
-def _check_scheduler(address: str) -> None:
-    """A reachable Dask scheduler at tcp://HOST:PORT, or BadInput in a few seconds."""
-    import re
-    import socket
-
-    from sim.run import BadInput
-
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise BadInput("--scheduler needs dask.distributed: pip install -e '.[cluster]'") from None
-    m = re.fullmatch(r"tcp://([^:/\s]+):(\d{1,5})", address)
-    if not m or not 0 < int(m.group(2)) < 65536:
-        raise BadInput(f"--scheduler {address!r}: expected tcp://HOST:PORT")
-    try:
-        socket.create_connection((m.group(1), int(m.group(2))), timeout=5).close()
-    except OSError as exc:
-        raise BadInput(f"--scheduler {address}: cannot connect ({exc.strerror or exc})") from None
 
 
 if __name__ == "__main__":

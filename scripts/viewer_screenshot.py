@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -17,13 +16,26 @@ def main(argv=None) -> int:
     from sim.browser import find_browser, offline_chromium, open_viewer, screenshot
     from sim.outputs import OutputError, atomic_output, check_file
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from sim.cli import Parser, number
+
+    p = Parser(prog="viewer_screenshot", description=__doc__.splitlines()[0])
     p.add_argument("viewer", type=Path)
     p.add_argument("out", type=Path)
-    p.add_argument("--at", type=float, default=0.5, help="where the time slider is put, 0..1 of the rollout")
+    p.add_argument("--at", type=number, default=0.5, help="where the time slider is put, 0..1 of the rollout")
     args = p.parse_args(argv)
+    if not 0.0 <= args.at <= 1.0:
+        p.error(f"--at must be from 0 to 1, got {args.at:g}")
     if not args.viewer.is_file():
         print(f"viewer_screenshot: error: {args.viewer}: no such file", file=sys.stderr)
+        return 2
+    try:
+        head = args.viewer.read_bytes()[-200_000:].decode("utf-8", "replace")
+    except OSError as exc:
+        print(f"viewer_screenshot: error: {args.viewer}: cannot read: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    if 'id="time"' not in head or "Plotly.newPlot" not in head:
+        print(f"viewer_screenshot: error: {args.viewer}: not a viewer.html written by run_sim.py or validate.py",
+              file=sys.stderr)
         return 2
     try:
         check_file(args.out, "screenshot")

@@ -126,8 +126,10 @@ def run_all(jobs: list[tuple[str, int]], progress=None) -> list[dict]:
     for family, size in jobs:
         if progress is not None:
             progress(f"{family} {size} ...")
+        # run from the project's root: a maps/ or sim/ folder in the caller's directory must not shadow ours
         r = subprocess.run([sys.executable, "-c", "import json, sys; from sim.bench.scale import measure; "
-                            f"print(json.dumps(measure({family!r}, {size})))"], capture_output=True, text=True)
+                            f"print(json.dumps(measure({family!r}, {size})))"], capture_output=True, text=True,
+                           cwd=Path(__file__).resolve().parents[2])
         if r.returncode != 0:
             raise RuntimeError(f"{family} {size} failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
         rows.append(json.loads(r.stdout.strip().splitlines()[-1]))

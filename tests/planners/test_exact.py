@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import maps
 from maps.format import parse_map
-from planners.exact import analyse_path, depth, hits, judge_path, segment_box_distance
+from planners.exact import depth, hits, judge_path, segment_box_distance
 from reference import _sat_hit, reference_entry, segment_box_distance as ternary_distance
 
 DYADIC = [-1.0, 0.0, 0.125, 0.5, 1.0, 2.0, 3.0]

@@ -166,7 +166,6 @@ def test_ending_short_of_the_goal(tmp_path):
 
 
 def test_clearance_inflates_the_boxes(tmp_path):
-    m = maps.load_map("single_cube")
     s, g = np.array([4.0, 5.0, 3.505]), np.array([6.0, 5.0, 3.505])
     assert judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g)[1] == 0
     report, code = judge(tmp_path, "single_cube", np.array([s, g]), start=s, goal=g, clearance=0.01)

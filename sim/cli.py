@@ -1,0 +1,126 @@
+"""What every command-line script shares: a parser whose errors are one line and exit 2, and
+argument types that refuse what the scripts cannot use (NaN, infinity, negative counts, unknown
+map or planner names, malformed scheduler addresses) before any work starts."""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+
+
+class Parser(argparse.ArgumentParser):
+    """``argparse`` with errors as one line on stderr (``PROG: error: ...``) and exit 2."""
+
+    def error(self, message):
+        sys.stderr.write(f"{self.prog.removesuffix('.py')}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def bad_input(prog: str, message: str) -> int:
+    """Write ``PROG: error: MESSAGE`` (one line) and return exit status 2."""
+    sys.stderr.write(f"{prog}: error: {message}\n")
+    return 2
+
+
+def number(text: str) -> float:
+    """A finite real number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    value = number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0")
+    return value
+
+
+def count(lo: int = 0, hi: int | None = None):
+    """An integer from ``lo`` to ``hi``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{value} is not in {lo} .. {hi if hi is not None else 'any'}")
+        return value
+    return parse
+
+
+def byte_count(text: str) -> int:
+    """A byte count: 123, 512M, 4G (binary multiples)."""
+    units = {"k": 1024, "m": 1024 ** 2, "g": 1024 ** 3, "t": 1024 ** 4}
+    t = text.strip().lower().removesuffix("b").removesuffix("i")
+    scale = units.get(t[-1:], 1)
+    try:
+        value = float(t[:-1] if t[-1:] in units else t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a byte count (e.g. 512M, 4G)") from None
+    if not math.isfinite(value) or value <= 0 or value > 2 ** 62:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive byte count")
+    return int(value)
+
+
+def names_list(text: str) -> list[str]:
+    """A comma list with at least one non-empty name."""
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"{text!r} names nothing")
+    return items
+
+
+def bundled_maps(text: str) -> list[str]:
+    """A comma list of bundled map names."""
+    import maps
+
+    items = names_list(text)
+    for name in items:
+        if name not in maps.names():
+            raise argparse.ArgumentTypeError(f"unknown map {name!r} (bundled: {', '.join(maps.names())})")
+    return items
+
+
+def planner_names(text: str) -> list[str]:
+    """A comma list of planners the registry knows (or FILE.py:NAME specs that exist)."""
+    from planners.registry import UnknownPlanner, entry
+
+    items = names_list(text)
+    for name in items:
+        try:
+            entry(name)
+        except UnknownPlanner as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return items
+
+
+def scheduler_address(text: str) -> str:
+    """``tcp://HOST:PORT`` (checked for reachability by ``check_scheduler``)."""
+    m = re.fullmatch(r"tcp://([^:/\s]+):(\d{1,5})", text.strip())
+    if not m or not 0 < int(m.group(2)) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected tcp://HOST:PORT")
+    return text.strip()
+
+
+def check_scheduler(address: str, timeout_s: float = 5.0) -> str | None:
+    """None when a Dask scheduler could be there (dask.distributed installed, the port answers
+    within ``timeout_s``), else a one-line reason."""
+    import socket
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return "--scheduler needs dask.distributed: pip install -e '.[cluster]'"
+    host, port = address.removeprefix("tcp://").rsplit(":", 1)
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        return f"--scheduler {address}: cannot connect ({exc.strerror or exc})"
+    return None
