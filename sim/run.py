@@ -378,9 +378,11 @@ def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
     from sim.rollout import execute
     from sim.trajectory import lower_bound_s, time_polyline
 
+    path, dropped = corners_only(path, checker, world.map)
+
     def timed(force_stop):
         try:
-            if opts.execution == "stop":
+            if opts.execution == "stop" or len(path) < 2:   # a single point (start == goal): nothing to blend
                 return time_polyline(path, limits)
             return time_blended(path, limits, checker.tree, checker.boundary, force_stop=frozenset(force_stop))
         except TrajectoryError as exc:  # limits ruckig refuses for this path
@@ -405,12 +407,37 @@ def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
             "corridor_boxes": len(getattr(trajectory, "corridor", [])),
             "blended_corners": len(getattr(trajectory, "blended", [])),
             "fallback_corners": len(force_stop),
+            "collinear_vertices_dropped": dropped,
             "timing_s": time.perf_counter() - t0}
-    if opts.execution == "blend":
+    if hasattr(trajectory, "corridor_violation"):
         info["max_corridor_violation"] = float(trajectory.corridor_violation(rollout.times, rollout.positions).max())
     else:
         info["max_corridor_violation"] = 0.0   # the verified polyline itself is the corridor
     return rollout, info
+
+
+def corners_only(path: np.ndarray, checker, world_map) -> tuple[np.ndarray, int]:
+    """(the path without repeated points and without vertices it goes straight on through, how
+    many were dropped). Such vertices are not corners: stopping or blending there only slows the
+    motion. The shorter polyline covers the same points; it is used only when it passes the
+    same exact checks (the checker's inflated boxes and the map's), else the path is kept."""
+    p = np.asarray(path, dtype=float).reshape(-1, 3)
+    distinct = p[np.concatenate([[True], np.any(p[1:] != p[:-1], axis=1)])]
+    keep = [0]
+    for i in range(1, len(distinct) - 1):
+        d1, d2 = distinct[i] - distinct[keep[-1]], distinct[i + 1] - distinct[i]
+        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
+        if np.linalg.norm(np.cross(d1, d2)) <= 1e-12 * n1 * n2 and np.dot(d1, d2) > 0:
+            continue
+        keep.append(i)
+    if len(distinct) > 1:
+        keep.append(len(distinct) - 1)
+    q = distinct[keep]
+    if len(q) == len(p):
+        return p, 0
+    if len(q) > 1 and not (checker.segments_free(q[:-1], q[1:]).all() and segments_free(world_map, q[:-1], q[1:]).all()):
+        return p, 0
+    return q, len(p) - len(q)
 
 
 def _blended_corners_at(trajectory, times: np.ndarray) -> set[int]:

@@ -1,4 +1,4 @@
-"""An output that is an input or another output of the same run is refused before any work."""
+"""Hardening, round two: outputs never replace inputs; start == goal; collinear vertices are not corners."""
 import shutil
 
 from cli import ROOT, assert_bad_input, run, run_sim
@@ -29,3 +29,24 @@ def test_validate_report_never_replaces_the_map_the_path_or_another_output(tmp_p
         r = run(VALIDATE, "--map", m, "--path", p, "--out", tmp_path / "o", "--report", report)
         assert_bad_input(r, needle)
     assert p.read_text() == "1 5 1.5\n9 7 1.5\n"
+
+
+def test_start_equal_to_goal_succeeds_in_both_modes(tmp_path):
+    for mode in ("blend", "stop"):
+        r = run_sim("--map", "room", "--start", "1", "5", "1.5", "--goal", "1", "5", "1.5", "--execution", mode,
+                    "--out", tmp_path / mode, "--video", "gif")
+        assert r.returncode == 0, r.stderr
+
+
+def test_collinear_vertices_are_not_corners(tmp_path):
+    import json
+
+    import pytest
+
+    pytest.importorskip("skimage")
+    r = run_sim("--map", "room", "--planner", "skimage-mcp", "--no-render", "--out", tmp_path / "m")
+    assert r.returncode == 0, r.stderr
+    e = json.loads((tmp_path / "m" / "report.json").read_text())["execution"]
+    assert e["collinear_vertices_dropped"] > 50
+    # it used to stop at each of them: about 65 s against a 6.7 s lower bound
+    assert e["duration_s"] < 3 * e["lower_bound_s"]
