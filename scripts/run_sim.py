@@ -135,7 +135,17 @@ def _run(args, progress) -> tuple[int, str]:
     except BadInput as exc:
         sys.stderr.write(f"run_sim: error: {exc}\n")
         return 2, ""
+    except OSError as exc:   # e.g. a full disk while writing: the earlier outputs are as they were
+        sys.stderr.write(f"run_sim: error: {output_error(exc)}\n")
+        return 1, ""
     return status, summary(report, status)
+
+
+def output_error(exc: OSError) -> str:
+    """One line for an output that could not be written."""
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    return (f"cannot write the outputs: {exc.strerror or exc}{where}; nothing of this run was kept and the "
+            "earlier outputs are as they were")
 
 
 def seconds(t: float) -> str:

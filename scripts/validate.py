@@ -103,6 +103,11 @@ def main(argv=None) -> int:
     except (BadInput, InvalidProblem) as exc:
         sys.stderr.write(f"validate: error: {exc}\n")
         return 2
+    except OSError as exc:   # e.g. a full disk while writing
+        from run_sim import output_error
+
+        sys.stderr.write(f"validate: error: {output_error(exc)}\n")
+        return 1
 
 
 def _one(args, progress) -> int:

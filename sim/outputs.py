@@ -56,6 +56,21 @@ def _probe_writable(directory: Path, shown: str) -> None:
     os.unlink(probe)
 
 
+def _check_length(p: Path, shown: str) -> None:
+    """Refuse a path longer than the system's PATH_MAX or with a component over NAME_MAX."""
+    base = _nearest_existing(p)
+    try:
+        name_max = os.pathconf(base if base.is_dir() else base.parent, "PC_NAME_MAX")
+        path_max = os.pathconf(base if base.is_dir() else base.parent, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = 255, 4096
+    if len(os.fsencode(str(p))) >= path_max:
+        raise OutputError(f"{shown[:80]}...: the path is longer than the system's {path_max} bytes")
+    for part in p.parts:
+        if len(os.fsencode(part)) > name_max:
+            raise OutputError(f"{shown[:80]}...: a name in it is longer than the system's {name_max} bytes")
+
+
 def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
     """An output directory: an existing writable directory, or one that can be created there.
 
@@ -65,6 +80,7 @@ def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
     if not shown:
         raise OutputError(f"the {what} must not be an empty path")
     p = Path(os.path.realpath(path))
+    _check_length(p, shown)
     if os.path.exists(p):
         if not p.is_dir():
             raise OutputError(f"{shown}: exists and is not a directory (a {_kind(os.stat(p).st_mode)}); "
@@ -87,6 +103,7 @@ def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
     if not shown:
         raise OutputError(f"the {what} must not be an empty path")
     p = Path(os.path.realpath(path))
+    _check_length(p, shown)
     if os.path.exists(p):
         mode = os.stat(p).st_mode
         if not stat.S_ISREG(mode):
@@ -143,7 +160,8 @@ def _temp_beside(path: str | os.PathLike) -> tuple[Path, Path]:
     """(real target, a new empty temporary file in the target's directory) for ``path``."""
     target = check_file(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    # a short prefix: ".NAME.XXXXXXXX.tmp" of a 250-byte NAME would exceed NAME_MAX
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:64]}.", suffix=".tmp")
     os.close(fd)
     return target, Path(tmp)
 
@@ -189,6 +207,32 @@ def signals_held():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _remove_stale_staging(out: Path) -> None:
+    """Remove staging directories left by runs that died without cleaning up (SIGKILL, power
+    loss): those whose process (its id is in the name) no longer exists."""
+    for d in out.glob(f"{_STAGING_PREFIX}*"):
+        pid = d.name[len(_STAGING_PREFIX):].split("-", 1)[0]
+        alive = True
+        if pid.isdigit():
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                alive = False
+            except PermissionError:
+                alive = True
+        else:
+            alive = False   # the old naming, before the process id was in it
+        if not alive and d.is_dir():
+            shutil.rmtree(d, ignore_errors=True)
+
+
+# The files and folders a run may write into its output directory: a new run's set replaces the
+# old one's whole, so an output this run does not write is removed (never any other file).
+RUN_OUTPUTS = ("report.json", "trajectory.csv", "plot.png", "viewer.html", "rollout.gif", "rollout.mp4",
+               "planner.log", "flight.csv")
+RUN_DIRS = ("frames",)
+
+
 class Staging:
     """A run's output set, written into a hidden directory and committed together.
 
@@ -201,8 +245,11 @@ class Staging:
 
     _live: set["Staging"] = set()   # for a hard exit on a signal: see discard_all()
 
-    def __init__(self, out_dir: Path):
+    def __init__(self, out_dir: Path, own_set: bool = True):
+        """``own_set``: the directory holds one run's set (files of RUN_OUTPUTS this run does
+        not write are removed at the commit)."""
         self.out = Path(out_dir)
+        self.own_set = own_set
         self.dir: Path | None = None
         self.externals: list[tuple[Path, Path]] = []
         self.dirs: list[str] = []
@@ -211,7 +258,8 @@ class Staging:
     def _ensure(self) -> Path:
         if self.dir is None:
             self.out.mkdir(parents=True, exist_ok=True)
-            self.dir = Path(tempfile.mkdtemp(dir=self.out, prefix=_STAGING_PREFIX))
+            _remove_stale_staging(self.out)
+            self.dir = Path(tempfile.mkdtemp(dir=self.out, prefix=f"{_STAGING_PREFIX}{os.getpid()}-"))
         return self.dir
 
     def path(self, name: str) -> Path:
@@ -253,6 +301,16 @@ class Staging:
             for staged, final in moves:
                 os.chmod(staged, _mode_for(final))
                 os.replace(staged, final)
+            if self.dir is not None and self.own_set:
+                written = {os.path.realpath(final) for _staged, final in moves}
+                for name in RUN_OUTPUTS:
+                    old = self.out / name
+                    if os.path.realpath(old) not in written and old.is_file() and not old.is_symlink():
+                        old.unlink()
+                for name in RUN_DIRS:
+                    if name not in self.dirs and (self.out / name).is_dir():
+                        for png in (self.out / name).glob("*.png"):
+                            png.unlink()
             self.externals = []
             self.discard()
 

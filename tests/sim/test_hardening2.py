@@ -50,3 +50,64 @@ def test_collinear_vertices_are_not_corners(tmp_path):
     assert e["collinear_vertices_dropped"] > 50
     # it used to stop at each of them: about 65 s against a 6.7 s lower bound
     assert e["duration_s"] < 3 * e["lower_bound_s"]
+
+
+def test_the_output_directory_holds_one_runs_set(tmp_path):
+    out = tmp_path / "o"
+    assert run_sim("--map", "room", "--out", out, "--video", "both").returncode == 0
+    assert (out / "rollout.mp4").exists()
+    (out / "notes.txt").write_text("mine")                    # not ours: never touched
+    assert run_sim("--map", "single_cube", "--out", out, "--video", "gif").returncode == 0
+    assert not (out / "rollout.mp4").exists() and (out / "rollout.gif").exists()
+    assert run_sim("--map", "single_cube", "--out", out, "--no-render").returncode == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["frames", "notes.txt", "report.json", "trajectory.csv"]
+    assert not list((out / "frames").glob("*.png"))
+
+
+def test_a_staging_directory_left_by_a_killed_run_is_removed(tmp_path):
+    out = tmp_path / "o"
+    stale = out / ".boxplan-staging-999999999-x"
+    stale.mkdir(parents=True)
+    (stale / "report.json").write_text("{}")
+    assert run_sim("--map", "room", "--out", out, "--no-render").returncode == 0
+    assert not stale.exists()
+
+
+def test_long_names_are_refused_up_front_or_work(tmp_path):
+    out = tmp_path / "o"
+    long_report = out / ("r" * 250 + ".json")                # legal: its temporary name must be too
+    r = run_sim("--map", "room", "--out", out, "--no-render", "--report", long_report)
+    assert r.returncode == 0, r.stderr
+    assert long_report.exists()
+    assert_bad_input(run_sim("--map", "room", "--no-render", "--out", tmp_path / ("d" * 300)),
+                     "longer than the system's")
+    deep = tmp_path / "/".join(["x" * 200] * 25)
+    assert_bad_input(run_sim("--map", "room", "--no-render", "--out", deep), "longer than the system's")
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_earlier_set(tmp_path):
+    import os
+    import subprocess
+
+    import pytest
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=5m", "tmpfs", str(disk)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("needs root to mount a 5 MB tmpfs")
+    try:
+        out = disk / "o"
+        assert run_sim("--map", "room", "--out", out, "--no-render").returncode == 0
+        before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+        free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+        (disk / "fill").write_bytes(b"\0" * max(0, free - 300_000))
+        r = run_sim("--map", "room", "--out", out)
+        lines = [line for line in r.stderr.splitlines() if "error" in line]
+        assert r.returncode == 1 and len(lines) == 1 and "No space left on device" in lines[0], r.stderr
+        assert "Traceback" not in r.stderr
+        assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+        assert not list(out.glob(".boxplan-staging-*"))
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
