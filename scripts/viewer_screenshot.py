@@ -29,11 +29,11 @@ def main(argv=None) -> int:
         print(f"viewer_screenshot: error: {args.viewer}: no such file", file=sys.stderr)
         return 2
     try:
-        head = args.viewer.read_bytes()[-200_000:].decode("utf-8", "replace")
+        page = args.viewer.read_bytes()
     except OSError as exc:
         print(f"viewer_screenshot: error: {args.viewer}: cannot read: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    if 'id="time"' not in head or "Plotly.newPlot" not in head:
+    if b'id="time"' not in page or b"Plotly.newPlot" not in page:
         print(f"viewer_screenshot: error: {args.viewer}: not a viewer.html written by run_sim.py or validate.py",
               file=sys.stderr)
         return 2

@@ -70,9 +70,26 @@ def _merge(f: np.ndarray, lo: int, hi: int, rest: list[int]) -> np.ndarray:
     return out
 
 
+THIN_REL = 2e-3   # a zero-thickness block is drawn this thick (of the boundary's largest extent)
+
+
+def drawn_blocks(world_map) -> np.ndarray:
+    """The blocks as drawn: one of zero thickness along an axis (it blocks planning all the same)
+    gets a visible thickness there, so it is not drawn as faces of zero area."""
+    blocks = np.array(world_map.blocks, dtype=float).reshape(-1, 6)
+    b = np.asarray(world_map.boundary, dtype=float)
+    half = 0.5 * THIN_REL * max(float(np.max(b[3:] - b[:3])), 1e-9)
+    flat = blocks[:, 3:] <= blocks[:, :3]
+    if flat.any():
+        lo, hi = blocks[:, :3], blocks[:, 3:]
+        lo[flat] -= half
+        hi[flat] += half
+    return blocks
+
+
 def surface(world_map) -> Surface:
     """The visible quads of ``world_map``'s blocks (see the module docstring)."""
-    blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
+    blocks = drawn_blocks(world_map)
     colors = np.asarray(world_map.colors, dtype=float).reshape(-1, 3)
     f = _drop_shared(_faces(blocks, colors))
     colour = [7, 8, 9]

@@ -80,7 +80,9 @@ def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -
 
     axes = ["xyz".index(c) for c in view]
     fig, ax = plt.subplots(figsize=(9, 5))
-    for b in np.asarray(world_map.blocks).reshape(-1, 6):
+    from sim.mesh import drawn_blocks
+
+    for b in drawn_blocks(world_map):
         lo, hi = b[axes], b[[a + 3 for a in axes]]
         ax.add_patch(Rectangle(lo, *(hi - lo), facecolor=(0.6, 0.6, 0.6, 0.35), edgecolor=(0.3, 0.3, 0.3, 0.5), lw=0.5))
     pts = np.asarray(blend.points)

@@ -19,10 +19,54 @@ from sim.mesh import surface
 
 MAX_SLIDER_SAMPLES = 2000   # rollout samples the slider steps through (evenly picked)
 MAX_CURVE_POINTS = 20000    # executed-curve points drawn
+MAX_QUADS = 60_000          # box faces drawn as a mesh (about 10 MB of page); beyond, the boxes
+MAX_NEAR_BOXES = 8_000      # ... nearest the path are drawn as boxes and the others as
+MAX_FAR_POINTS = 20_000     # ... points at their centres (evenly picked), so the page stays bounded
 
 
-def _mesh_trace(world_map) -> dict:
-    surf = surface(world_map)
+def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
+    """Indices of the ``count`` blocks nearest the planned path (its polyline thinned to at most
+    200 segments: this only chooses what to draw)."""
+    from planners.exact import segment_box_distance
+
+    blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
+    pts = np.asarray(planned, dtype=float).reshape(-1, 3)
+    pts = pts[np.unique(np.linspace(0, len(pts) - 1, min(len(pts), 201)).round().astype(int))]
+    d = np.full(len(blocks), np.inf)
+    for a, b in zip(pts[:-1], pts[1:]) if len(pts) > 1 else [(pts[0], pts[0])]:
+        d = np.minimum(d, segment_box_distance(a, b, blocks))
+    return np.argsort(d, kind="stable")[:count]
+
+
+def _box_traces(world_map, planned: np.ndarray) -> list[dict]:
+    """The boxes as one mesh, or for a map whose surface is too large for a page, the boxes
+    nearest the path as a mesh and the others as points at their centres."""
+    from maps.format import Map
+
+    blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
+    if len(blocks) * 6 <= MAX_QUADS:
+        return [_mesh_trace(world_map)]
+    if len(blocks) <= 4 * MAX_QUADS:   # merging shared and coplanar faces may bring it under the cap
+        surf = surface(world_map)
+        if len(surf) <= MAX_QUADS:
+            return [_mesh_trace(world_map, surf)]
+    near = _near_path(world_map, planned, MAX_NEAR_BOXES)
+    sub = Map(boundary=world_map.boundary, blocks=blocks[near], colors=np.asarray(world_map.colors)[near],
+              name=world_map.name)
+    far = np.setdiff1d(np.arange(len(blocks)), near)
+    pick = far[np.unique(np.linspace(0, len(far) - 1, min(len(far), MAX_FAR_POINTS)).round().astype(int))] \
+        if len(far) else far
+    centre = blocks[pick, :3] * 0.5 + blocks[pick, 3:] * 0.5
+    mesh = _mesh_trace(sub)
+    mesh["name"] = f"the {len(near)} boxes nearest the path"
+    points = {"type": "scatter3d", "mode": "markers", "name": f"{len(far)} other boxes (centres, {len(pick)} shown)",
+              "x": _round(centre[:, 0]), "y": _round(centre[:, 1]), "z": _round(centre[:, 2]),
+              "marker": {"size": 1.5, "color": "rgb(120,120,120)", "opacity": 0.4}, "hoverinfo": "skip"}
+    return [mesh, points]
+
+
+def _mesh_trace(world_map, surf=None) -> dict:
+    surf = surface(world_map) if surf is None else surf
     if not len(surf):
         return {"type": "mesh3d", "x": [], "y": [], "z": [], "i": [], "j": [], "k": [], "name": "boxes"}
     verts = surf.quads.reshape(-1, 3)
@@ -69,7 +113,7 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
         speed[0] = 0.0
     curve = positions[:: max(1, math.ceil(len(positions) / MAX_CURVE_POINTS))]
     b = np.asarray(world_map.boundary, dtype=float)
-    traces = [_mesh_trace(world_map), _line(np.asarray(planned, float), "planned path", "#1f77b4", 5, "dash"),
+    traces = [*_box_traces(world_map, planned), _line(np.asarray(planned, float), "planned path", "#1f77b4", 5, "dash"),
               _line(curve, "executed", "#2ca02c", 4), _marker(start, "start", "#2ca02c", 6, "diamond"),
               _marker(goal, "goal", "#ff7f0e", 6, "diamond")]
     if bad_segments is not None and len(bad_segments):

@@ -1,6 +1,8 @@
 """Hardening, round two: outputs never replace inputs; start == goal; collinear vertices are not corners."""
 import shutil
 
+import pytest
+
 from cli import ROOT, assert_bad_input, run, run_sim
 
 VALIDATE = ROOT / "scripts" / "validate.py"
@@ -111,3 +113,31 @@ def test_a_full_disk_is_one_line_and_keeps_the_earlier_set(tmp_path):
         assert not list(out.glob(".boxplan-staging-*"))
     finally:
         subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def test_the_viewer_page_is_bounded_on_huge_maps(tmp_path):
+    import numpy as np
+
+    from maps.generate import random_forest
+    from sim.viewer import write_viewer
+
+    m = random_forest(450_000, np.random.default_rng(0))
+    s, g = m.boundary[:3] + 0.5, m.boundary[3:] - 0.5
+    t = np.linspace(0, 1, 50)
+    write_viewer(tmp_path / "v.html", m, np.array([s, g]), t, s + (g - s) * t[:, None], s, g, "forest")
+    html = (tmp_path / "v.html").read_text()
+    assert len(html) < 25e6                      # was 112 MB at 100,000 boxes, MemoryError at 450,000
+    assert "the 8000 boxes nearest the path" in html and "442000 other boxes" in html
+
+
+def test_zero_thickness_blocks_are_drawn_with_area(tmp_path):
+    import numpy as np
+
+    from maps.format import parse_map
+    from sim.mesh import surface
+
+    m = parse_map("boundary 0 0 0 10 10 10\nblock 5 0 0 5 10 10\n", "wall.txt")
+    quads = surface(m).quads
+    assert len(quads) >= 2
+    area = [np.linalg.norm(np.cross(q[1] - q[0], q[3] - q[0])) for q in quads]
+    assert max(area) == pytest.approx(100.0, rel=1e-3)
