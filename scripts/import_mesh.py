@@ -53,10 +53,10 @@ def main(argv=None) -> int:
     except (MeshImportError, OutputError) as exc:
         print(f"import_mesh: error: {exc}", file=sys.stderr)
         return 2
-    print(f"voxel grid {' x '.join(map(str, rep.grid_shape))} at {args.pitch:g} m: {rep.surface_voxels} surface voxels, "
-          f"{rep.voxels} after filling closed interiors")
-    print(f"merged into {rep.boxes} boxes ({rep.voxels / max(rep.boxes, 1):.1f} voxels a box); "
-          f"their union is exactly the voxel set")
+    print(f"voxel grid {' x '.join(map(str, rep.grid_shape))} at {args.pitch:g} m: {rep.surface_voxels} voxels touch "
+          f"the surface, {rep.voxels} after filling closed interiors")
+    print(f"merged into {rep.boxes} boxes ({rep.voxels / max(rep.boxes, 1):.1f} voxels a box), exactly the voxels; "
+          f"{rep.checked_points} points of the surface checked inside the written boxes")
     b = world.boundary
     print(f"wrote {args.out}: boundary {b[0]:.3g} {b[1]:.3g} {b[2]:.3g} .. {b[3]:.3g} {b[4]:.3g} {b[5]:.3g} m "
           f"({time.perf_counter() - t0:.1f} s)")

@@ -45,28 +45,44 @@ def building(tmp_path_factory):
     return stl
 
 
-def test_building_imports_and_the_boxes_are_exactly_the_voxels(building, tmp_path):
+def test_building_imports_covering_its_surface_and_the_boxes_are_exactly_the_voxels(building, tmp_path):
     import trimesh
 
     from maps import load_map
+    from planners.collision import points_free
 
     out = tmp_path / "building.txt"
     r = _import(building, "--pitch", 0.25, "--out", out)
     assert r.returncode == 0, r.stderr
-    assert "surface voxels" in r.stdout and "merged into" in r.stdout
+    assert "voxels touch the surface" in r.stdout and "points of the surface checked" in r.stdout
     m = load_map(str(out))
-    # independent check: every voxel centre of trimesh's filled grid is inside exactly one box
-    # iff it is occupied
-    vg = trimesh.load(str(building), force="mesh").voxelized(0.25).fill()
-    occ = np.asarray(vg.matrix, dtype=bool)
-    idx = np.stack(np.meshgrid(*[np.arange(n) for n in occ.shape], indexing="ij"), axis=-1).reshape(-1, 3)
-    centres = vg.transform[:3, 3] + idx * 0.25
-    inside = np.zeros(len(centres), dtype=int)
-    for b in m.blocks:
-        inside += np.all((centres > b[:3]) & (centres < b[3:]), axis=1)
-    assert np.array_equal(inside, occ.reshape(-1).astype(int))
-    assert len(m.blocks) < occ.sum() / 100          # merged, not one box per voxel
+    mesh = trimesh.load(str(building), force="mesh")
+    pts, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    assert not points_free(m, np.vstack([pts, mesh.vertices])).any()      # every surface point is inside a box
+    assert len(m.blocks) < 100                                              # merged, not one box per voxel
     assert np.all(m.boundary[:3] < m.blocks[:, :3].min(axis=0)) and np.all(m.boundary[3:] > m.blocks[:, 3:].max(axis=0))
+    # the doorways stay open: their middles are free
+    assert points_free(m, [[0.15, 4.0, 1.0], [5.15, 2.0, 1.0], [8.65, 6.5, 1.0]]).all()
+
+
+def test_a_sloped_surface_is_covered_and_its_inside_is_solid(tmp_path):
+    """An icosphere (every face sloped): the old importer's boxes let the surface stick out by
+    up to 3.4 cm at a 0.5 m pitch and left points 1 mm inside the solid free."""
+    import trimesh
+
+    from maps import load_map
+    from planners.collision import points_free
+
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
+    f = tmp_path / "sphere.stl"
+    sphere.export(str(f))
+    for pitch in (0.5, 0.37, 0.1):
+        out = tmp_path / f"s{pitch}.txt"
+        assert _import(f, "--pitch", pitch, "--out", out).returncode == 0
+        m = load_map(str(out))
+        pts, fi = trimesh.sample.sample_surface(sphere, 50000, seed=1)
+        inner = pts - 0.001 * sphere.face_normals[fi]
+        assert not points_free(m, pts).any() and not points_free(m, inner).any(), pitch
 
 
 def test_a_planned_path_goes_in_through_the_doors(building, tmp_path):
@@ -99,14 +115,48 @@ def test_a_point_cloud_is_not_a_mesh(tmp_path):
     ("ok", -1, "--pitch must be"),
     ("ok", "nan", "--pitch must be"),
     ("ok", 1e-5, "voxels (limit"),
+    ("dir", 0.1, "not a regular file"),
+    ("dev", 0.1, "not a regular file"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", 0.1, "face index 0"),
+    (b"v 0 0 0\nv 1 0 0\nv 0 1 nan\nf 1 2 3\n", 0.1, "is not finite"),
+    ("truncated", 0.1, "truncated or corrupt"),
+    ("claims", 0.1, "header says 1000000000 triangles"),
+    ("far", 0.1, "too large for a 0.1 m pitch"),
+    ("gltf", 0.1, "a file it refers to is missing"),
 ])
 def test_bad_meshes_and_pitches_are_one_line_errors(building, tmp_path, content, pitch, message):
+    import struct
+
+    import trimesh
+
     if content is None:
         mesh = tmp_path / "missing.stl"
     elif content == "ok":
         mesh = building
+    elif content == "dir":
+        mesh = tmp_path
+    elif content == "dev":
+        mesh = "/dev/zero"
+    elif content == "truncated":
+        mesh = tmp_path / "t.stl"
+        mesh.write_bytes(building.read_bytes()[:-500])
+    elif content == "claims":
+        mesh = tmp_path / "c.stl"
+        mesh.write_bytes(b"\0" * 80 + struct.pack("<I", 10 ** 9) + b"\0" * 100)
+    elif content == "far":
+        mesh = tmp_path / "far.stl"
+        box = trimesh.creation.box(extents=[1, 1, 1])
+        box.apply_translation([1e12, 0, 0])
+        box.export(str(mesh))
+    elif content == "gltf":
+        mesh = tmp_path / "m.gltf"
+        trimesh.creation.box(extents=[1, 1, 1]).export(str(mesh))
+        for extra in tmp_path.glob("*.bin"):
+            extra.unlink()
+        if not any("uri" in line for line in mesh.read_text().splitlines()):
+            pytest.skip("this trimesh embeds the glTF buffer")
     else:
-        mesh = tmp_path / ("bad.obj" if content.startswith(b"#") else "bad.stl")
+        mesh = tmp_path / ("bad.obj" if content.startswith((b"#", b"v")) else "bad.stl")
         mesh.write_bytes(content)
     out = tmp_path / "m.txt"
     r = _import(mesh, "--pitch", pitch, "--out", out)
@@ -114,3 +164,15 @@ def test_bad_meshes_and_pitches_are_one_line_errors(building, tmp_path, content,
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert not out.exists()
+
+
+def test_what_cannot_be_written_faithfully_is_refused(building, monkeypatch, tmp_path):
+    from maps import mesh_import
+
+    monkeypatch.setattr(mesh_import, "MAX_MAP_BYTES", 1000)
+    with pytest.raises(mesh_import.MeshImportError, match="over the 0 MiB a map file may have"):
+        mesh_import.import_mesh(building, 0.25)
+    monkeypatch.undo()
+    monkeypatch.setattr(mesh_import, "_available_memory", lambda: 1e3)
+    with pytest.raises(mesh_import.MeshImportError, match="more than this machine has free"):
+        mesh_import.import_mesh(building, 0.25)
