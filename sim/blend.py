@@ -42,7 +42,8 @@ import numpy as np
 
 from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
-from sim.fillet import MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, merged_boxes, place, placed, turn_angle
+from sim.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
+                        placed, turn_angle)
 from sim.trajectory import Limits, TrajectoryError, line_states, ruckig_move, sample_times, time_polyline
 
 log = logging.getLogger(__name__)
@@ -257,9 +258,11 @@ def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> l
     n_in = -(u_out - (u_out @ u_in) * u_in)
     n_out = u_in - (u_in @ u_out) * u_out
     dirs = [d / np.linalg.norm(d) for d in (outer, n_in, n_out)]
-    for f in params.speed_fractions:
-        s = f * limits.v_max
+    reach = min(np.linalg.norm(pts[k] - pts[k - 1]), np.linalg.norm(pts[k + 1] - pts[k])) + 2 * params.max_offset_m
+    for s in corner_speeds(params.speed_fractions, turn, reach, limits):
         fillet = Fillet.make(turn, s, limits)
+        if fillet.tangent_m > reach:   # cannot fit between its neighbours however the vertex moves
+            continue
         for delta in dict.fromkeys([0.0] + [fillet.depth_m + params.gap_m + e for e in params.extra_offsets_m]):
             if delta > params.max_offset_m:
                 continue
@@ -268,6 +271,19 @@ def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> l
                 if certified_boxes(placed(fillet, v, u_in, u_out), tree, boundary) is not None:
                     out.append(_Option(s, v, fillet.tangent_m, fillet.duration))
     return out
+
+
+def corner_speeds(fractions, turn: float, reach_m: float, limits: Limits) -> list[float]:
+    """Corner speeds to try (m/s): ``fractions`` of v_max; or, when the fillet of even the
+    smallest of them would not fit within ``reach_m`` of the vertex, the same fractions of the
+    fastest speed whose fillet fits (``sim.fillet.fitting_speed``). So a corner's speeds do not
+    shrink to none when v_max grows past what the corner can use: raising v_max does not turn a
+    blended corner into a stop."""
+    low = min(fractions) * limits.v_max
+    if Fillet.make(turn, low, limits).tangent_m <= reach_m:
+        return [f * limits.v_max for f in fractions]
+    fit = fitting_speed(turn, reach_m, limits)
+    return [f * fit for f in fractions if f * fit > 0.0]
 
 
 def _reestimated(o: _Option, prev: np.ndarray, nxt: np.ndarray, limits: Limits) -> _Option:
@@ -295,8 +311,17 @@ def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams
         boxes = None if motion is None else certified_boxes(motion, tree, boundary)
         return None if boxes is None else _Option(speed, w[k], motion.fillet.tangent_m, motion.duration, motion, boxes)
 
-    opts = [[_Option(0.0, w[k])] + ([o for f in params.exact_speed_fractions
-                                     if (o := option(k, f * limits.v_max)) is not None] if movable[k] else [])
+    def speeds(k: int) -> list[float]:
+        u_in, u_out = w[k] - w[k - 1], w[k + 1] - w[k]
+        l_in, l_out = float(np.linalg.norm(u_in)), float(np.linalg.norm(u_out))
+        if l_in == 0.0 or l_out == 0.0:
+            return [f * limits.v_max for f in params.exact_speed_fractions]
+        turn = turn_angle(u_in / l_in, u_out / l_out)
+        if not MIN_TURN_RAD < turn < MAX_TURN_RAD:
+            return []
+        return corner_speeds(params.exact_speed_fractions, turn, min(l_in, l_out), limits)
+
+    opts = [[_Option(0.0, w[k])] + ([o for sp in speeds(k) if (o := option(k, sp)) is not None] if movable[k] else [])
             for k in range(K)]
     moves: dict = {}       # the straights ruckig timed, shared by both passes and the result
     choice = _dp(opts, limits, tree, boundary, exact=True, moves=moves)

@@ -27,6 +27,7 @@ SAFETY = 1.0 - 1e-9            # fillets use the limits times this, against roun
 MAX_TURN_RAD = math.radians(170.0)   # sharper bends (near reversals) are stopped at
 MIN_TURN_RAD = 1e-9
 CHORD_STEPS_M = (0.2, 0.05, 0.0125)  # chord lengths of a certificate, tried in turn
+MAX_CHORDS = 4096   # a fillet needing more chords is not certified (that corner stops): bounded cost at any limits
 
 
 @dataclass(frozen=True)
@@ -139,12 +140,16 @@ class FilletMotion:
         p, v, a = self.states([t])
         return list(p[0]), list(v[0]), list(a[0])
 
+    def chord_count(self, step_m: float) -> int:
+        """How many chords ``chord_boxes(step_m)`` has."""
+        # kappa h <= 1 keeps every chord's piece within its sagitta of the chord (the bound
+        # needs kappa h < pi / 2)
+        return max(2, math.ceil(self.fillet.length / step_m), math.ceil(self.fillet.length * self.fillet.kappa))
+
     def chord_boxes(self, step_m: float) -> np.ndarray:
         """Boxes (n, 6) whose union provably holds the curve: chords of at most ``step_m`` arc
         length, each one's bounding box widened by the sagitta bound kappa_max h^2 / 8."""
-        # kappa h <= 1 keeps every chord's piece within its sagitta of the chord (the bound
-        # needs kappa h < pi / 2)
-        n = max(2, math.ceil(self.fillet.length / step_m), math.ceil(self.fillet.length * self.fillet.kappa))
+        n = self.chord_count(step_m)
         h = self.fillet.length / n
         p = self.start + _chord_points(self.fillet, n) @ self.frame
         sag = self.fillet.kappa * h * h / 8.0 + 1e-9 * max(1.0, float(np.abs(p).max()))
@@ -161,8 +166,11 @@ def _chord_points(fillet: Fillet, n: int) -> np.ndarray:
 
 def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
     """The chord boxes of the coarsest step that are all free, or None (at once when a point of
-    the curve itself lies in a box: no finer step can help then)."""
+    the curve itself lies in a box: no finer step can help then; and for a fillet that would
+    need more than MAX_CHORDS chords, whatever the limits made it)."""
     for i, step in enumerate(CHORD_STEPS_M):
+        if motion.chord_count(step) > MAX_CHORDS:
+            return None
         boxes = motion.chord_boxes(step)
         if boxes_all_free(tree, boundary, boxes):
             return boxes
@@ -210,6 +218,23 @@ def placed(fillet: Fillet, vertex: np.ndarray, u_in: np.ndarray, u_out: np.ndarr
     the fillet's turn), its ends on the two lines through the vertex."""
     perp = u_out - (u_out @ u_in) * u_in
     return FilletMotion(fillet, vertex - fillet.tangent_m * u_in, u_in, perp / np.linalg.norm(perp))
+
+
+def fitting_speed(turn: float, reach_m: float, limits: Limits) -> float:
+    """The highest speed (m/s, at most v_max) whose fillet for ``turn`` has its ends within
+    ``reach_m`` of the vertex (bisection: the fillet grows with its speed). Corner speeds are
+    tried as fractions of this as well as of v_max, so that a higher v_max never removes the
+    speeds a corner can take (a corner's options do not depend on a limit it cannot use)."""
+    if Fillet.make(turn, limits.v_max, limits).tangent_m <= reach_m:
+        return limits.v_max
+    lo, hi = 0.0, limits.v_max
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if mid <= 0.0 or Fillet.make(turn, mid, limits).tangent_m <= reach_m:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def turn_angle(u_in: np.ndarray, u_out: np.ndarray) -> float:

@@ -141,3 +141,34 @@ def test_zero_thickness_blocks_are_drawn_with_area(tmp_path):
     assert len(quads) >= 2
     area = [np.linalg.norm(np.cross(q[1] - q[0], q[3] - q[0])) for q in quads]
     assert max(area) == pytest.approx(100.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("limits", [["--v-max", "1e6"], ["--v-max", "1e4", "--a-max", "1"], ["--v-max", "3000"],
+                                    ["--v-max", "50", "--a-max", "1e-3", "--j-max", "1e-3"]])
+def test_extreme_limits_cost_about_what_stop_costs(tmp_path, limits):
+    """They used to need 27 TiB, 5.6 GB, over 120 s or 88 s: the fillet's chords grew without bound."""
+    import json
+
+    r = run_sim("--map", "room", "--no-render", "--out", tmp_path / "o", *limits,
+                prefix=("prlimit", "--as=3000000000"), timeout=120)
+    assert r.returncode == 0, r.stderr
+    e = json.loads((tmp_path / "o" / "report.json").read_text())["execution"]
+    assert e["duration_s"] <= e["rest_to_rest_duration_s"] + 1e-9
+    assert e["timing_s"] < 30
+
+
+def test_a_higher_v_max_does_not_stop_every_corner():
+    """At 1e6 m/s every corner speed used to be a fraction >= 0.35 of v_max: none fitted, all stopped."""
+    import maps
+    from planners.problem import Problem
+    from planners.registry import make_planner
+    from sim.blend import time_blended
+    from sim.trajectory import Limits
+
+    m = maps.load_map("maze")
+    problem = Problem(m, *maps.scenario("maze"))
+    path = make_planner("astar").solve(problem).path
+    checker = problem.checker()
+    default = time_blended(path, Limits(), checker.tree, checker.boundary)
+    fast = time_blended(path, Limits(v_max=1e6), checker.tree, checker.boundary)
+    assert fast.duration < default.duration and len(fast.blended) == len(default.blended)
