@@ -39,6 +39,11 @@ class BadInput(ValueError):
     """Unusable input (map, start/goal, options): exit status 2, one line, no report."""
 
 
+class ExecutionRefused(RuntimeError):
+    """The planned path cannot be executed under the options (too many samples): exit 1, the
+    report written with the reason."""
+
+
 @dataclass
 class RunOptions:
     map: str
@@ -222,7 +227,8 @@ def plan(problem: Problem, planner, seed: int, progress=None, label: str = "plan
     from planners.warmup import warm_up
 
     if progress is not None and warm_up.cache_info().currsize == 0:
-        progress("loading the compiled kernels (the very first run compiles them, about 10 s) ...")
+        progress("loading the compiled kernels (the very first run after an install compiles them: "
+                 "one to two minutes) ...")
     warm_up()
     if progress is not None:
         progress(label)
@@ -356,7 +362,12 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         if not opts.execute:
             return ok
         progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
-        rollout, info = _time_and_execute(opts, world, problem.checker(), result.path, limits)
+        try:
+            rollout, info = _time_and_execute(opts, world, problem.checker(), result.path, limits)
+        except ExecutionRefused as exc:
+            report["execution_refused"] = str(exc)
+            report["verdict"] = f"NOT EXECUTED: {exc}"
+            return False
         report["execution"] = {"mode": opts.execution, **rollout.report(), **info}
         ok = ok and rollout.collisions == 0
         if opts.write_report:
@@ -393,9 +404,9 @@ def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
     for _round in range(MAX_BLEND_ROUNDS + 1):
         trajectory = timed(force_stop)
         samples = trajectory.duration / opts.period_s
-        if samples > MAX_SAMPLES:
-            raise BadInput(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period_s:g} s "
-                           f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
+        if samples > MAX_SAMPLES:   # known only now that the path is planned and timed
+            raise ExecutionRefused(f"a {trajectory.duration:.1f} s trajectory at --control-period {opts.period_s:g} s "
+                                   f"would need {samples:.3g} samples (limit {MAX_SAMPLES:.0e}); use a longer period")
         rollout = execute(world, trajectory, opts.period_s)
         failed = _blended_corners_at(trajectory, rollout.blocked_times) - force_stop
         if not failed:

@@ -28,8 +28,8 @@ import maps
 from planners.exact import judge_path
 from planners.pathfile import PathFileError, load_path
 from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
-from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, animation_files, render_outputs,
-                     write_trajectory_csv)
+from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, animation_files,
+                     render_outputs, write_trajectory_csv)
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
@@ -212,13 +212,19 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
         times, positions = preview(path, limits.v_max)
         if run_it:
             progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
-            rollout, info = _execute(opts, world, world_map, path, limits, valid=ok)
-            report["execution"] = {**rollout.report(), **info}
-            report["execution"]["first_contact_s"] = (float(rollout.blocked_times.min())
-                                                      if len(rollout.blocked_times) else None)
-            ok = ok and rollout.collisions == 0
-            write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
-            times, positions = rollout.times, rollout.positions
+            try:
+                rollout, info = _execute(opts, world, world_map, path, limits, valid=ok)
+            except ExecutionRefused as exc:
+                report["execution_refused"] = str(exc)
+                report["verdict"] += f"; NOT EXECUTED: {exc}"
+                ok, run_it = False, False
+            else:
+                report["execution"] = {**rollout.report(), **info}
+                report["execution"]["first_contact_s"] = (float(rollout.blocked_times.min())
+                                                          if len(rollout.blocked_times) else None)
+                ok = ok and rollout.collisions == 0
+                write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
+                times, positions = rollout.times, rollout.positions
         report["renderer"], report["frames"] = "none", []
         if opts.render:
             segs, entries = bad_segments(val)

@@ -172,3 +172,27 @@ def test_a_higher_v_max_does_not_stop_every_corner():
     default = time_blended(path, Limits(), checker.tree, checker.boundary)
     fast = time_blended(path, Limits(v_max=1e6), checker.tree, checker.boundary)
     assert fast.duration < default.duration and len(fast.blended) == len(default.blended)
+
+
+def test_a_sample_limit_met_after_planning_is_exit_1_with_the_report(tmp_path):
+    import json
+
+    r = run_sim("--map", "maze", "--no-render", "--out", tmp_path / "o", "--control-period", "1e-5")
+    assert r.returncode == 1 and "NOT EXECUTED" in r.stdout and "Traceback" not in r.stderr
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert report["status"] == "solved" and "use a longer period" in report["execution_refused"]
+
+
+def test_an_empty_kernel_cache_is_not_plan_time(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from cli import RUN_SIM, env
+    r = subprocess.run([sys.executable, str(RUN_SIM), "--map", "room", "--no-render", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env={**env(), "NUMBA_CACHE_DIR": str(tmp_path / "cache")},
+                       timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["plan_time_s"] < 1.0   # was 5.4 s of compiling
+    assert os.listdir(tmp_path / "cache")
