@@ -23,12 +23,14 @@ def main(argv=None) -> int:
     p.add_argument("--results-md", help="also copy the table here (e.g. docs/SCALE.md) with the figure beside it")
     args = p.parse_args(argv)
     from sim.bench import scale
-    from sim.outputs import OutputError, check_dir, check_file, write_atomic
+    from sim.outputs import OutputError, check_dir, check_distinct, check_file, write_atomic
 
     try:
         out = check_dir(args.out, "output directory (--out)")
         if args.results_md:   # before the sweep, not after it
             check_file(args.results_md, "results page (--results-md)")
+            check_distinct({"results page (--results-md)": args.results_md,
+                            **{name: out / name for name in ("scale.csv", "scale.md", "scale.png")}}, {})
     except OutputError as exc:
         sys.stderr.write(f"bench_scale: error: {exc}\n")
         return 2

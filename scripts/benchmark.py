@@ -96,7 +96,7 @@ def validate(args):
         raise SystemExit(_bad("--time-limit and --bitstar-time must be > 0, --clearance >= 0"))
     if not args.out.strip():
         raise SystemExit(_bad("--out must not be an empty path"))
-    from sim.outputs import OutputError, check_dir, check_file
+    from sim.outputs import OutputError, check_dir, check_distinct, check_file
     from sim.run import BadInput, RunOptions, prepare
 
     for m in args.maps:  # the same validation as run_sim, before any run: exit 2, one line
@@ -113,6 +113,8 @@ def validate(args):
             check_file(out / name)
         if args.results_md:
             check_file(args.results_md, "results page (--results-md)")
+            check_distinct({"results page (--results-md)": args.results_md,
+                            **{name: out / name for name in ("results.csv", "summary.md", "execution.md")}}, {})
     except OutputError as exc:
         raise SystemExit(_bad(str(exc)))
     have = available()

@@ -40,6 +40,8 @@ CASES = [
     ("viewer_screenshot.py", ["{notviewer}", "x.png", "--at", "2"], "--at must be from 0 to 1"),
     ("make_example_mesh.py", ["/proc/x.stl"], "cannot write in /proc"),
     ("bench_scale.py", ["--results-md", "/proc/nope.md"], "cannot write in /proc"),
+    ("bench_scale.py", ["--out", "d", "--results-md", "d/scale.md"], "scale.md would replace the results page"),
+    ("benchmark.py", ["--out", "d", "--results-md", "d/summary.md", "--maps", "room"], "summary.md would replace the results page"),
     ("bench_tail.py", ["--seeds", "0"], "--seeds"),
     ("bench_tail.py", ["--door-min", "nan"], "not a finite number"),
     ("bench_nn.py", ["--map", "nowhere"], "nowhere"),
