@@ -51,13 +51,18 @@ CASES = [
     ("import_mesh.py", ["m.stl", "--pitch", "x", "--out", "m.txt"], "not a number"),
     ("validate.py", ["--map", "room", "--path", "{notviewer}", "--v-max", "inf"], "not a finite number"),
     ("check_checker.py", ["{plugin}", "--memory-limit", "12"], "--memory-limit must be"),
+    ("check_checker.py", ["{checker}", "--report", "{checkerfile}"], "the checker's own file"),
 ]
 
 
 @pytest.mark.parametrize("script, args, needle", CASES, ids=[f"{c[0]}:{' '.join(c[1])[:40]}" for c in CASES])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, needle):
     (tmp_path / "page.html").write_text("<html><body>hello</body></html>")
-    names = {"notviewer": tmp_path / "page.html", "plugin": PLUGIN}
+    import shutil
+
+    shutil.copy(ROOT / "tests" / "plugins" / "checkers.py", tmp_path / "mine.py")
+    names = {"notviewer": tmp_path / "page.html", "plugin": PLUGIN, "checker": f"{tmp_path / 'mine.py'}:correct",
+             "checkerfile": tmp_path / "mine.py"}
     t0 = time.perf_counter()
     r = run(S / script, *[a.format(**names) for a in args], cwd=tmp_path, timeout=60)
     assert_bad_input(r, needle)

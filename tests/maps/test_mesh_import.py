@@ -55,6 +55,9 @@ def test_building_imports_covering_its_surface_and_the_boxes_are_exactly_the_vox
     r = _import(building, "--pitch", 0.25, "--out", out)
     assert r.returncode == 0, r.stderr
     assert "voxels touch the surface" in r.stdout and "points of the surface checked" in r.stdout
+    import re
+    touch, filled = map(int, re.search(r"(\d+) voxels touch the surface, (\d+) after filling", r.stdout).groups())
+    assert touch <= filled
     m = load_map(str(out))
     mesh = trimesh.load(str(building), force="mesh")
     pts, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
@@ -86,8 +89,13 @@ def test_a_sloped_surface_is_covered_and_its_inside_is_solid(tmp_path):
 
 
 def test_a_planned_path_goes_in_through_the_doors(building, tmp_path):
+    import re
+
     mp = tmp_path / "building.txt"
-    assert _import(building, "--pitch", 0.1, "--out", mp).returncode == 0
+    r = _import(building, "--pitch", 0.1, "--out", mp)
+    assert r.returncode == 0
+    touch, filled = map(int, re.search(r"(\d+) voxels touch the surface, (\d+) after filling", r.stdout).groups())
+    assert touch < filled          # the walls' sealed insides are filled in (the report used to say equal counts)
     rep_path = tmp_path / "r.json"
     r = run_sim("--map", str(mp), "--start", "-1", "4", "1", "--goal", "10", "6.5", "1", "--no-render",
                 "--report", str(rep_path), "--out", str(tmp_path / "o"))
