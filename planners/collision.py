@@ -517,13 +517,17 @@ def _overlapping(tree, lo, hi, out) -> int:
             return found
 
 
-def boxes_overlapping(tree: BoxTree, lo, hi) -> np.ndarray:
-    """The boxes (M, 6) of ``tree`` whose closed bounds meet the closed box [lo, hi] (metres)."""
+def overlapping_rows(tree: BoxTree, lo, hi) -> np.ndarray:
+    """The rows of ``tree.boxes`` whose closed bounds meet the closed box [lo, hi] (metres)."""
     lo = np.ascontiguousarray(lo, dtype=float).reshape(3)
     hi = np.ascontiguousarray(hi, dtype=float).reshape(3)
     rows = np.empty(max(len(tree.boxes), 1), dtype=np.int64)
-    count = _overlapping(tree, lo, hi, rows)
-    return tree.boxes[rows[:count]].copy()
+    return rows[:_overlapping(tree, lo, hi, rows)]
+
+
+def boxes_overlapping(tree: BoxTree, lo, hi) -> np.ndarray:
+    """The boxes (M, 6) of ``tree`` whose closed bounds meet the closed box [lo, hi] (metres)."""
+    return tree.boxes[overlapping_rows(tree, lo, hi)].copy()
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -29,7 +29,7 @@ from fractions import Fraction
 import numba
 import numpy as np
 
-from planners.collision import BoxTree, _overlapping, distance_to_boxes, world_tree
+from planners.collision import BoxTree, distance_to_boxes, overlapping_rows, world_tree
 
 MARGIN_REL = 2.0 ** -20   # ~1e-6: the float filter's margin, relative to the coordinates' size
 SQRT3 = math.sqrt(3.0)
@@ -198,11 +198,7 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, boxes: np.ndarray) -> np.
 
 def boxes_near(tree: BoxTree, lo, hi) -> np.ndarray:
     """Original indices of the boxes of ``tree`` whose closed bounds meet the box lo..hi."""
-    lo = np.ascontiguousarray(lo, dtype=float).reshape(3)
-    hi = np.ascontiguousarray(hi, dtype=float).reshape(3)
-    rows = np.empty(max(len(tree.boxes), 1), dtype=np.int64)
-    count = _overlapping(tree, lo, hi, rows)
-    idx = tree.index[rows[:count]]
+    idx = tree.index[overlapping_rows(tree, lo, hi)]
     return np.sort(idx[idx >= 0])
 
 
