@@ -9,6 +9,7 @@ import math
 import numbers
 import os
 import re
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -154,11 +155,12 @@ def prepare(opts: RunOptions, progress=None):
     if not (math.isfinite(opts.goal_tolerance_m) and opts.goal_tolerance_m >= 0):
         raise BadInput(f"--goal-tolerance must be a finite number >= 0 m, got {opts.goal_tolerance_m}")
     if opts.memory_limit_bytes is not None:
-        from planners.external import MIN_MEMORY_LIMIT_BYTES
+        from planners.external import SpecError, check_memory_limit
 
-        if not (isinstance(opts.memory_limit_bytes, numbers.Integral) and opts.memory_limit_bytes >= MIN_MEMORY_LIMIT_BYTES):
-            raise BadInput(f"--memory-limit must be a whole number of bytes >= {MIN_MEMORY_LIMIT_BYTES} "
-                           f"({MIN_MEMORY_LIMIT_BYTES // 1024 ** 2} MiB), got {opts.memory_limit_bytes}")
+        try:
+            check_memory_limit(opts.memory_limit_bytes)
+        except SpecError as exc:
+            raise BadInput(str(exc)) from None
     if opts.video not in VIDEO_CHOICES:
         raise BadInput(f"--video must be one of {', '.join(VIDEO_CHOICES)}, got {opts.video!r}")
     if opts.execution not in EXECUTION_MODES:
@@ -262,12 +264,6 @@ def verification_fields(val: dict) -> dict:
     return out
 
 
-def _preview(path, limits):
-    from sim.validate import preview
-
-    return preview(path, limits.v_max)
-
-
 def verify(world, world_map, path: np.ndarray) -> dict:
     """Re-check every segment exactly and with PyBullet ray tests."""
     if len(path) < 2:
@@ -321,8 +317,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
         report["frames"] = []
         with Staging(outputs.out) as staging:
             if log_tmp is not None and (opts.write_report or opts.render):
-                with open(log_tmp, "rb") as src, open(staging.path("planner.log"), "wb") as dst:
-                    dst.write(src.read())
+                shutil.copyfile(log_tmp, staging.path("planner.log"))   # up to 64 MB: not read into memory
                 report["planner_log"] = str(outputs.out / "planner.log")
             if len(result.path) and result.status in (Status.SOLVED, Status.INVALID):
                 ok = _verify_execute_render(opts, world_map, problem, result, limits, report, staging, progress)
@@ -339,12 +334,13 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
 
     progress(f"building the PyBullet world ({len(world_map.blocks)} boxes; large maps load the boxes "
              f"near the path only) ...")
-    from sim.validate import bad_segments, validation_report, verdict_line
+    from sim.validate import bad_segments, preview, validation_report, verdict_line
 
     with World(world_map, progress) as world:
         progress(f"verifying {len(result.path) - 1} segments exactly and with PyBullet ray tests ...")
+        # a plugged-in planner's path was judged exactly in ExternalPlanner.solve, with these same arguments
         val = validation_report(world, world_map, result.path, problem.start, problem.goal, problem.clearance,
-                                opts.goal_tolerance_m)
+                                opts.goal_tolerance_m, judgement=result.stats.extra.get("judgement"))
         report["verification"] = verification_fields(val)
         ok = report["verification"]["ray_hits"] == 0 and val["valid"] and result.ok
         if not val["valid"]:
@@ -352,12 +348,10 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             report["verdict"] = verdict_line(val)
             if opts.render:
                 segs, entries = bad_segments(val)
-                times, positions = _preview(result.path, limits)
-                report["renderer"], report["frames"] = render_outputs(
-                    world, world_map, problem.start, problem.goal, result.path, times, positions, staging, progress,
-                    opts.video, bad_segments=segs, marks=entries, executed=False)
-                report["animations"] = animation_files(opts.video)
-                report["viewer"] = "viewer.html"
+                times, positions = preview(result.path, limits.v_max)
+                report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, times,
+                                             positions, staging, progress, opts.video, bad_segments=segs,
+                                             marks=entries, executed=False))
             return False
         if not opts.execute:
             return ok
@@ -373,11 +367,8 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         if opts.render:
-            report["renderer"], report["frames"] = render_outputs(
-                world, world_map, problem.start, problem.goal, result.path, rollout.times, rollout.positions,
-                staging, progress, opts.video)
-            report["animations"] = animation_files(opts.video)
-            report["viewer"] = "viewer.html"
+            report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, rollout.times,
+                                         rollout.positions, staging, progress, opts.video))
     return ok
 
 
@@ -485,7 +476,8 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     interactive viewer (``sim.viewer``) of ``path`` and the motion ``times`` (T,) / ``positions``
     (T, 3), staged; ``bad_segments`` (S, 2, 3) and ``marks`` (P, 3) are drawn red (colliding
     segments, entry points); ``executed`` False: the motion is a preview along the path, not a
-    rollout. Returns (renderer name, frame paths)."""
+    rollout. Returns the report's fields for them: ``renderer``, ``frames``, ``animations``,
+    ``viewer``."""
     from PIL import Image
 
     from sim.plot import plot_map
@@ -526,7 +518,7 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     motion = f"{times[-1]:.2f} s execution" if executed else "not executed (preview along the path)"
     write_viewer(staging.path("viewer.html"), world_map, path, times, positions, start, goal,
                  f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks)
-    return renderer.name, names
+    return {"renderer": renderer.name, "frames": names, "animations": animation_files(video), "viewer": "viewer.html"}
 
 
 def write_mp4(path: Path, frames: list, fps: int) -> None:

@@ -16,7 +16,6 @@ path is not called valid.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 from dataclasses import dataclass, field
@@ -27,9 +26,9 @@ import numpy as np
 import maps
 from planners.exact import judge_path
 from planners.pathfile import PathFileError, load_path
-from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
-from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, animation_files,
-                     render_outputs, write_trajectory_csv)
+from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
+from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, OutputPlan,
+                     _finish_report, animation_files, render_outputs, write_trajectory_csv)
 from sim.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
@@ -62,8 +61,10 @@ class ValidateOptions:
 
 
 def validation_report(world, world_map, path: np.ndarray, start, goal, clearance: float = 0.0,
-                      goal_tolerance: float = 1e-6) -> dict:
+                      goal_tolerance: float = 1e-6, judgement=None) -> dict:
     """Both checkers' verdict on every segment of ``path`` (K, 3), and the whole path's.
+    ``judgement``: the exact one (``planners.exact.judge_path`` with the same arguments) when
+    the caller already has it, so it is not computed twice.
 
     Keys as in docs/INTERFACE.md ("Validation"): ``valid``, ``reasons``, ``length``,
     ``segments`` (one dict each), ``colliding_segments``, ``first_collision``,
@@ -72,7 +73,7 @@ def validation_report(world, world_map, path: np.ndarray, start, goal, clearance
     from sim.world import VALIDATOR_MARGIN_M
 
     path = np.asarray(path, dtype=np.float64).reshape(-1, 3)
-    j = judge_path(world_map, path, start, goal, clearance, goal_tolerance)
+    j = judgement if judgement is not None else judge_path(world_map, path, start, goal, clearance, goal_tolerance)
     p0, p1 = (path[:-1], path[1:]) if len(path) > 1 else (path, path)
     rays = world.segments_free(p0, p1)
     lines = world_map.lines
@@ -228,18 +229,9 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
         report["renderer"], report["frames"] = "none", []
         if opts.render:
             segs, entries = bad_segments(val)
-            report["renderer"], report["frames"] = render_outputs(
-                world, world_map, start, goal, path, times, positions, staging, progress, opts.video,
-                bad_segments=segs, marks=entries, executed=run_it)
-            report["animations"] = animation_files(opts.video)
-            report["viewer"] = "viewer.html"
-        report["report_path"] = str(report_path)
-        in_out = not opts.report
-        staged = staging.path("report.json") if in_out else staging.external(report_path)
-        with open(staged, "w") as fh:
-            fh.write(json.dumps(json_safe(report), indent=1, allow_nan=False) + "\n")
-        staging.commit(last=report_path)
-    return report, 0 if ok else 1
+            report.update(render_outputs(world, world_map, start, goal, path, times, positions, staging, progress,
+                                         opts.video, bad_segments=segs, marks=entries, executed=run_it))
+        return _finish_report(report, OutputPlan(out, report_path, report_in_out=not opts.report), staging, ok)
 
 
 def _execute(opts: ValidateOptions, world, world_map, path, limits, valid: bool):
@@ -248,10 +240,7 @@ def _execute(opts: ValidateOptions, world, world_map, path, limits, valid: bool)
     from planners.collision import BoxChecker
     from sim.run import _time_and_execute
 
-    checker = BoxChecker(world_map, opts.clearance)
-    distinct = np.any(np.diff(np.asarray(path, float).reshape(-1, 3), axis=0) != 0, axis=1).sum() if len(path) > 1 else 0
-    if distinct == 0 and opts.execution == "blend":   # a single point: nothing to blend
-        opts = dataclasses.replace(opts, execution="stop")
+    checker = BoxChecker(world_map, opts.clearance)   # a single point is timed rest-to-rest there
     try:
         rollout, info = _time_and_execute(opts, world, checker, path, limits)
         mode = opts.execution
