@@ -45,6 +45,16 @@ class SpecError(InvalidProblem):
     """A spec that names no usable file, module or object (bad input: exit 2)."""
 
 
+def check_memory_limit(value) -> int:
+    """A child's memory limit in bytes: a whole number >= MIN_MEMORY_LIMIT_BYTES; raises SpecError."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < MIN_MEMORY_LIMIT_BYTES:
+        raise SpecError(f"--memory-limit must be a whole number of bytes >= {MIN_MEMORY_LIMIT_BYTES} "
+                        f"({MIN_MEMORY_LIMIT_BYTES // 1024 ** 2} MiB), got {value}")
+    return int(value)
+
+
 def is_spec(name: str) -> bool:
     """Does ``name`` look like ``FILE.py:NAME`` or ``package.module:NAME`` (not a registered name)?"""
     return isinstance(name, str) and ":" in name
@@ -186,6 +196,9 @@ def _tail(log_path, n: int = 4000) -> str:
         return ""
 
 
+_MEMORY_WORDS = ("MemoryError", "Cannot allocate memory", "bad_alloc")   # in the log of a child that ran out
+
+
 def _classify(code: int, data: dict, log_path, memory_limit: int, peak: int) -> tuple[str, str]:
     if "status" in data:
         return str(data["status"]), str(data.get("message", ""))
@@ -194,11 +207,10 @@ def _classify(code: int, data: dict, log_path, memory_limit: int, peak: int) -> 
         name = signal.Signals(-code).name if -code in signal.Signals._value2member_map_ else str(-code)
         if -code == signal.SIGXFSZ:
             return "error", f"wrote more than {LOG_LIMIT_BYTES // 1024 ** 2} MB of output: stopped"
-        if any(s in tail for s in ("MemoryError", "Cannot allocate memory", "bad_alloc", "out of memory")) or \
-                peak > 0.9 * memory_limit:
+        if any(s in tail for s in _MEMORY_WORDS + ("out of memory",)) or peak > 0.9 * memory_limit:
             return "memory", f"exceeded the {memory_limit / 1024 ** 3:.3g} GiB memory limit (died of {name})"
         return "error", f"died of signal {name}"
-    if any(s in tail for s in ("MemoryError", "Cannot allocate memory", "bad_alloc")):
+    if any(s in tail for s in _MEMORY_WORDS):
         return "memory", f"exceeded the {memory_limit / 1024 ** 3:.3g} GiB memory limit"
     last = [line for line in tail.splitlines() if line.strip()]
     return "error", f"exited with status {code}" + (f": {last[-1].strip()[:200]}" if last else "")

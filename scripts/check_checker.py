@@ -43,15 +43,14 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from planners.checker_audit import AuditError, audit
-    from planners.external import DEFAULT_MEMORY_LIMIT_BYTES, MIN_MEMORY_LIMIT_BYTES, SpecError, check_spec
+    from planners.external import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, check_memory_limit, check_spec
     from sim.outputs import OutputError, check_file, write_atomic
 
     returns = args.returns or ("free" if "free" in args.function.rpartition(":")[2].lower() else "collides")
     memory = args.memory_limit or DEFAULT_MEMORY_LIMIT_BYTES
     try:
         check_spec(args.function)
-        if memory < MIN_MEMORY_LIMIT_BYTES:
-            raise SpecError(f"--memory-limit must be >= {MIN_MEMORY_LIMIT_BYTES // 1024 ** 2} MiB")
+        check_memory_limit(memory)
         if args.report:
             check_file(args.report, "report (--report)")
             if os.path.realpath(args.report) == os.path.realpath(args.function.rpartition(":")[0]):

@@ -169,10 +169,10 @@ def _suite(args, progress) -> int:
             raise BadInput(f"{name} must be > 0, got {v}")
     if args.clearance is not None and args.clearance < 0:
         raise BadInput(f"--clearance must be >= 0 m, got {args.clearance}")
-    from planners.external import MIN_MEMORY_LIMIT_BYTES
+    from planners.external import check_memory_limit
 
-    if args.memory_limit is not None and args.memory_limit < MIN_MEMORY_LIMIT_BYTES:
-        raise BadInput(f"--memory-limit must be >= {MIN_MEMORY_LIMIT_BYTES // 1024 ** 2} MiB, got {args.memory_limit} bytes")
+    if args.memory_limit is not None:
+        check_memory_limit(args.memory_limit)   # an InvalidProblem: one line, exit 2
     problems = load_suite(args.suite)
     planner_stem = args.planner.rpartition(":")[0].rsplit("/", 1)[-1].removesuffix(".py")
     out = args.out or os.path.join("runs", f"suite-{planner_stem}-{args.planner.rpartition(':')[2]}")
