@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from maps.format import MAX_MAP_BYTES, Map, MapError, format_map
-from maps.voxels import greedy_boxes, rasterize, to_metres
+from maps.voxels import greedy_boxes, owners, to_metres
 
 DEFAULT_MAX_VOXELS = 50_000_000   # the voxel grid and its fill must fit in memory
 BYTES_PER_VOXEL = 12              # the grid, the fill's labels and masks, at their peak (measured order)
@@ -213,13 +213,13 @@ def _check_points(tris: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.einsum("pk,tkd->tpd", bary, tris).reshape(-1, 3)
 
 
-def _uncovered(points: np.ndarray, blocks: np.ndarray, occ: np.ndarray, origin: np.ndarray, pitch: float,
+def _uncovered(points: np.ndarray, blocks: np.ndarray, origin: np.ndarray, pitch: float,
                box_of_voxel: np.ndarray) -> np.ndarray:
     """Indices of ``points`` inside no written (closed) box: each point is tested against the
     boxes of the voxels around it (the box the voxel belongs to, as written in metres)."""
     miss = np.ones(len(points), dtype=bool)
     base = np.floor((points - origin) / pitch).astype(np.int64)
-    shape = np.array(occ.shape)
+    shape = np.array(box_of_voxel.shape)
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
             for dz in (-1, 0, 1):
@@ -285,14 +285,12 @@ def import_mesh(path: str | Path, pitch: float, margin: float = 1.0,
     surface = _surface_voxels(tris, origin, float(pitch), shape, guard)
     occ = _fill(surface)
     boxes_idx = greedy_boxes(occ)
-    if not np.array_equal(rasterize(boxes_idx, occ.shape), occ):  # the exact self-check
+    box_of_voxel = owners(boxes_idx, occ.shape)
+    if not np.array_equal(box_of_voxel >= 0, occ):  # the exact self-check
         raise MeshImportError(f"{path}: greedy merging lost or added voxels (a bug; nothing written)")
     blocks = to_metres(boxes_idx, origin, pitch)
-    box_of_voxel = np.full(occ.shape, -1, dtype=np.int64)
-    for n, (x0, y0, z0, x1, y1, z1) in enumerate(boxes_idx):
-        box_of_voxel[x0:x1, y0:y1, z0:z1] = n
     points = _check_points(tris, np.random.default_rng(0))
-    missed = _uncovered(points, blocks, occ, origin, pitch, box_of_voxel)
+    missed = _uncovered(points, blocks, origin, pitch, box_of_voxel)
     if len(missed):
         p = points[missed[0]]
         raise MeshImportError(f"{path}: {len(missed)} points of the mesh's surface are outside the boxes "

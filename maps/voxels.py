@@ -68,14 +68,21 @@ def greedy_boxes(occupied: np.ndarray) -> np.ndarray:
     return _greedy(occ)
 
 
+def owners(boxes: np.ndarray, shape: tuple) -> np.ndarray:
+    """The int64 grid of ``shape`` holding, per voxel, the index of the box [x0, y0, z0, x1, y1, z1)
+    that covers it (-1 for none); raises ValueError when boxes overlap."""
+    grid = np.full(shape, -1, dtype=np.int64)
+    for n, (x0, y0, z0, x1, y1, z1) in enumerate(np.asarray(boxes, dtype=np.int64)):
+        cell = grid[x0:x1, y0:y1, z0:z1]
+        if (cell >= 0).any():
+            raise ValueError("boxes overlap")
+        cell[...] = n
+    return grid
+
+
 def rasterize(boxes: np.ndarray, shape: tuple) -> np.ndarray:
     """The boolean grid of ``shape`` covered by index boxes [x0, y0, z0, x1, y1, z1)."""
-    grid = np.zeros(shape, dtype=np.int64)
-    for x0, y0, z0, x1, y1, z1 in np.asarray(boxes, dtype=np.int64):
-        grid[x0:x1, y0:y1, z0:z1] += 1
-    if grid.max(initial=0) > 1:
-        raise ValueError("boxes overlap")
-    return grid.astype(bool)
+    return owners(boxes, shape) >= 0
 
 
 def to_metres(boxes: np.ndarray, origin, pitch: float) -> np.ndarray:
