@@ -100,7 +100,7 @@ def hits(a: np.ndarray, b: np.ndarray, boxes: np.ndarray, grow: float = 0.0) -> 
     lo, hi = boxes[:, :3] - grow, boxes[:, 3:] + grow
     g = margin(a, b, boxes, grow)
     d = b - a
-    t_in, t_out = _slab(a, d, lo, hi)
+    t_in, _ = _slab(a, d, lo, hi)
     sure_in = _slab(a, d, lo + g, hi - g)
     sure_in = (sure_in[0] <= sure_in[1]) & np.all(hi - lo > 2 * g, axis=1)
     wide = _slab(a, d, lo - g, hi + g)

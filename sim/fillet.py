@@ -222,9 +222,8 @@ def placed(fillet: Fillet, vertex: np.ndarray, u_in: np.ndarray, u_out: np.ndarr
 
 def fitting_speed(turn: float, reach_m: float, limits: Limits) -> float:
     """The highest speed (m/s, at most v_max) whose fillet for ``turn`` has its ends within
-    ``reach_m`` of the vertex (bisection: the fillet grows with its speed). Corner speeds are
-    tried as fractions of this as well as of v_max, so that a higher v_max never removes the
-    speeds a corner can take (a corner's options do not depend on a limit it cannot use)."""
+    ``reach_m`` of the vertex (bisection: the fillet grows with its speed). A corner none of
+    whose v_max-fraction fillets fits is tried at fractions of this (``sim.blend.corner_speeds``)."""
     if Fillet.make(turn, limits.v_max, limits).tangent_m <= reach_m:
         return limits.v_max
     lo, hi = 0.0, limits.v_max

@@ -59,9 +59,9 @@ def _probe_writable(directory: Path, shown: str) -> None:
 def _check_length(p: Path, shown: str) -> None:
     """Refuse a path longer than the system's PATH_MAX or with a component over NAME_MAX."""
     base = _nearest_existing(p)
+    base = base if base.is_dir() else base.parent
     try:
-        name_max = os.pathconf(base if base.is_dir() else base.parent, "PC_NAME_MAX")
-        path_max = os.pathconf(base if base.is_dir() else base.parent, "PC_PATH_MAX")
+        name_max, path_max = os.pathconf(base, "PC_NAME_MAX"), os.pathconf(base, "PC_PATH_MAX")
     except (OSError, ValueError):
         name_max, path_max = 255, 4096
     if len(os.fsencode(str(p))) >= path_max:
@@ -212,24 +212,22 @@ def _remove_stale_staging(out: Path) -> None:
     loss): those whose process (its id is in the name) no longer exists."""
     for d in out.glob(f"{_STAGING_PREFIX}*"):
         pid = d.name[len(_STAGING_PREFIX):].split("-", 1)[0]
-        alive = True
-        if pid.isdigit():
+        if pid.isdigit():   # (a name without a process id is of the old naming: stale too)
             try:
                 os.kill(int(pid), 0)
-            except ProcessLookupError:
-                alive = False
+                continue          # its run is still going
             except PermissionError:
-                alive = True
-        else:
-            alive = False   # the old naming, before the process id was in it
-        if not alive and d.is_dir():
+                continue          # another user's live process
+            except ProcessLookupError:
+                pass
+        if d.is_dir():
             shutil.rmtree(d, ignore_errors=True)
 
 
 # The files and folders a run may write into its output directory: a new run's set replaces the
 # old one's whole, so an output this run does not write is removed (never any other file).
 RUN_OUTPUTS = ("report.json", "trajectory.csv", "plot.png", "viewer.html", "rollout.gif", "rollout.mp4",
-               "planner.log", "flight.csv")
+               "planner.log")
 RUN_DIRS = ("frames",)
 
 
@@ -239,17 +237,15 @@ class Staging:
     ``path(name)`` gives where to write ``out_dir/name`` for now; ``external(final)`` the same
     for a file outside ``out_dir`` (e.g. ``--report FILE``). ``commit()`` moves everything into
     place (files of a subdirectory such as ``frames/`` replace that subdirectory's old ``*.png``
-    files) with signals held; ``discard()`` (also on leaving the ``with`` block without a
+    files; an earlier run's RUN_OUTPUTS this run did not write are removed) with signals held;
+    ``discard()`` (also on leaving the ``with`` block without a
     commit) removes what was staged.
     """
 
     _live: set["Staging"] = set()   # for a hard exit on a signal: see discard_all()
 
-    def __init__(self, out_dir: Path, own_set: bool = True):
-        """``own_set``: the directory holds one run's set (files of RUN_OUTPUTS this run does
-        not write are removed at the commit)."""
+    def __init__(self, out_dir: Path):
         self.out = Path(out_dir)
-        self.own_set = own_set
         self.dir: Path | None = None
         self.externals: list[tuple[Path, Path]] = []
         self.dirs: list[str] = []
@@ -301,7 +297,7 @@ class Staging:
             for staged, final in moves:
                 os.chmod(staged, _mode_for(final))
                 os.replace(staged, final)
-            if self.dir is not None and self.own_set:
+            if self.dir is not None:   # the directory holds one run's set
                 written = {os.path.realpath(final) for _staged, final in moves}
                 for name in RUN_OUTPUTS:
                     old = self.out / name

@@ -24,6 +24,11 @@ MAX_NEAR_BOXES = 8_000      # ... nearest the path are drawn as boxes and the ot
 MAX_FAR_POINTS = 20_000     # ... points at their centres (evenly picked), so the page stays bounded
 
 
+def _evenly(n: int, count: int) -> np.ndarray:
+    """Up to ``count`` indices of 0 .. n-1, evenly spread, first and last included."""
+    return np.unique(np.linspace(0, n - 1, min(n, count)).round().astype(int)) if n else np.zeros(0, dtype=int)
+
+
 def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
     """Indices of the ``count`` blocks nearest the planned path (its polyline thinned to at most
     200 segments: this only chooses what to draw)."""
@@ -31,7 +36,7 @@ def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
 
     blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
     pts = np.asarray(planned, dtype=float).reshape(-1, 3)
-    pts = pts[np.unique(np.linspace(0, len(pts) - 1, min(len(pts), 201)).round().astype(int))]
+    pts = pts[_evenly(len(pts), 201)]
     d = np.full(len(blocks), np.inf)
     for a, b in zip(pts[:-1], pts[1:]) if len(pts) > 1 else [(pts[0], pts[0])]:
         d = np.minimum(d, segment_box_distance(a, b, blocks))
@@ -54,8 +59,7 @@ def _box_traces(world_map, planned: np.ndarray) -> list[dict]:
     sub = Map(boundary=world_map.boundary, blocks=blocks[near], colors=np.asarray(world_map.colors)[near],
               name=world_map.name)
     far = np.setdiff1d(np.arange(len(blocks)), near)
-    pick = far[np.unique(np.linspace(0, len(far) - 1, min(len(far), MAX_FAR_POINTS)).round().astype(int))] \
-        if len(far) else far
+    pick = far[_evenly(len(far), MAX_FAR_POINTS)]
     centre = blocks[pick, :3] * 0.5 + blocks[pick, 3:] * 0.5
     mesh = _mesh_trace(sub)
     mesh["name"] = f"the {len(near)} boxes nearest the path"
