@@ -27,7 +27,10 @@ change (ruckig's own answer to ~1e-10 s here); then, on the chosen polyline, an 
 programme over the corner speeds alone (a grid, then half a step either side of each choice)
 places every fillet between its actual neighbours, certifies it and times the straights with
 ruckig. The estimate is redone once with the chosen
-neighbours and the better result kept. A stop at the original vertex is always an option, and
+neighbours and the better result kept. The whole search runs at each speed of a fixed grid (2^(k/2) m/s: the one at or above v_max,
+played slower, and those below it, until a straight start-goal move at that speed could not
+beat the best found) and keeps the fastest; as the grid does not move with v_max, raising
+v_max never slows the motion. A stop at the original vertex is always an option, and
 the result is checked against stopping everywhere, so it is never slower than rest-to-rest.
 Only community ruckig's offline ``calculate`` is used (never ``intermediate_positions``,
 which needs the cloud).
@@ -35,8 +38,9 @@ which needs the cloud).
 from __future__ import annotations
 
 import logging
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -44,7 +48,8 @@ from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
 from sim.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
                         placed, turn_angle)
-from sim.trajectory import Limits, TrajectoryError, line_states, ruckig_move, sample_times, time_polyline
+from sim.trajectory import (Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move, sample_times,
+                            time_polyline)
 
 log = logging.getLogger(__name__)
 
@@ -103,18 +108,19 @@ class BlendedTrajectory:
     rest_to_rest_s: float             # the stop-everywhere duration on the same polyline
     vertices: np.ndarray | None = None   # the polyline actually followed (moved vertices)
     compute_s: float = 0.0
+    pace: float = 1.0                 # the pieces play at this fraction (<= 1) of their planned speed
 
     @property
     def t0(self) -> np.ndarray:
-        return np.array([p.t0 for p in self.pieces])
+        return np.array([p.t0 for p in self.pieces]) / self.pace
 
     @property
     def durations(self) -> np.ndarray:
-        return np.array([p.duration for p in self.pieces])
+        return np.array([p.duration for p in self.pieces]) / self.pace
 
     @property
     def duration(self) -> float:
-        return float(self.pieces[-1].t0 + self.pieces[-1].duration) if self.pieces else 0.0
+        return float(self.pieces[-1].t0 + self.pieces[-1].duration) / self.pace if self.pieces else 0.0
 
     def sample(self, period_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Times (T,) every ``period_s`` seconds, the end included, and positions (T, 3)."""
@@ -141,11 +147,12 @@ class BlendedTrajectory:
             pos[:] = self.points[0]
             return pos, vel, acc
         which = self.piece_of(t)
+        planned = t * self.pace          # slowed by pace: v scales by pace, a by pace^2
         for i, piece in enumerate(self.pieces):
             sel = np.flatnonzero(which == i)
             if not len(sel):
                 continue
-            local = np.clip(t[sel] - piece.t0, 0.0, piece.duration)
+            local = np.clip(planned[sel] - piece.t0, 0.0, piece.duration)
             if piece.kind == "curve":
                 pos[sel], vel[sel], acc[sel] = piece.traj.states(local)
                 continue
@@ -153,6 +160,8 @@ class BlendedTrajectory:
             pos[sel] = piece.origin + (q[:, :1] + piece.offset) * piece.direction
             vel[sel] = q[:, 1:2] * piece.direction
             acc[sel] = q[:, 2:3] * piece.direction
+        vel *= self.pace
+        acc *= self.pace ** 2
         pos[t <= 0.0] = self.points[0]
         pos[t >= self.duration] = self.points[-1]
         return pos, vel, acc
@@ -171,7 +180,7 @@ class BlendedTrajectory:
             if piece.kind == "curve":
                 out[sel] = np.min([outside_distance(positions[sel], b) for b in piece.boxes], axis=0)
             else:
-                local = np.clip(t[sel] - piece.t0, 0.0, piece.duration)
+                local = np.clip(t[sel] * self.pace - piece.t0, 0.0, piece.duration)
                 s = line_states(piece.traj, local)[:, 0] + piece.offset
                 tol = EXTREMA_TOL_M * max(1.0, piece.length)   # the round-off its certificate allows
                 out[sel] = np.maximum(np.maximum(-s - tol, s - piece.length - tol), 0.0)
@@ -189,14 +198,56 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
         raise TrajectoryError("a blended motion needs at least two distinct points")
     boundary = np.asarray(boundary, dtype=float)
     rest = time_polyline(pts, limits).duration
-    chain = _search(pts, limits, tree, boundary, params, force_stop)
+    chain, pace = None, 1.0
+    for v in speed_ladder(limits, _reach_speed(pts, limits, params)):
+        p = 1.0 if v <= limits.v_max else limits.v_max / v
+        if chain is not None and lower_bound_s(float(np.linalg.norm(pts[-1] - pts[0])), replace(limits, v_max=v)) / p \
+                >= chain.duration / pace:
+            break          # no motion at this or any lower speed can beat the best found (exact pruning)
+        found = _search(pts, replace(limits, v_max=v), tree, boundary, params, force_stop)
+        if chain is None or found.duration / p < chain.duration / pace:
+            chain, pace = found, p
     everywhere = frozenset(range(1, len(pts) - 1))
-    if chain.duration > rest * (1 + 1e-12) and not everywhere <= force_stop:
+    if chain.duration / pace > rest * (1 + 1e-12) and not everywhere <= force_stop:
         log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
-        chain = _search(pts, limits, tree, boundary, params, everywhere)
+        chain, pace = _search(pts, limits, tree, boundary, params, everywhere), 1.0
     out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
+    out.pace = pace
     out.compute_s = time.perf_counter() - t_begin
     return out
+
+
+LADDER_PER_OCTAVE = 2        # the speed grid: the blend plans at v_max = 2**(k / LADDER_PER_OCTAVE) m/s
+
+
+def speed_ladder(limits: Limits, reach: float) -> list[float]:
+    """The v_max values (m/s, descending) the blend plans at: the grid speed at or just above
+    ``min(v_max, reach)`` (``reach`` itself when that is lower: no motion on the path goes
+    faster), then every grid speed below it. A plan above v_max is played slower (all speeds
+    by v_max / its speed, accelerations by the square, jerks by the cube), so each is feasible.
+    The grid does not move with v_max, which makes raising v_max never slow the motion: every
+    plan a lower v_max could pick is offered again, at the same or a faster pace."""
+    def grid(k: int) -> float:
+        return 2.0 ** (k / LADDER_PER_OCTAVE)
+
+    cap = min(limits.v_max, reach)
+    top = math.ceil(math.log2(cap) * LADDER_PER_OCTAVE - 1e-9)
+    first = min(grid(top), reach)
+    return [first] + [grid(k) for k in range(top - 1, top - 64 * LADDER_PER_OCTAVE, -1) if grid(k) < first * (1 - 1e-9)]
+
+
+def _reach_speed(pts: np.ndarray, limits: Limits, params: BlendParams) -> float:
+    """A speed (m/s) no blended motion through ``pts`` can exceed: the peak of a rest-to-rest
+    move, under a and j, over the longest curve the moves can make (each moved vertex
+    lengthens its two segments by at most ``max_offset_m``)."""
+    length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) + 2 * params.max_offset_m * max(len(pts) - 2, 0)
+    lo, hi = 0.0, max(limits.v_max, 1.0)
+    while float(hi * _speed_change(np.array(hi), limits)) < length:
+        hi *= 2.0
+    for _ in range(60):                    # the rest-to-rest distance hi * t(hi) grows with the peak
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if float(mid * _speed_change(np.array(mid), limits)) < length else (lo, mid)
+    return hi
 
 
 @dataclass

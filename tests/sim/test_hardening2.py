@@ -174,6 +174,56 @@ def test_a_higher_v_max_does_not_stop_every_corner():
     assert fast.duration < default.duration and len(fast.blended) == len(default.blended)
 
 
+@pytest.mark.parametrize("name", ["room", "single_cube", "window"])
+def test_raising_v_max_never_slows_the_motion(name):
+    """maze took 36.2 s at v_max 3 and 38.2 s at 10: the corner speeds moved with v_max."""
+    import maps
+    from planners.problem import Problem
+    from planners.registry import make_planner
+    from sim.blend import time_blended
+    from sim.trajectory import Limits
+
+    m = maps.load_map(name)
+    problem = Problem(m, *maps.scenario(name))
+    path = make_planner("astar").solve(problem).path
+    checker = problem.checker()
+    durations = [time_blended(path, Limits(v_max=v), checker.tree, checker.boundary).duration
+                 for v in (1.3, 2.0, 2.4, 3.0, 3.5, 4.2, 6.0, 10.0, 1e3)]
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(durations, durations[1:])), durations
+    assert durations[-1] < durations[1]
+
+
+def test_a_plan_played_slower_keeps_every_limit():
+    """An off-grid v_max plays the plan of the grid speed above it slower: speeds scale by the
+    pace, accelerations by its square, jerks by its cube, and the curve stays the same."""
+    import dataclasses
+
+    import numpy as np
+
+    from planners.collision import build_tree
+    from sim.blend import time_blended
+    from sim.trajectory import Limits
+
+    fast = Limits(v_max=4.0)
+    pts = np.array([[-10, 0, 0], [0, 0, 0], [0, 10, 0], [10, 10, 0.0]])
+    boxes = np.array([[-5, 1e-7, -1, -1e-7, 5, 1.0]])
+    traj = time_blended(pts, fast, build_tree(boxes), np.array([-20, -20, -20, 20, 20, 20.0]))
+    assert traj.pace == 1.0 and traj.blended
+    pace = 0.75
+    slow = dataclasses.replace(traj, pace=pace)
+    assert slow.duration == pytest.approx(traj.duration / pace, rel=1e-12)
+    t = np.linspace(0, slow.duration, 20001)
+    pos, vel, acc = slow.states(t)
+    assert np.allclose(pos, traj.positions(t * pace), atol=1e-12)
+    assert np.linalg.norm(vel, axis=1).max() <= fast.v_max * pace * (1 + 1e-9)
+    assert np.linalg.norm(vel, axis=1).max() > 0.95 * fast.v_max * pace
+    assert np.linalg.norm(acc, axis=1).max() <= fast.a_max * pace ** 2 * (1 + 1e-9)
+    jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / np.diff(t)
+    assert jerk.max() <= fast.j_max * pace ** 3 * (1 + 1e-6)
+    assert np.all(slow.corridor_violation(t, pos) == 0)
+    assert np.array_equal(slow.t0, traj.t0 / pace) and np.array_equal(pos[-1], pts[-1])
+
+
 def test_a_sample_limit_met_after_planning_is_exit_1_with_the_report(tmp_path):
     import json
 
