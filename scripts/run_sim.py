@@ -25,6 +25,8 @@ def parse_args(argv=None):
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
     from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, VIDEO_CHOICES, RunOptions
     from sim.trajectory import Limits
+    from sim.vehicle import CRAZYFLIE
+    from sim.run import ROBOTS
 
     p = Parser(prog="run_sim", description=__doc__)
     p.add_argument("--map", required=True, help="bundled map name or path to a map file")
@@ -39,8 +41,10 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, help="random seed of the randomised planners (Bi-RRT; default 0)")
     p.add_argument("--time-limit", type=_number, default=DEFAULT_TIME_LIMIT_S,
                    help=f"planning budget in s (default {DEFAULT_TIME_LIMIT_S:g})")
-    p.add_argument("--clearance", type=_number, default=DEFAULT_CLEARANCE_M,
-                   help=f"distance kept from boxes in m (default {DEFAULT_CLEARANCE_M:g})")
+    p.add_argument("--clearance", type=_number, default=None,
+                   help=f"distance kept from boxes in m (default {DEFAULT_CLEARANCE_M:g}; with --robot quadrotor "
+                        f"the vehicle's radius plus {CRAZYFLIE.tracking_margin_m:g} m, "
+                        f"{CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m:g} m for the Crazyflie)")
     p.add_argument("--v-max", type=_number, default=Limits.v_max, help=f"speed limit, m/s (default {Limits.v_max:g})")
     p.add_argument("--a-max", type=_number, default=Limits.a_max,
                    help=f"acceleration limit, m/s^2 (default {Limits.a_max:g})")
@@ -57,6 +61,19 @@ def parse_args(argv=None):
     p.add_argument("--memory-limit", type=_bytes, default=None,
                    help="memory limit of a FILE.py:NAME planner's child process, bytes (K, M, G suffixes; "
                         "default 4G)")
+    p.add_argument("--robot", choices=ROBOTS, default=RunOptions.robot,
+                   help="point: the kinematic check; quadrotor: also fly the trajectory with a simulated "
+                        "quadrotor in PyBullet's physics (default point)")
+    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.vehicle.Vehicle fields "
+                                     "(default: the Crazyflie 2.x)")
+    p.add_argument("--wind", nargs=3, type=_number, metavar=("VX", "VY", "VZ"), default=RunOptions.wind,
+                   help="constant wind, m/s (default 0 0 0)")
+    p.add_argument("--gust", type=_number, default=RunOptions.gust,
+                   help="turbulence RMS per axis, m/s (seeded by --seed; default 0)")
+    p.add_argument("--physics-rate", type=_number, default=RunOptions.physics_hz,
+                   help=f"physics steps per second, >= 500 (default {RunOptions.physics_hz:g})")
+    p.add_argument("--control-rate", type=_number, default=RunOptions.control_hz,
+                   help=f"controller updates per second, >= 100 (default {RunOptions.control_hz:g})")
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
@@ -129,7 +146,9 @@ def _run(args, progress) -> tuple[int, str]:
                       report=args.report, render=not args.no_render,
                       v_max=args.v_max, a_max=args.a_max, j_max=args.j_max, period_s=args.control_period,
                       execution=args.execution, video=args.video, goal_tolerance_m=args.goal_tolerance,
-                      memory_limit_bytes=args.memory_limit)
+                      memory_limit_bytes=args.memory_limit, robot=args.robot, vehicle=args.vehicle,
+                      wind=tuple(args.wind), gust=args.gust, physics_hz=args.physics_rate,
+                      control_hz=args.control_rate)
     try:
         report, status = run(opts, progress)
     except BadInput as exc:
@@ -181,6 +200,14 @@ def summary(report: dict, status: int) -> str:
             lines.append(f"  blend: {n} corner{'' if n == 1 else 's'} passed without stopping in {e['corridor_boxes']} "
                          f"certified boxes, {e['fallback_corners']} fell back to a stop; corridor violation "
                          f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}")
+    f = (e or {}).get("flight")
+    if f:
+        lines.append(f"  flight ({f['vehicle']}, radius {f['radius_m']:g} m, {f['physics_hz']:g} Hz physics, "
+                     f"{f['control_hz']:g} Hz control): {f['duration_s']:.2f} s, tracking error max "
+                     f"{f['max_tracking_error_m'] * 1000:.2f} mm, RMS {f['rms_tracking_error_m'] * 1000:.2f} mm, max tilt "
+                     f"{f['max_tilt_deg']:.1f} deg, {f['saturated_fraction'] * 100:.1f} % saturated, {f['contacts']} "
+                     f"contacts, {f['exact_violations']} exact violations, closest {f['min_distance_m'] * 1000:.1f} mm, "
+                     f"tube {'ok' if f['tube_ok'] else 'EXCEEDED'}")
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         anims = ", ".join(report.get("animations", []))
@@ -190,7 +217,7 @@ def summary(report: dict, status: int) -> str:
         lines.append(f"  report: {report['report_path']}")
     if report.get("planner_log"):
         lines.append(f"  planner output (stdout and stderr): {report['planner_log']}")
-    verdict = ("OK: path found, verified and executed without collision" if status == 0
+    verdict = ((report.get("verdict") or "OK: path found, verified and executed without collision") if status == 0
                else report.get("verdict") or (f"{report['status'].upper()}: {report['message']}" if report.get("message")
                                               else "FAILED (see status, verification and execution above)"))
     if status != 0 and v["ray_hits"] and report.get("warnings"):

@@ -226,8 +226,8 @@ def _remove_stale_staging(out: Path) -> None:
 
 # The files and folders a run may write into its output directory: a new run's set replaces the
 # old one's whole, so an output this run does not write is removed (never any other file).
-RUN_OUTPUTS = ("report.json", "trajectory.csv", "plot.png", "viewer.html", "rollout.gif", "rollout.mp4",
-               "planner.log")
+RUN_OUTPUTS = ("report.json", "trajectory.csv", "flight.csv", "plot.png", "viewer.html", "rollout.gif",
+               "rollout.mp4", "planner.log")
 RUN_DIRS = ("frames",)
 
 

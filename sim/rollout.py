@@ -22,6 +22,7 @@ class Rollout:
     max_acceleration: float = 0.0  # m/s^2
     max_jerk: float = 0.0          # m/s^3, from sample-to-sample acceleration differences
     executed_length_m: float = 0.0  # m, summed steps between the check points (the curve's chords)
+    trajectory: object = None       # what was executed (for a flight of the same motion)
 
     def report(self) -> dict:
         return {"duration_s": float(self.times[-1]) if len(self.times) else 0.0,
@@ -64,4 +65,4 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
     return Rollout(times, positions, int((~free).sum()), float(clearance.min()), float(deviation.max()), blocked,
                    float(np.linalg.norm(vel, axis=1).max()), float(np.linalg.norm(acc, axis=1).max()),
                    float(jerk.max()) if len(jerk) else 0.0,
-                   float(np.linalg.norm(np.diff(checked, axis=0), axis=1).sum()))
+                   float(np.linalg.norm(np.diff(checked, axis=0), axis=1).sum()), trajectory)

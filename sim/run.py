@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 N_FRAMES = 40
 DEFAULT_PERIOD_S = 0.01   # rollout sampling (control) period
 EXECUTION_MODES = ("blend", "stop")
+ROBOTS = ("point", "quadrotor")
 VIDEO_CHOICES = ("gif", "mp4", "both")
 VIDEO_FPS = 10
 MAX_BLEND_ROUNDS = 4      # a corner whose blend fails the rollout checks stops; then the rest is re-timed
@@ -55,7 +56,7 @@ class RunOptions:
     resolution_m: float | None = None  # A*'s lattice spacing
     seed: int | None = None           # randomised planners'; None: 0
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
-    clearance: float = DEFAULT_CLEARANCE_M
+    clearance: float | None = None    # None: DEFAULT_CLEARANCE_M, or for a quadrotor its radius + tracking margin
     out: str | None = None
     report: str | None = None
     render: bool = True
@@ -69,7 +70,59 @@ class RunOptions:
     video: str = "both"                # gif | mp4 | both: the rollout animations written
     goal_tolerance_m: float = 1e-6     # how far the path's last point may be from the goal
     memory_limit_bytes: int | None = None  # a user's planner's (FILE.py:NAME) child process limit
+    robot: str = "point"               # point: kinematic check; quadrotor: also flown in PyBullet's physics
+    vehicle: str | None = None         # JSON file of sim.vehicle.Vehicle fields; None: the Crazyflie 2.x
+    wind: tuple = (0.0, 0.0, 0.0)      # m/s, constant
+    gust: float = 0.0                  # m/s, RMS turbulence per axis (sim.wind)
+    physics_hz: float = 1000.0
+    control_hz: float = 200.0
     extra: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """What a quadrotor flight needs, checked before planning."""
+
+    vehicle: object
+    params: object
+    wind: object
+
+
+def flight_setup(opts) -> FlightSetup | None:
+    """The flight's vehicle, rates and wind for ``--robot quadrotor`` (None for the point
+    robot); raises BadInput with one line. ``opts`` needs the RunOptions flight fields."""
+    robot = getattr(opts, "robot", "point")
+    if robot not in ROBOTS:
+        raise BadInput(f"--robot must be one of {', '.join(ROBOTS)}, got {robot!r}")
+    if robot == "point":
+        return None
+    from sim.flight import FlightError, FlightParams
+    from sim.vehicle import CRAZYFLIE, VehicleError, load_vehicle
+    from sim.wind import Wind
+
+    try:
+        vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
+        params = FlightParams(physics_hz=opts.physics_hz, control_hz=opts.control_hz)
+        wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed)
+    except (VehicleError, FlightError, ValueError) as exc:
+        raise BadInput(str(exc)) from None
+    return FlightSetup(vehicle, params, wind)
+
+
+def resolved_clearance(opts, setup: FlightSetup | None) -> float:
+    """``--clearance``, or its default: DEFAULT_CLEARANCE_M for the point robot, the vehicle's
+    radius plus its tracking margin for a quadrotor. Raises BadInput when a quadrotor's
+    clearance is below its radius."""
+    if setup is None:
+        return DEFAULT_CLEARANCE_M if opts.clearance is None else opts.clearance
+    v = setup.vehicle
+    if opts.clearance is None:
+        return v.radius_m + v.tracking_margin_m
+    if isinstance(opts.clearance, (int, float)) and opts.clearance < v.radius_m:
+        raise BadInput(f"--clearance {opts.clearance:g} m is below the {v.name} vehicle's collision radius "
+                       f"{v.radius_m:g} m: a quadrotor needs at least that (default {v.radius_m + v.tracking_margin_m:g} m,"
+                       f" radius + {v.tracking_margin_m:g} m tracking margin)")
+    return opts.clearance
 
 
 @dataclass(frozen=True)
@@ -92,8 +145,11 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
     try:
         if opts.render or report_in_out or (opts.execute and opts.write_report):
             check_dir(out, "output directory (--out)")
+        flying = opts.execute and getattr(opts, "robot", "point") == "quadrotor"
         if opts.execute and opts.write_report:
             check_file(out / "trajectory.csv")
+            if flying:
+                check_file(out / "flight.csv")
         if opts.render:
             check_dir(out / "frames", "frames directory")
             for name in ["plot.png", "viewer.html"] + animation_files(opts.video):
@@ -103,6 +159,8 @@ def plan_outputs(opts: RunOptions, map_name: str, planner_name: str) -> OutputPl
             written = {"report (--report)" if opts.report else "report": report, "planner log": out / "planner.log"}
             if opts.execute:
                 written["trajectory CSV"] = out / "trajectory.csv"
+            if flying:
+                written["flight CSV"] = out / "flight.csv"
             if opts.render:
                 written.update({"plot": out / "plot.png", "viewer": out / "viewer.html"})
                 written.update({name: out / name for name in animation_files(opts.video)})
@@ -141,8 +199,10 @@ def prepare(opts: RunOptions, progress=None):
         start, goal = np.array(opts.start, float), np.array(opts.goal, float)
     if not (math.isfinite(opts.time_limit_s) and opts.time_limit_s > 0):
         raise BadInput(f"--time-limit must be > 0 s, got {opts.time_limit_s}")
+    setup = flight_setup(opts) if opts.execute else None
     try:
-        problem = Problem(world_map, start, goal, clearance=opts.clearance, time_limit_s=opts.time_limit_s)
+        problem = Problem(world_map, start, goal, clearance=resolved_clearance(opts, setup),
+                          time_limit_s=opts.time_limit_s)
     except InvalidProblem as exc:
         msg = str(exc)
         if "clearance of" in msg:
@@ -366,10 +426,53 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         ok = ok and rollout.collisions == 0
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
+        try:
+            flight = _fly(opts, world_map, problem, rollout, report, staging, progress)
+        except ExecutionRefused as exc:
+            report["execution_refused"] = str(exc)
+            return False
+        ok = ok and (flight is None or not flight.touched)
+        if flight is not None and (ok or flight.touched):
+            report["verdict"] = flight_verdict(flight.report)
         if opts.render:
             report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, rollout.times,
                                          rollout.positions, staging, progress, opts.video))
     return ok
+
+
+def flight_verdict(f: dict) -> str:
+    """One line: did the flight touch anything, and how close it came."""
+    if f["contacts"] or f["exact_violations"]:
+        first = f"first at {f['first_contact_s']:.3f} s, " if f["first_contact_s"] is not None else ""
+        return (f"TOUCHED: the {f['vehicle']} flight touched a box ({f['contacts']} PyBullet contact steps, {first}"
+                f"{f['exact_violations']} exact-test violations)")
+    tube = "inside its certified tube" if f["tube_ok"] else "OUTSIDE its certified tube (tracking error + radius > clearance)"
+    return (f"OK: path found, verified, executed and flown by the {f['vehicle']} without touching anything; closest "
+            f"{f['min_distance_m'] * 1000:.1f} mm to a box, max tracking error {f['max_tracking_error_m'] * 1000:.1f} mm, "
+            f"{tube}")
+
+
+def _fly(opts, world_map, problem, rollout, report: dict, staging: Staging, progress):
+    """For ``--robot quadrotor``: fly the executed trajectory in PyBullet's physics, put
+    ``execution.flight`` in the report and write flight.csv; the FlightResult, or None."""
+    setup = flight_setup(opts)
+    if setup is None:
+        return None
+    from sim.flight import FlightError, fly, write_flight_csv
+
+    progress(f"flying the {rollout.times[-1]:.1f} s trajectory with the {setup.vehicle.name} quadrotor in PyBullet's "
+             f"physics ({setup.params.physics_hz:g} Hz physics, {setup.params.control_hz:g} Hz control) ...")
+    try:
+        result = fly(world_map, rollout.trajectory, setup.vehicle, setup.params, setup.wind,
+                     clearance_m=problem.clearance, progress=progress)
+    except FlightError as exc:
+        report["execution"]["flight"] = None
+        report["verdict"] = f"NOT FLOWN: {exc}"
+        raise ExecutionRefused(str(exc)) from None
+    report["execution"]["flight"] = result.report
+    if opts.write_report:
+        write_flight_csv(staging.path("flight.csv"), result.rows)
+    return result
 
 
 def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):

@@ -1,0 +1,100 @@
+"""Geometric tracking control on SE(3) for a quadrotor (Lee, Leok & McClamroch, 2010), with the
+reference's acceleration as thrust feedforward and its jerk as body-rate feedforward
+(Mellinger & Kumar, 2011). Yaw is held at 0.
+
+Gains are natural frequencies and damping in disguise: position kp (1/s^2) and kv (1/s) per
+axis; attitude kr (1/s^2) and kw (1/s), multiplied by the inertia so they do not depend on the
+vehicle's size. The commanded rotor thrusts go through the vehicle's saturation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.vehicle import GRAVITY_M_S2, Vehicle
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class ControlGains:
+    """Position ``kp`` (1/s^2), ``kv`` (1/s) and ``ki`` (1/s^3) per axis (x, y, z); attitude
+    ``kr`` (1/s^2) and ``kw`` (1/s), scaled by the inertia. The integral rejects steady wind."""
+
+    kp: tuple = (8.0, 8.0, 16.0)
+    kv: tuple = (5.0, 5.0, 8.0)
+    kr: float = 500.0
+    kw: float = 45.0
+    ki: tuple = (2.0, 2.0, 4.0)         # integral of the position error, 1/s^3
+    integral_limit_m_s: float = 0.5     # |ki * integral| per axis, m/s^2 (anti-windup)
+
+
+@dataclass
+class Command:
+    """One control step's output: rotor thrusts (4,) N after saturation, whether any was
+    clipped, and the desired attitude's rotation matrix (3, 3)."""
+
+    thrusts: np.ndarray
+    saturated: bool
+    attitude: np.ndarray
+
+
+def _cross(a, b) -> np.ndarray:
+    """np.cross for two 3-vectors, without its per-call overhead (this runs every control step)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _vee(m: np.ndarray) -> np.ndarray:
+    return np.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
+class SE3Controller:
+    """Rotor thrusts from the state and a reference (position, velocity, acceleration, jerk)."""
+
+    def __init__(self, vehicle: Vehicle, gains: ControlGains = ControlGains()):
+        self.vehicle = vehicle
+        self.gains = gains
+        self._kp = np.asarray(gains.kp, dtype=float)
+        self._kv = np.asarray(gains.kv, dtype=float)
+        self._ki = np.asarray(gains.ki, dtype=float)
+        self._J = vehicle.inertia
+        self._drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
+        self._integral = np.zeros(3)
+
+    def command(self, pos, vel, R, omega_body, ref_p, ref_v, ref_a, ref_j, rotor_speed_sum: float = 0.0,
+                dt: float = 0.0) -> Command:
+        """``R``: body-to-world rotation (3, 3); ``omega_body``: body rates (3,) rad/s;
+        ``rotor_speed_sum``: the rotors' measured speeds summed (rad/s), for the drag that
+        still air would give at the reference velocity (fed forward); ``dt``: seconds since
+        the last command (for the integral)."""
+        veh = self.vehicle
+        m = veh.mass_kg
+        err = pos - ref_p
+        limit = self.gains.integral_limit_m_s
+        self._integral = np.clip(self._integral + err * dt, -limit / np.maximum(self._ki, 1e-12),
+                                 limit / np.maximum(self._ki, 1e-12))
+        drag = rotor_speed_sum * (R @ (self._drag * (R.T @ ref_v)))
+        force = m * (-self._kp * err - self._kv * (vel - ref_v) - self._ki * self._integral + ref_a
+                     + GRAVITY_M_S2 * E3) + drag
+        norm = float(np.linalg.norm(force))
+        if norm < 1e-9:
+            force, norm = m * 1e-3 * E3, m * 1e-3      # free fall asked: keep a defined attitude
+        b3 = force / norm
+        b2 = _cross(b3, np.array([1.0, 0.0, 0.0]))
+        if np.linalg.norm(b2) < 1e-6:                 # thrust along x: take the heading from y
+            b2 = _cross(b3, np.array([0.0, 1.0, 0.0]))
+        b2 /= np.linalg.norm(b2)
+        b1 = _cross(b2, b3)
+        Rd = np.column_stack([b1, b2, b3])
+        thrust = float(force @ R[:, 2])
+        # body rates the reference's jerk asks for (the thrust direction's rate of change)
+        h = m / norm * (ref_j - float(b3 @ ref_j) * b3)
+        omega_d = np.array([-float(h @ b2), float(h @ b1), 0.0])
+        e_r = 0.5 * _vee(Rd.T @ R - R.T @ Rd)
+        e_w = omega_body - R.T @ Rd @ omega_d
+        J = self._J
+        moment = J @ (-self.gains.kr * e_r - self.gains.kw * e_w) + _cross(omega_body, J @ omega_body)
+        wanted = veh.allocation_inverse @ np.array([thrust, *moment])
+        thrusts = np.clip(wanted, 0.0, veh.max_rotor_thrust_n)
+        return Command(thrusts, bool(np.any(np.abs(thrusts - wanted) > 1e-12)), Rd)

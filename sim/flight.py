@@ -1,0 +1,321 @@
+"""Fly a timed trajectory with a rigid-body quadrotor stepped by PyBullet's physics.
+
+Every physics step (``physics_hz``) applies, in the world frame, the four rotor thrusts along
+the body z axis and their moments, the rotors' reaction torque about body z, and the body drag
+``-(sum of rotor speeds) * R diag(dxy, dxy, dz) R^T (v - wind)``; PyBullet adds gravity and
+integrates. Rotor speeds follow their commands with a first-order lag and saturate at the
+vehicle's maximum. The controller (``sim.control``) runs every ``1 / control_hz`` s on the
+state PyBullet reports. The vehicle is a sphere of ``Vehicle.radius_m``, a real collision
+body among the map's boxes near the reference (static bodies, true size): PyBullet's
+``getContactPoints`` counts contacts at every step and ``getClosestPoints`` measures the
+distance to the nearest boxes. Afterwards the flown positions are checked step to step by our
+exact test against the boxes inflated by the radius.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, world_tree
+from sim.control import ControlGains, SE3Controller
+from sim.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
+from sim.wind import Wind
+from sim.world import _quiet_stdio
+
+with _quiet_stdio():
+    import pybullet
+    from pybullet_utils import bullet_client
+
+log = logging.getLogger(__name__)
+
+FLIGHT_CSV_HEADER = "t,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,w1,w2,w3,w4"
+JERK_STEP_S = 1e-4       # the reference's jerk: central difference of its exact acceleration
+MAX_PHYSICS_STEPS = 20_000_000
+
+
+class FlightError(ValueError):
+    """Flight settings that cannot work (one line)."""
+
+
+@dataclass(frozen=True)
+class FlightParams:
+    """``physics_hz`` (>= 500) and ``control_hz`` (>= 100, at most the physics rate): step
+    rates; ``settle_s``: hover at the goal after the reference ends; ``query_m``: how far the
+    PyBullet distance queries reach; ``load_m``: boxes within this of the reference are
+    loaded as collision bodies."""
+
+    physics_hz: float = 1000.0
+    control_hz: float = 200.0
+    settle_s: float = 1.0
+    query_m: float = 0.5
+    load_m: float = 1.0
+    gains: ControlGains = field(default_factory=ControlGains)
+
+    def __post_init__(self) -> None:
+        for name, low in (("physics_hz", 500.0), ("control_hz", 100.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= low):
+                raise FlightError(f"--{name.replace('_hz', '-rate')} must be a number >= {low:g} Hz, got {v}")
+        if self.physics_hz > 100_000:
+            raise FlightError(f"--physics-rate must be at most 100000 Hz, got {self.physics_hz:g}")
+        if self.control_hz > self.physics_hz:
+            raise FlightError(f"--control-rate ({self.control_hz:g} Hz) must not exceed --physics-rate "
+                              f"({self.physics_hz:g} Hz)")
+
+    @property
+    def steps_per_control(self) -> int:
+        return max(1, int(round(self.physics_hz / self.control_hz)))
+
+
+@dataclass
+class FlightResult:
+    """The flown states, one row per physics step (``FLIGHT_CSV_HEADER``), and the report."""
+
+    rows: np.ndarray
+    reference: np.ndarray        # (T, 3) the reference position at each row's time
+    report: dict
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.rows[:, 0]
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.rows[:, 1:4]
+
+    @property
+    def touched(self) -> bool:
+        """PyBullet saw a contact, or the exact test found a flown step inside a box grown by the radius."""
+        return self.report["contacts"] > 0 or self.report["exact_violations"] > 0
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        return np.linalg.norm(self.positions - self.reference, axis=1)
+
+
+def _world_torque_flag(client) -> int:
+    """The flag that makes ``applyExternalTorque`` on a base act in the world frame: PyBullet
+    versions have had WORLD_FRAME and LINK_FRAME swapped there (bullet3 #1949), so it is
+    measured on a rotated probe body rather than assumed."""
+    shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=0.1)
+    body = client.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=shape, basePosition=[0, 0, -1e4],
+                                  baseOrientation=client.getQuaternionFromEuler([0.0, math.pi / 2, 0.0]))
+    client.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0)
+    client.setCollisionFilterGroupMask(body, -1, 0, 0)
+    client.applyExternalTorque(body, -1, [1.0, 0.0, 0.0], pybullet.WORLD_FRAME)
+    client.stepSimulation()
+    omega = np.array(client.getBaseVelocity(body)[1])
+    client.removeBody(body)
+    return pybullet.WORLD_FRAME if abs(omega[0]) > abs(omega[2]) else pybullet.LINK_FRAME
+
+
+class FlightWorld:
+    """A PyBullet physics world in metres owning its client: the map's boxes near a reference
+    curve as static collision bodies and one quadrotor body. Use as a context manager."""
+
+    def __init__(self, world_map, reference_points: np.ndarray, vehicle: Vehicle, params: FlightParams):
+        self.map = world_map
+        self.vehicle = vehicle
+        self.params = params
+        with _quiet_stdio():
+            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            self._build(np.asarray(reference_points, dtype=float).reshape(-1, 3))
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, ref: np.ndarray) -> None:
+        c = self._client
+        c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
+        c.setTimeStep(1.0 / self.params.physics_hz)
+        c.setPhysicsEngineParameter(numSubSteps=0)
+        self.torque_flag = _world_torque_flag(c)
+        self.boxes = self._boxes_near(ref, self.params.load_m + self.vehicle.radius_m)
+        self.box_ids = []
+        for box in self.boxes:
+            half = np.maximum((box[3:] - box[:3]) / 2.0, 1e-6)   # Bullet needs a positive extent
+            col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
+            self.box_ids.append(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
+                                                  basePosition=((box[3:] + box[:3]) / 2.0).tolist()))
+        self._box_tree = None
+        v = self.vehicle
+        shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
+        self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
+                                      basePosition=ref[0].tolist())
+        c.changeDynamics(self.body, -1, localInertiaDiagonal=list(v.inertia_kg_m2), linearDamping=0.0,
+                         angularDamping=0.0, lateralFriction=0.5, restitution=0.0)
+
+    def _boxes_near(self, pts: np.ndarray, reach: float) -> np.ndarray:
+        """The map's boxes (M, 6) within ``reach`` m of the points (queried in runs of 64)."""
+        if not len(self.map.blocks):
+            return np.zeros((0, 6))
+        tree = world_tree(self.map)
+        found = [overlapping_rows(tree, pts[i:i + 64].min(axis=0) - reach, pts[i:i + 64].max(axis=0) + reach)
+                 for i in range(0, len(pts), 64)]
+        return tree.boxes[np.unique(np.concatenate(found))]
+
+    @property
+    def client(self):
+        return self._client
+
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            try:
+                client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+    def __enter__(self) -> "FlightWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+    # -- the flight ---------------------------------------------------------------------
+    def fly(self, trajectory, wind: Wind = Wind(), progress=None) -> FlightResult:
+        """Fly ``trajectory`` (``duration`` s and ``states(times)`` -> positions, velocities,
+        accelerations) from rest at its first point, then hover at its end for ``settle_s``."""
+        c, veh, prm = self._client, self.vehicle, self.params
+        dt = 1.0 / prm.physics_hz
+        horizon = float(trajectory.duration) + prm.settle_s
+        n_steps = int(math.ceil(horizon * prm.physics_hz - 1e-9))
+        if n_steps > MAX_PHYSICS_STEPS:
+            raise FlightError(f"a {horizon:.1f} s flight at --physics-rate {prm.physics_hz:g} Hz needs {n_steps:.3g} "
+                              f"steps (limit {MAX_PHYSICS_STEPS:.0e}); use a lower rate")
+        k = prm.steps_per_control
+        ctrl = SE3Controller(veh, prm.gains)
+        end = float(trajectory.duration)
+
+        times = np.arange(n_steps + 1) * dt
+        ref_p, ref_v, ref_a = trajectory.states(np.minimum(times, end))
+        after = times >= end
+        ref_v[after] = 0.0
+        ref_a[after] = 0.0
+        tc = times[::k]
+        hi, lo = np.minimum(tc + JERK_STEP_S, end), np.clip(tc - JERK_STEP_S, 0.0, end)
+        span = np.where(hi > lo, hi - lo, 1.0)
+        ref_j = (trajectory.states(hi)[2] - trajectory.states(lo)[2]) / span[:, None]
+        ref_j[(hi <= lo) | (tc >= end)] = 0.0
+
+        start = ref_p[0]
+        c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])
+        c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
+        omega = np.full(4, veh.hover_rotor_speed)
+        omega_cmd = omega.copy()
+        lag = 1.0 - math.exp(-dt / veh.motor_time_constant_s)
+        w_max = veh.max_rotor_speed
+        drag = np.array([veh.drag_xy_kg_per_rad, veh.drag_xy_kg_per_rad, veh.drag_z_kg_per_rad])
+        rp = veh.rotor_positions
+        spin_km = veh.spin * veh.km
+        rows = np.empty((n_steps + 1, 18))
+        contact_steps, first_contact = 0, None
+        min_pb = math.inf
+        saturated, controls = 0, 0
+        near: list[int] = []
+        t_wall, t_last = time.perf_counter(), time.perf_counter()
+
+        cid, body = c._client, self.body      # the module's functions: no wrapper in the hot loop
+
+        def state():
+            pos, quat = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)
+            lin, ang = pybullet.getBaseVelocity(body, physicsClientId=cid)
+            R = np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
+            return np.array(pos), np.array(quat), np.array(lin), R, R.T @ np.array(ang)
+
+        pos, quat, vel, R, wb = state()
+        rows[0] = [0.0, *pos, *quat, *vel, *wb, *omega]
+        for n in range(n_steps):
+            t = n * dt
+            if n % k == 0:
+                cmd = ctrl.command(pos, vel, R, wb, ref_p[n], ref_v[n], ref_a[n], ref_j[n // k], float(omega.sum()),
+                                   k * dt)
+                omega_cmd = np.sqrt(cmd.thrusts / veh.kf)
+                controls += 1
+                saturated += cmd.saturated
+                near = self._near(pos, prm.query_m + veh.radius_m)
+            omega = np.clip(omega + lag * (omega_cmd - omega), 0.0, w_max)
+            w2 = omega * omega
+            thrusts = veh.kf * w2
+            torque_body = np.array([float(rp[:, 1] @ thrusts), -float(rp[:, 0] @ thrusts), float(spin_km @ w2)])
+            air = vel - wind.at(t)
+            force = R[:, 2] * thrusts.sum() - omega.sum() * (R @ (drag * (R.T @ air)))
+            pybullet.applyExternalForce(body, -1, force.tolist(), pos.tolist(), pybullet.WORLD_FRAME,
+                                        physicsClientId=cid)
+            pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
+            pybullet.stepSimulation(physicsClientId=cid)
+            if pybullet.getContactPoints(bodyA=body, physicsClientId=cid):
+                contact_steps += 1
+                if first_contact is None:
+                    first_contact = (n + 1) * dt
+            for box in near:
+                for pt in pybullet.getClosestPoints(body, box, prm.query_m, physicsClientId=cid):
+                    min_pb = min(min_pb, pt[8])
+            pos, quat, vel, R, wb = state()
+            rows[n + 1] = [(n + 1) * dt, *pos, *quat, *vel, *wb, *omega]
+            if progress is not None and time.perf_counter() - t_last > 5.0:
+                progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
+                t_last = time.perf_counter()
+        return FlightResult(rows, ref_p, self._report(rows, ref_p, contact_steps, first_contact, min_pb,
+                                                     saturated / max(controls, 1), wind,
+                                                     time.perf_counter() - t_wall))
+
+    def _near(self, pos: np.ndarray, reach: float) -> list[int]:
+        """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""
+        if not len(self.boxes):
+            return []
+        lo, hi = self.boxes[:, :3], self.boxes[:, 3:]
+        gap = np.maximum(np.maximum(lo - pos, pos - hi), 0.0)
+        return [self.box_ids[i] for i in np.flatnonzero(np.linalg.norm(gap, axis=1) <= reach)]
+
+    def _report(self, rows, refs, contact_steps, first_contact, min_pb, saturated_fraction, wind, wall_s) -> dict:
+        veh, prm = self.vehicle, self.params
+        pos = rows[:, 1:4]
+        err = np.linalg.norm(pos - refs, axis=1)
+        quat = rows[:, 4:8]
+        # tilt: the angle between body z and world z, from the quaternion
+        bz = 1.0 - 2.0 * (quat[:, 0] ** 2 + quat[:, 1] ** 2)
+        tilt = np.degrees(np.arccos(np.clip(bz, -1.0, 1.0)))
+        exact = distance_to_boxes(pos, self.boxes) - veh.radius_m if len(self.boxes) else np.full(len(pos), np.inf)
+        violations = int((~BoxChecker(self.map, veh.radius_m).segments_free(pos[:-1], pos[1:])).sum()) \
+            if len(pos) > 1 else 0
+        min_exact = float(exact.min())
+        return {"vehicle": veh.name, "radius_m": veh.radius_m, "physics_hz": prm.physics_hz,
+                "control_hz": prm.control_hz, "duration_s": float(rows[-1, 0]),
+                "max_tracking_error_m": float(err.max()), "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))),
+                "max_tilt_deg": float(tilt.max()), "saturated_fraction": float(saturated_fraction),
+                "contacts": int(contact_steps), "first_contact_s": first_contact,
+                "min_distance_m": float(min_pb) if math.isfinite(min_pb) else min_exact,
+                "min_distance_exact_m": min_exact,
+                "exact_violations": violations, "wind": wind.describe(), "boxes_loaded": len(self.boxes),
+                "wall_time_s": wall_s}
+
+
+def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParams = FlightParams(),
+        wind: Wind = Wind(), clearance_m: float | None = None, progress=None) -> FlightResult:
+    """Fly ``trajectory`` among ``world_map``'s boxes; ``clearance_m``: the distance the
+    reference keeps from every box, for ``tube_ok`` (max tracking error + radius <= it)."""
+    ref = trajectory.states(np.linspace(0.0, float(trajectory.duration), max(2, int(trajectory.duration * 20) + 2)))[0]
+    with FlightWorld(world_map, ref, vehicle, params) as fw:
+        result = fw.fly(trajectory, wind, progress)
+    r = result.report
+    r["clearance_m"] = clearance_m
+    r["tube_ok"] = bool(clearance_m is not None and r["max_tracking_error_m"] + vehicle.radius_m <= clearance_m
+                        and r["contacts"] == 0 and r["exact_violations"] == 0)
+    return result
+
+
+def write_flight_csv(path, rows: np.ndarray) -> None:
+    """``FLIGHT_CSV_HEADER`` then one row per physics step, full double precision."""
+    with open(path, "w") as fh:
+        fh.write(FLIGHT_CSV_HEADER + "\n")
+        np.savetxt(fh, rows, delimiter=",", fmt="%.17g")
