@@ -28,6 +28,7 @@ class ControlGains:
     kw: float = 45.0
     ki: tuple = (2.0, 2.0, 4.0)         # integral of the position error, 1/s^3
     integral_limit_m_s: float = 0.5     # |ki * integral| per axis, m/s^2 (anti-windup)
+    integrate_within_m: float = 0.05    # the integral runs only while the error is below this per axis
 
 
 @dataclass
@@ -72,8 +73,9 @@ class SE3Controller:
         m = veh.mass_kg
         err = pos - ref_p
         limit = self.gains.integral_limit_m_s
-        self._integral = np.clip(self._integral + err * dt, -limit / np.maximum(self._ki, 1e-12),
-                                 limit / np.maximum(self._ki, 1e-12))
+        small = np.abs(err) < self.gains.integrate_within_m     # conditional integration: no wind-up on a step
+        self._integral = np.clip(self._integral + np.where(small, err, 0.0) * dt,
+                                 -limit / np.maximum(self._ki, 1e-12), limit / np.maximum(self._ki, 1e-12))
         drag = rotor_speed_sum * (R @ (self._drag * (R.T @ ref_v)))
         force = m * (-self._kp * err - self._kv * (vel - ref_v) - self._ki * self._integral + ref_a
                      + GRAVITY_M_S2 * E3) + drag

@@ -117,9 +117,13 @@ class FlightWorld:
     """A PyBullet physics world in metres owning its client: the map's boxes near a reference
     curve as static collision bodies and one quadrotor body. Use as a context manager."""
 
-    def __init__(self, world_map, reference_points: np.ndarray, vehicle: Vehicle, params: FlightParams):
+    def __init__(self, world_map, reference_points: np.ndarray, vehicle: Vehicle, params: FlightParams,
+                 plant: Vehicle | None = None):
+        """``vehicle``: what the controller believes; ``plant``: what the physics simulates
+        (default the same; a different one measures the controller's robustness)."""
         self.map = world_map
         self.vehicle = vehicle
+        self.plant = plant or vehicle
         self.params = params
         with _quiet_stdio():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
@@ -143,7 +147,7 @@ class FlightWorld:
             self.box_ids.append(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
                                                   basePosition=((box[3:] + box[:3]) / 2.0).tolist()))
         self._box_tree = None
-        v = self.vehicle
+        v = self.plant
         shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
         self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
                                       basePosition=ref[0].tolist())
@@ -185,7 +189,7 @@ class FlightWorld:
     def fly(self, trajectory, wind: Wind = Wind(), progress=None) -> FlightResult:
         """Fly ``trajectory`` (``duration`` s and ``states(times)`` -> positions, velocities,
         accelerations) from rest at its first point, then hover at its end for ``settle_s``."""
-        c, veh, prm = self._client, self.vehicle, self.params
+        c, veh, prm = self._client, self.plant, self.params
         dt = 1.0 / prm.physics_hz
         horizon = float(trajectory.duration) + prm.settle_s
         n_steps = int(math.ceil(horizon * prm.physics_hz - 1e-9))
@@ -193,7 +197,7 @@ class FlightWorld:
             raise FlightError(f"a {horizon:.1f} s flight at --physics-rate {prm.physics_hz:g} Hz needs {n_steps:.3g} "
                               f"steps (limit {MAX_PHYSICS_STEPS:.0e}); use a lower rate")
         k = prm.steps_per_control
-        ctrl = SE3Controller(veh, prm.gains)
+        ctrl = SE3Controller(self.vehicle, prm.gains)
         end = float(trajectory.duration)
 
         times = np.arange(n_steps + 1) * dt
@@ -239,7 +243,7 @@ class FlightWorld:
             if n % k == 0:
                 cmd = ctrl.command(pos, vel, R, wb, ref_p[n], ref_v[n], ref_a[n], ref_j[n // k], float(omega.sum()),
                                    k * dt)
-                omega_cmd = np.sqrt(cmd.thrusts / veh.kf)
+                omega_cmd = np.sqrt(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
                 controls += 1
                 saturated += cmd.saturated
                 near = self._near(pos, prm.query_m + veh.radius_m)
@@ -278,7 +282,7 @@ class FlightWorld:
         return [self.box_ids[i] for i in np.flatnonzero(np.linalg.norm(gap, axis=1) <= reach)]
 
     def _report(self, rows, refs, contact_steps, first_contact, min_pb, saturated_fraction, wind, wall_s) -> dict:
-        veh, prm = self.vehicle, self.params
+        veh, prm = self.plant, self.params
         pos = rows[:, 1:4]
         err = np.linalg.norm(pos - refs, axis=1)
         quat = rows[:, 4:8]
@@ -301,11 +305,13 @@ class FlightWorld:
 
 
 def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParams = FlightParams(),
-        wind: Wind = Wind(), clearance_m: float | None = None, progress=None) -> FlightResult:
+        wind: Wind = Wind(), clearance_m: float | None = None, progress=None,
+        plant: Vehicle | None = None) -> FlightResult:
     """Fly ``trajectory`` among ``world_map``'s boxes; ``clearance_m``: the distance the
-    reference keeps from every box, for ``tube_ok`` (max tracking error + radius <= it)."""
+    reference keeps from every box, for ``tube_ok`` (max tracking error + radius <= it);
+    ``plant``: see ``FlightWorld``."""
     ref = trajectory.states(np.linspace(0.0, float(trajectory.duration), max(2, int(trajectory.duration * 20) + 2)))[0]
-    with FlightWorld(world_map, ref, vehicle, params) as fw:
+    with FlightWorld(world_map, ref, vehicle, params, plant) as fw:
         result = fw.fly(trajectory, wind, progress)
     r = result.report
     r["clearance_m"] = clearance_m

@@ -1,0 +1,214 @@
+"""The quadrotor flight: physics, not replay; a controller that hovers, steps and tracks; contacts
+seen by PyBullet; the command line around it."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import maps
+from planners.problem import Problem
+from planners.registry import make_planner
+from sim.blend import time_blended
+from sim.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
+from sim.run import corners_only
+from sim.trajectory import Limits
+from sim.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
+from sim.wind import Wind
+
+from cli import run_sim
+
+CLEARANCE = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
+EMPTY = maps.Map(boundary=np.array([-5, -5, 0, 5, 5, 5.0]), blocks=np.zeros((0, 6)))
+
+
+class _Reference:
+    """Rest at ``p0`` at t = 0, then at ``p0 + step`` (a step, or a hover when ``step`` is 0)."""
+
+    def __init__(self, p0, step, duration):
+        self.p0, self.step, self.duration = np.asarray(p0, float), np.asarray(step, float), duration
+
+    def states(self, times):
+        t = np.asarray(times, float).reshape(-1)
+        p = np.where((t > 0)[:, None], self.p0 + self.step, self.p0)
+        return p, np.zeros_like(p), np.zeros_like(p)
+
+
+def _blend(name: str, clearance: float = CLEARANCE):
+    m = maps.load_map(name)
+    problem = Problem(m, *maps.scenario(name), clearance=clearance)
+    checker = problem.checker()
+    path, _ = corners_only(make_planner("astar").solve(problem).path, checker, m)
+    return m, time_blended(path, Limits(), checker.tree, checker.boundary)
+
+
+@pytest.fixture(scope="module")
+def room():
+    m, traj = _blend("room")
+    return m, traj, fly(m, traj, clearance_m=CLEARANCE)
+
+
+def test_hover_holds_position_to_a_millimetre_for_10_s():
+    r = fly(EMPTY, _Reference([0, 0, 2], [0, 0, 0], 10.0))
+    assert r.times[-1] >= 10.0
+    assert r.tracking_error.max() < 1e-3
+
+
+@pytest.mark.parametrize("axis", [0, 2])
+def test_a_1_m_step_settles_in_2_5_s_inside_the_tube(axis):
+    """Settles to 1 cm within 2.5 s and overshoots by less than the tracking margin (0.05 m)."""
+    step = np.zeros(3)
+    step[axis] = 1.0
+    r = fly(EMPTY, _Reference([0, 0, 2], step, 5.0))
+    overshoot = r.positions[:, axis].max() - (r.reference[0, axis] + 1.0 if axis != 2 else 3.0)
+    assert overshoot < CRAZYFLIE.tracking_margin_m
+    late = r.times > 2.5
+    assert np.abs(r.positions[late] - r.reference[late]).max() < 0.01
+
+
+def test_the_flown_accelerations_are_the_rotor_forces(room):
+    """Second differences of flight.csv's positions against thrust along body z from the rotor
+    speeds, gravity and drag (PyBullet integrates semi-implicitly: x[n+1] - 2 x[n] + x[n-1] =
+    dt^2 a[n], with a[n] from row n's attitude and velocity and row n+1's rotor speeds)."""
+    _, _, r = room
+    rows = r.rows
+    dt = rows[1, 0] - rows[0, 0]
+    v = CRAZYFLIE
+    n = np.arange(1, len(rows) - 1)
+    second = (rows[n + 1, 1:4] - 2 * rows[n, 1:4] + rows[n - 1, 1:4]) / dt ** 2
+    q = rows[n, 4:8]
+    x, y, z, w = q.T
+    body_z = np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    omega = rows[n + 1, 14:18]
+    thrust = v.kf * (omega ** 2).sum(axis=1)
+    R = np.stack([np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)]),
+                  np.column_stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)]),
+                  body_z], axis=2)                        # columns: body axes in the world
+    vel = rows[n, 8:11]
+    drag_body = np.array([v.drag_xy_kg_per_rad, v.drag_xy_kg_per_rad, v.drag_z_kg_per_rad]) * \
+        np.einsum("nji,nj->ni", R, vel)
+    drag = -omega.sum(axis=1)[:, None] * np.einsum("nij,nj->ni", R, drag_body)
+    expected = (body_z * thrust[:, None] + drag) / v.mass_kg - np.array([0, 0, GRAVITY_M_S2])
+    err = np.linalg.norm(second - expected, axis=1)
+    assert np.abs(second).max() > 1.0           # it did accelerate
+    assert np.median(err) < 1e-6 and err.max() < 1e-3, (np.median(err), err.max())
+
+
+def test_a_thrust_coefficient_10_percent_low_makes_the_error_grow(room):
+    m, traj, calm = room
+    weak = dataclasses.replace(CRAZYFLIE, thrust_coefficient_n_per_rpm2=CRAZYFLIE.thrust_coefficient_n_per_rpm2 * 0.9)
+    r = fly(m, traj, clearance_m=CLEARANCE, plant=weak)
+    assert r.report["max_tracking_error_m"] > 2 * calm.report["max_tracking_error_m"]
+
+
+def test_a_gust_makes_the_error_grow_and_is_repeatable(room):
+    m, traj, calm = room
+    a = fly(m, traj, wind=Wind(gust_sigma_m_s=2.0, seed=3), clearance_m=CLEARANCE)
+    b = fly(m, traj, wind=Wind(gust_sigma_m_s=2.0, seed=3), clearance_m=CLEARANCE)
+    assert a.report["rms_tracking_error_m"] > 1.5 * calm.report["rms_tracking_error_m"]
+    assert np.array_equal(a.rows, b.rows)
+
+
+def test_the_gust_has_the_rms_it_is_given():
+    w = Wind(gust_sigma_m_s=0.7, seed=1)
+    samples = np.array([w.at(t) for t in np.arange(0, 2000, 0.05)])
+    assert samples.std(axis=0) == pytest.approx([0.7] * 3, rel=0.1)
+
+
+def test_calm_flights_of_the_room_stay_in_their_tube(room):
+    _, _, r = room
+    f = r.report
+    assert f["contacts"] == 0 and f["exact_violations"] == 0 and f["tube_ok"]
+    assert f["max_tracking_error_m"] < 0.02
+    assert f["min_distance_m"] == pytest.approx(f["min_distance_exact_m"], abs=2e-3)
+
+
+def test_a_box_moved_5_cm_into_the_flown_path_is_touched(room):
+    m, traj, calm = room
+    pos = calm.positions
+    blocks = np.asarray(m.blocks, float)
+    lo, hi = blocks[:, :3], blocks[:, 3:]
+    gap = np.linalg.norm(np.maximum(np.maximum(lo[:, None] - pos[None], pos[None] - hi[:, None]), 0.0), axis=2)
+    b, i = np.unravel_index(np.argmin(gap), gap.shape)
+    closest = np.clip(pos[i], lo[b], hi[b])
+    direction = (pos[i] - closest) / np.linalg.norm(pos[i] - closest)
+    shift = direction * (gap[b, i] - CRAZYFLIE.radius_m + 0.05)
+    moved = blocks.copy()
+    moved[b] += np.concatenate([shift, shift])
+    r = fly(maps.Map(boundary=m.boundary, blocks=moved), traj, clearance_m=CLEARANCE)
+    assert r.touched and r.report["contacts"] > 0 and r.report["first_contact_s"] is not None
+    assert r.report["exact_violations"] > 0 and not r.report["tube_ok"]
+
+
+def test_flight_settings_are_checked():
+    with pytest.raises(FlightError, match="physics-rate"):
+        FlightParams(physics_hz=100)
+    with pytest.raises(FlightError, match="control-rate"):
+        FlightParams(physics_hz=500, control_hz=1000)
+    with pytest.raises(VehicleError, match="thrust_to_weight"):
+        Vehicle(thrust_to_weight=0.9)
+    with pytest.raises(VehicleError, match="mass_kg"):
+        Vehicle(mass_kg=float("nan"))
+    with pytest.raises(ValueError, match="--wind"):
+        Wind((float("inf"), 0, 0))
+
+
+def test_a_vehicle_file_is_read_or_refused_in_one_line(tmp_path):
+    good = tmp_path / "v.json"
+    good.write_text(json.dumps({"name": "heavy", "mass_kg": 0.05, "inertia_kg_m2": [3e-5, 3e-5, 5e-5]}))
+    v = load_vehicle(good)
+    assert v.name == "heavy" and v.mass_kg == 0.05 and v.arm_m == CRAZYFLIE.arm_m
+    for text, words in (("[1, 2]", "JSON object"), ("{", "not JSON"), ('{"wings": 2}', "unknown vehicle parameter"),
+                        ('{"radius_m": 0.01}', "enclose the arms")):
+        bad = tmp_path / "bad.json"
+        bad.write_text(text)
+        with pytest.raises(VehicleError, match=words):
+            load_vehicle(bad)
+    with pytest.raises(VehicleError, match="no such"):
+        load_vehicle(tmp_path / "missing.json")
+    with pytest.raises(VehicleError, match="directory"):
+        load_vehicle(tmp_path)
+
+
+def test_run_sim_flies_the_room_and_writes_flight_csv(tmp_path):
+    out = tmp_path / "o"
+    r = run_sim("--map", "room", "--robot", "quadrotor", "--no-render", "--out", out)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["params"]["clearance"] == pytest.approx(CLEARANCE)
+    f = report["execution"]["flight"]
+    for key in ("vehicle", "radius_m", "physics_hz", "control_hz", "duration_s", "max_tracking_error_m",
+                "rms_tracking_error_m", "max_tilt_deg", "saturated_fraction", "contacts", "first_contact_s",
+                "min_distance_m", "exact_violations", "tube_ok", "wind"):
+        assert key in f
+    assert f["contacts"] == 0 and f["tube_ok"] and f["first_contact_s"] is None
+    lines = (out / "flight.csv").read_text().splitlines()
+    assert lines[0] == FLIGHT_CSV_HEADER
+    rows = np.loadtxt(out / "flight.csv", delimiter=",", skiprows=1)
+    assert rows.shape[1] == 18 and rows[-1, 0] == pytest.approx(f["duration_s"])
+    assert np.allclose(np.linalg.norm(rows[:, 4:8], axis=1), 1.0, atol=1e-9)
+    assert "flown by the crazyflie2 without touching anything" in r.stdout
+
+
+def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
+    out = tmp_path / "o"
+    assert run_sim("--map", "single_cube", "--robot", "quadrotor", "--no-render", "--out", out).returncode == 0
+    assert (out / "flight.csv").exists()
+    assert run_sim("--map", "single_cube", "--no-render", "--out", out).returncode == 0
+    assert not (out / "flight.csv").exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--clearance", "0.05"], "collision radius 0.065 m"),
+    (["--physics-rate", "100"], "--physics-rate"),
+    (["--control-rate", "5000"], "--control-rate"),
+    (["--wind", "nan", "0", "0"], "--wind"),
+    (["--gust", "-1"], "--gust"),
+    (["--vehicle", "/nonexistent.json"], "no such vehicle file"),
+    (["--robot", "blimp"], "--robot"),
+])
+def test_bad_flight_options_are_one_line_exit_2(args, words):
+    extra = [] if args[0] == "--robot" else ["--robot", "quadrotor"]
+    r = run_sim("--map", "room", "--no-render", *extra, *args)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
