@@ -2,6 +2,12 @@
 reference's acceleration as thrust feedforward and its jerk as body-rate feedforward
 (Mellinger & Kumar, 2011). Yaw is held at 0.
 
+Two additions for a real vehicle in real air: the body drag that still air would give at the
+reference velocity is fed forward, and a disturbance observer (the measured acceleration, from
+successive velocities, minus what the last command asked for, low-passed with ``observer_s``)
+cancels wind and model error; a small integral, run only while the error is small, removes what
+is left.
+
 Gains are natural frequencies and damping in disguise: position kp (1/s^2) and kv (1/s) per
 axis; attitude kr (1/s^2) and kw (1/s), multiplied by the inertia so they do not depend on the
 vehicle's size. The commanded rotor thrusts go through the vehicle's saturation.
@@ -28,7 +34,8 @@ class ControlGains:
     kw: float = 45.0
     ki: tuple = (2.0, 2.0, 4.0)         # integral of the position error, 1/s^3
     integral_limit_m_s: float = 0.5     # |ki * integral| per axis, m/s^2 (anti-windup)
-    integrate_within_m: float = 0.05    # the integral runs only while the error is below this per axis
+    integrate_within_m: float = 0.05    # the integral runs only while the error is below this per axis, m
+    observer_s: float = 0.05            # time constant of the disturbance observer, s (0: none)
 
 
 @dataclass
@@ -62,6 +69,8 @@ class SE3Controller:
         self._J = vehicle.inertia
         self._drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
         self._integral = np.zeros(3)
+        self._dist = np.zeros(3)          # estimated external acceleration (wind, model error), m/s^2
+        self._last = None                 # (velocity, the acceleration the last command asked for)
 
     def command(self, pos, vel, R, omega_body, ref_p, ref_v, ref_a, ref_j, rotor_speed_sum: float = 0.0,
                 dt: float = 0.0) -> Command:
@@ -77,8 +86,12 @@ class SE3Controller:
         self._integral = np.clip(self._integral + np.where(small, err, 0.0) * dt,
                                  -limit / np.maximum(self._ki, 1e-12), limit / np.maximum(self._ki, 1e-12))
         drag = rotor_speed_sum * (R @ (self._drag * (R.T @ ref_v)))
+        if self._last is not None and dt > 0 and self.gains.observer_s > 0:
+            # disturbance observer: the measured acceleration minus what the last command asked for
+            seen = (vel - self._last[0]) / dt - self._last[1]
+            self._dist += min(1.0, dt / self.gains.observer_s) * (seen - self._dist)
         force = m * (-self._kp * err - self._kv * (vel - ref_v) - self._ki * self._integral + ref_a
-                     + GRAVITY_M_S2 * E3) + drag
+                     + GRAVITY_M_S2 * E3 - self._dist) + drag
         norm = float(np.linalg.norm(force))
         if norm < 1e-9:
             force, norm = m * 1e-3 * E3, m * 1e-3      # free fall asked: keep a defined attitude
@@ -90,6 +103,7 @@ class SE3Controller:
         b1 = _cross(b2, b3)
         Rd = np.column_stack([b1, b2, b3])
         thrust = float(force @ R[:, 2])
+        self._last = (np.array(vel, dtype=float), (thrust * R[:, 2] - drag) / m - GRAVITY_M_S2 * E3)
         # body rates the reference's jerk asks for (the thrust direction's rate of change)
         h = m / norm * (ref_j - float(b3 @ ref_j) * b3)
         omega_d = np.array([-float(h @ b2), float(h @ b1), 0.0])

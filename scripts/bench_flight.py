@@ -1,0 +1,51 @@
+"""Flight table: the bundled maps' A* and Bi-RRT paths (blend) flown by the quadrotor in calm air,
+and the largest steady wind each stays contact-free and inside its tube in.
+
+    python scripts/bench_flight.py [--maps a,b] [--planners astar,birrt] [--no-wind] [--out DIR]
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(argv=None) -> int:
+    import maps
+    from planners import registry
+    from sim.bench.flight import flight_rows, flight_table
+    from sim.cli import Parser, bundled_maps, names_list
+    from sim.outputs import OutputError, check_dir, write_atomic
+
+    p = Parser(prog="bench_flight", description=__doc__.splitlines()[0])
+    p.add_argument("--maps", type=bundled_maps, default=maps.names())
+    p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
+                   help=f"comma list of our planners ({', '.join(registry.ours())})")
+    p.add_argument("--no-wind", action="store_true", help="calm air only (skip the wind-margin search)")
+    p.add_argument("--out", help="directory for flight.md and flight.json")
+    args = p.parse_args(argv)
+    planners = [n.replace("-", "_") for n in args.planners]
+    for name in planners:
+        if name not in registry.ours():
+            p.error(f"{name!r} is not one of our planners ({', '.join(registry.ours())})")
+    try:
+        if args.out:
+            check_dir(args.out, "output directory (--out)")
+    except OutputError as exc:
+        print(f"bench_flight: error: {exc}", file=sys.stderr)
+        return 2
+    rows = flight_rows(args.maps, planners, margin=not args.no_wind,
+                       progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    table = flight_table(rows)
+    print(table)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        write_atomic(os.path.join(args.out, "flight.md"), table + "\n")
+        write_atomic(os.path.join(args.out, "flight.json"), json.dumps(rows, indent=2) + "\n")
+    return 0 if all(r.get("tube_ok") and not r.get("contacts") for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""Flight table: each bundled map's path flown by the quadrotor in calm air, and the largest
+steady wind it stays contact-free and inside its tube in (``scripts/bench_flight.py``)."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+import maps
+from planners import registry
+from planners.problem import Problem
+from sim.blend import time_blended
+from sim.flight import FlightParams, fly
+from sim.run import corners_only
+from sim.trajectory import Limits
+from sim.vehicle import CRAZYFLIE, Vehicle
+from sim.wind import Wind
+
+WIND_STEP_M_S = 0.25
+WIND_CAP_M_S = 20.0
+DIRECTIONS = 8
+
+
+def _ok(report: dict) -> bool:
+    return report["contacts"] == 0 and report["exact_violations"] == 0 and report["tube_ok"]
+
+
+def wind_margin(world_map, trajectory, clearance: float, vehicle: Vehicle = CRAZYFLIE,
+                params: FlightParams = FlightParams(), cap: float = WIND_CAP_M_S) -> tuple[float, float | None]:
+    """(the largest steady horizontal wind, to WIND_STEP_M_S, from which no one of DIRECTIONS
+    directions makes the flight touch or leave its tube; the worst direction's heading in
+    degrees there, or None). Bisection on the grid, assuming a wind that fails also fails
+    when stronger; each speed's directions stop at the first failure (worst first)."""
+    headings = [360.0 * i / DIRECTIONS for i in range(DIRECTIONS)]
+    worst: dict[float, float] = {h: 0.0 for h in headings}
+
+    def holds(speed: float) -> bool:
+        for h in sorted(headings, key=lambda h: -worst[h]):
+            rad = math.radians(h)
+            r = fly(world_map, trajectory, vehicle, params, Wind((speed * math.cos(rad), speed * math.sin(rad), 0.0)),
+                    clearance_m=clearance).report
+            worst[h] = max(worst[h], r["max_tracking_error_m"])
+            if not _ok(r):
+                return False
+        return True
+
+    lo, hi = 0, int(round(cap / WIND_STEP_M_S))       # in grid steps: lo holds, hi is unknown / fails
+    if holds(hi * WIND_STEP_M_S):
+        return hi * WIND_STEP_M_S, max(worst, key=worst.get)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if holds(mid * WIND_STEP_M_S) else (lo, mid)
+    return lo * WIND_STEP_M_S, max(worst, key=worst.get) if lo else None
+
+
+def flight_rows(names, planners=("astar", "birrt"), seed: int = 0, margin: bool = True, progress=None) -> list[dict]:
+    """One row per map and planner: calm-air flight figures and (``margin``) the wind margin."""
+    clearance = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
+    rows = []
+    for name in names:
+        m = maps.load_map(name)
+        problem = Problem(m, *maps.scenario(name), clearance=clearance)
+        checker = problem.checker()
+        for planner in planners:
+            result = registry.make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
+            if not result.ok:
+                rows.append({"map": name, "planner": planner, "status": result.status.value})
+                continue
+            path, _ = corners_only(result.path, checker, m)
+            traj = time_blended(path, Limits(), checker.tree, checker.boundary)
+            t0 = time.perf_counter()
+            calm = fly(m, traj, clearance_m=clearance).report
+            wall = time.perf_counter() - t0
+            row = {"map": name, "planner": planner, "status": "solved", "duration_s": calm["duration_s"],
+                   "wall_s": wall, "max_error_mm": calm["max_tracking_error_m"] * 1e3,
+                   "rms_error_mm": calm["rms_tracking_error_m"] * 1e3, "max_tilt_deg": calm["max_tilt_deg"],
+                   "contacts": calm["contacts"], "exact_violations": calm["exact_violations"],
+                   "tube_ok": calm["tube_ok"], "min_distance_mm": calm["min_distance_m"] * 1e3}
+            if margin:
+                row["wind_margin_m_s"], row["worst_heading_deg"] = wind_margin(m, traj, clearance)
+            rows.append(row)
+            if progress is not None:
+                progress(f"{name} / {planner}: flown {calm['duration_s']:.1f} s in {wall:.1f} s wall, max error "
+                         f"{row['max_error_mm']:.2f} mm" + (f", wind margin {row['wind_margin_m_s']:g} m/s"
+                                                           if margin else ""))
+    return rows
+
+
+def flight_table(rows: list[dict]) -> str:
+    """Markdown."""
+    head = ("| map | planner | flown s | wall s | max error mm | RMS mm | max tilt deg | closest mm | contacts | "
+            "tube | wind margin m/s |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        if r["status"] != "solved":
+            lines.append(f"| {r['map']} | {r['planner']} | {r['status']} | | | | | | | | |")
+            continue
+        wind = f"{r['wind_margin_m_s']:g}" + (f" (worst {r['worst_heading_deg']:g} deg)" if r.get("worst_heading_deg")
+                                              is not None else "") if "wind_margin_m_s" in r else "-"
+        lines.append(f"| {r['map']} | {r['planner']} | {r['duration_s']:.2f} | {r['wall_s']:.2f} | "
+                     f"{r['max_error_mm']:.2f} | {r['rms_error_mm']:.2f} | {r['max_tilt_deg']:.1f} | "
+                     f"{r['min_distance_mm']:.1f} | {r['contacts']} | {'ok' if r['tube_ok'] else 'EXCEEDED'} | {wind} |")
+    return "\n".join(lines)
