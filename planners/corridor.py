@@ -1,5 +1,5 @@
 """Free axis-aligned boxes: exact tests against the map's boxes, and boxes grown face by face
-into the free space around a seed: the corridor of a blended motion (``sim.blend``).
+into the free space around a seed: the corridor of a blended motion (``sim.motion.blend``).
 
 A box is grown from a seed face by face (as Safe Flight Corridor and Btraj do), each face
 moving out by at most ``step_m`` per round, until every face is blocked by a box of the

@@ -17,10 +17,10 @@ def main(argv=None) -> int:
     import maps
     from planners import registry
     from planners.problem import Problem
-    from sim.blend import time_blended
+    from sim.motion.blend import time_blended
     from sim.outputs import OutputError, atomic_output, check_file
-    from sim.plot import plot_blend
-    from sim.trajectory import Limits, lower_bound_s
+    from sim.views.plot import plot_blend
+    from sim.motion.trajectory import Limits, lower_bound_s
 
     from sim.cli import Parser, count
 

@@ -24,8 +24,8 @@ def parse_args(argv=None):
     from planners.astar import AStarParams
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
     from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, VIDEO_CHOICES, RunOptions
-    from sim.trajectory import Limits
-    from sim.vehicle import CRAZYFLIE
+    from sim.motion.trajectory import Limits
+    from sim.motion.vehicle import CRAZYFLIE
     from sim.run import ROBOTS
 
     p = Parser(prog="run_sim", description=__doc__)
@@ -64,7 +64,7 @@ def parse_args(argv=None):
     p.add_argument("--robot", choices=ROBOTS, default=RunOptions.robot,
                    help="point: the kinematic check; quadrotor: also fly the trajectory with a simulated "
                         "quadrotor in PyBullet's physics (default point)")
-    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.vehicle.Vehicle fields "
+    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.motion.vehicle.Vehicle fields "
                                      "(default: the Crazyflie 2.x)")
     p.add_argument("--wind", nargs=3, type=_number, metavar=("VX", "VY", "VZ"), default=RunOptions.wind,
                    help="constant wind, m/s (default 0 0 0)")

@@ -25,7 +25,7 @@ from sim.cli import Parser, byte_count as _bytes, number as _number, scheduler_a
 def parse_args(argv=None):
     from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
     from sim.run import EXECUTION_MODES, VIDEO_CHOICES
-    from sim.trajectory import Limits
+    from sim.motion.trajectory import Limits
 
     p = Parser(prog="validate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     one = p.add_argument_group("one path")

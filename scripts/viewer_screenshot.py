@@ -13,7 +13,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def main(argv=None) -> int:
-    from sim.browser import find_browser, offline_chromium, open_viewer, screenshot
+    from sim.views.browser import find_browser, offline_chromium, open_viewer, screenshot
     from sim.outputs import OutputError, atomic_output, check_file
 
     from sim.cli import Parser, number

@@ -23,7 +23,7 @@ from planners import registry
 from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
                               path_length)
 from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
-from sim.trajectory import Limits, TrajectoryError, check_limits
+from sim.motion.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
 
@@ -66,14 +66,14 @@ class RunOptions:
     a_max: float = Limits.a_max
     j_max: float = Limits.j_max
     period_s: float = DEFAULT_PERIOD_S  # control period
-    execution: str = "blend"           # blend | stop (see sim.blend)
+    execution: str = "blend"           # blend | stop (see sim.motion.blend)
     video: str = "both"                # gif | mp4 | both: the rollout animations written
     goal_tolerance_m: float = 1e-6     # how far the path's last point may be from the goal
     memory_limit_bytes: int | None = None  # a user's planner's (FILE.py:NAME) child process limit
     robot: str = "point"               # point: kinematic check; quadrotor: also flown in PyBullet's physics
-    vehicle: str | None = None         # JSON file of sim.vehicle.Vehicle fields; None: the Crazyflie 2.x
+    vehicle: str | None = None         # JSON file of sim.motion.vehicle.Vehicle fields; None: the Crazyflie 2.x
     wind: tuple = (0.0, 0.0, 0.0)      # m/s, constant
-    gust: float = 0.0                  # m/s, RMS turbulence per axis (sim.wind)
+    gust: float = 0.0                  # m/s, RMS turbulence per axis (sim.motion.wind)
     physics_hz: float = 1000.0
     control_hz: float = 200.0
     extra: dict = field(default_factory=dict)
@@ -96,9 +96,9 @@ def flight_setup(opts) -> FlightSetup | None:
         raise BadInput(f"--robot must be one of {', '.join(ROBOTS)}, got {robot!r}")
     if robot == "point":
         return None
-    from sim.flight import FlightError, FlightParams
-    from sim.vehicle import CRAZYFLIE, VehicleError, load_vehicle
-    from sim.wind import Wind
+    from sim.motion.flight import FlightError, FlightParams
+    from sim.motion.vehicle import CRAZYFLIE, VehicleError, load_vehicle
+    from sim.motion.wind import Wind
 
     try:
         vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
@@ -458,7 +458,7 @@ def _fly(opts, world_map, problem, rollout, report: dict, staging: Staging, prog
     setup = flight_setup(opts)
     if setup is None:
         return None
-    from sim.flight import FlightError, fly, write_flight_csv
+    from sim.motion.flight import FlightError, fly, write_flight_csv
 
     progress(f"flying the {rollout.times[-1]:.1f} s trajectory with the {setup.vehicle.name} quadrotor in PyBullet's "
              f"physics ({setup.params.physics_hz:g} Hz physics, {setup.params.control_hz:g} Hz control) ...")
@@ -479,9 +479,9 @@ def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
     """Time ``path`` (rest-to-rest, or blended through certified fillets inside ``checker``'s
     boxes) and execute it; a blended corner whose steps fail the rollout's checks falls back to
     an unmoved stop. ``opts`` needs ``execution`` and ``period_s``."""
-    from sim.blend import time_blended
-    from sim.rollout import execute
-    from sim.trajectory import lower_bound_s, time_polyline
+    from sim.motion.blend import time_blended
+    from sim.motion.rollout import execute
+    from sim.motion.trajectory import lower_bound_s, time_polyline
 
     path, dropped = corners_only(path, checker, world.map)
 
@@ -576,16 +576,16 @@ def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -
 def render_outputs(world, world_map, start, goal, path, times, positions, staging: Staging, progress,
                    video: str = "both", bad_segments=None, marks=None, executed: bool = True):
     """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``), a 3-D plot and the
-    interactive viewer (``sim.viewer``) of ``path`` and the motion ``times`` (T,) / ``positions``
+    interactive viewer (``sim.views.viewer``) of ``path`` and the motion ``times`` (T,) / ``positions``
     (T, 3), staged; ``bad_segments`` (S, 2, 3) and ``marks`` (P, 3) are drawn red (colliding
     segments, entry points); ``executed`` False: the motion is a preview along the path, not a
     rollout. Returns the report's fields for them: ``renderer``, ``frames``, ``animations``,
     ``viewer``."""
     from PIL import Image
 
-    from sim.plot import plot_map
-    from sim.render import make_renderer
-    from sim.viewer import write_viewer
+    from sim.views.plot import plot_map
+    from sim.views.render import make_renderer
+    from sim.views.viewer import write_viewer
 
     frames_dir = staging.subdir("frames")
     if len(world_map.blocks) > 10_000:

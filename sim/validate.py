@@ -29,7 +29,7 @@ from planners.pathfile import PathFileError, load_path
 from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
 from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, OutputPlan,
                      _finish_report, animation_files, render_outputs, write_trajectory_csv)
-from sim.trajectory import Limits, TrajectoryError, check_limits
+from sim.motion.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
 

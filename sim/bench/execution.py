@@ -11,8 +11,8 @@ import maps
 from planners import registry
 from planners.problem import Problem
 from sim.bench.tables import markdown_table
-from sim.blend import time_blended
-from sim.trajectory import Limits, lower_bound_s
+from sim.motion.blend import time_blended
+from sim.motion.trajectory import Limits, lower_bound_s
 
 log = logging.getLogger(__name__)
 

@@ -99,7 +99,7 @@ def path_figure(rows: list[dict], map_name: str, path: Path) -> bool:
     """A 3-D plot of one map with a path of each of our planners (smallest weight, first seed)."""
     import maps
     from planners import registry
-    from sim.plot import plot_map
+    from sim.views.plot import plot_map
 
     paths = {}
     for pl in [n for n in registry.ours() if not registry.entry(n).overrides]:

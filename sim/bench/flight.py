@@ -10,12 +10,12 @@ import numpy as np
 import maps
 from planners import registry
 from planners.problem import Problem
-from sim.blend import time_blended
-from sim.flight import FlightParams, fly
+from sim.motion.blend import time_blended
+from sim.motion.flight import FlightParams, fly
 from sim.run import corners_only
-from sim.trajectory import Limits
-from sim.vehicle import CRAZYFLIE, Vehicle
-from sim.wind import Wind
+from sim.motion.trajectory import Limits
+from sim.motion.vehicle import CRAZYFLIE, Vehicle
+from sim.motion.wind import Wind
 
 WIND_STEP_M_S = 0.25
 WIND_CAP_M_S = 20.0

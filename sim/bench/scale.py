@@ -73,9 +73,9 @@ def measure(family: str, size: int) -> dict:
     from planners.problem import Problem
     from planners.registry import make_planner
     from planners.warmup import warm_up
-    from sim.rollout import execute
+    from sim.motion.rollout import execute
     from sim.run import verify
-    from sim.trajectory import Limits, time_polyline
+    from sim.motion.trajectory import Limits, time_polyline
     from sim.world import World
 
     warm_up()

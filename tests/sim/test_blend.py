@@ -10,9 +10,9 @@ from planners import registry
 from planners.collision import build_tree, distance_to_boxes, segments_free, segments_free_tree
 from planners.corridor import box_free, grow_box
 from planners.problem import InvalidProblem, Problem
-from sim.blend import _line, _straight_estimate, time_blended
-from sim.fillet import Fillet, FilletMotion, place
-from sim.trajectory import Limits, time_polyline
+from sim.motion.blend import _line, _straight_estimate, time_blended
+from sim.motion.fillet import Fillet, FilletMotion, place
+from sim.motion.trajectory import Limits, time_polyline
 
 LIMITS = Limits()
 BOUNDARY = np.array([-20, -20, -20, 20, 20, 20.0])
@@ -168,7 +168,7 @@ def test_bundled_paths_blend_never_slower_and_stay_free(name):
 def test_the_blend_plot_is_written(tmp_path):
     from PIL import Image
 
-    from sim.plot import plot_blend
+    from sim.views.plot import plot_blend
 
     pts, boxes = _bend(90)
     traj = time_blended(pts, LIMITS, build_tree(boxes), BOUNDARY)

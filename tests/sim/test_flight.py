@@ -9,12 +9,12 @@ import pytest
 import maps
 from planners.problem import Problem
 from planners.registry import make_planner
-from sim.blend import time_blended
-from sim.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
+from sim.motion.blend import time_blended
+from sim.motion.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
 from sim.run import corners_only
-from sim.trajectory import Limits
-from sim.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
-from sim.wind import Wind
+from sim.motion.trajectory import Limits
+from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
+from sim.motion.wind import Wind
 
 from cli import run_sim
 

@@ -8,12 +8,12 @@ from scipy.spatial.transform import Rotation
 import maps
 from planners.problem import Problem
 from planners.registry import make_planner
-from sim.blend import time_blended
-from sim.control import SE3Controller
-from sim.flight import JERK_STEP_S, FlightParams, fly
+from sim.motion.blend import time_blended
+from sim.motion.control import SE3Controller
+from sim.motion.flight import JERK_STEP_S, FlightParams, fly
 from sim.run import corners_only
-from sim.trajectory import Limits
-from sim.vehicle import CRAZYFLIE
+from sim.motion.trajectory import Limits
+from sim.motion.vehicle import CRAZYFLIE
 
 CLEARANCE = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
 AGREE_M = 1.5e-3          # positions, all along the flight

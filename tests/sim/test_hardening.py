@@ -268,7 +268,7 @@ def test_limits_are_refused_before_planning_naming_the_limit(tmp_path, args, nee
 
 
 def test_ruckig_reason_is_a_whole_sentence():
-    from sim.trajectory import Limits, TrajectoryError, time_polyline
+    from sim.motion.trajectory import Limits, TrajectoryError, time_polyline
 
     with pytest.raises(TrajectoryError) as info:
         time_polyline(np.array([[0.0, 0, 0], [1e10, 0, 0]]), Limits())  # ruckig fails on this one

@@ -119,7 +119,7 @@ def test_the_viewer_page_is_bounded_on_huge_maps(tmp_path):
     import numpy as np
 
     from maps.generate import random_forest
-    from sim.viewer import write_viewer
+    from sim.views.viewer import write_viewer
 
     m = random_forest(450_000, np.random.default_rng(0))
     s, g = m.boundary[:3] + 0.5, m.boundary[3:] - 0.5
@@ -134,7 +134,7 @@ def test_zero_thickness_blocks_are_drawn_with_area(tmp_path):
     import numpy as np
 
     from maps.format import parse_map
-    from sim.mesh import surface
+    from sim.views.mesh import surface
 
     m = parse_map("boundary 0 0 0 10 10 10\nblock 5 0 0 5 10 10\n", "wall.txt")
     quads = surface(m).quads
@@ -162,8 +162,8 @@ def test_a_higher_v_max_does_not_stop_every_corner():
     import maps
     from planners.problem import Problem
     from planners.registry import make_planner
-    from sim.blend import time_blended
-    from sim.trajectory import Limits
+    from sim.motion.blend import time_blended
+    from sim.motion.trajectory import Limits
 
     m = maps.load_map("maze")
     problem = Problem(m, *maps.scenario("maze"))
@@ -180,8 +180,8 @@ def test_raising_v_max_never_slows_the_motion(name):
     import maps
     from planners.problem import Problem
     from planners.registry import make_planner
-    from sim.blend import time_blended
-    from sim.trajectory import Limits
+    from sim.motion.blend import time_blended
+    from sim.motion.trajectory import Limits
 
     m = maps.load_map(name)
     problem = Problem(m, *maps.scenario(name))
@@ -201,8 +201,8 @@ def test_a_plan_played_slower_keeps_every_limit():
     import numpy as np
 
     from planners.collision import build_tree
-    from sim.blend import time_blended
-    from sim.trajectory import Limits
+    from sim.motion.blend import time_blended
+    from sim.motion.trajectory import Limits
 
     fast = Limits(v_max=4.0)
     pts = np.array([[-10, 0, 0], [0, 0, 0], [0, 10, 0], [10, 10, 0.0]])

@@ -3,7 +3,7 @@ import pytest
 
 import maps
 from maps.generate import split_map
-from sim.mesh import surface
+from sim.views.mesh import surface
 
 
 def _quad_set(s):
@@ -51,7 +51,7 @@ def test_viewer_of_the_81920_box_maze_is_one_mesh_as_small_as_the_maze(tmp_path)
     import re
 
     from maps.generate import split_map
-    from sim.viewer import write_viewer
+    from sim.views.viewer import write_viewer
 
     sizes = {}
     for name, m in (("maze", maps.load_map("maze")), ("split", split_map(maps.load_map("maze"), 16))):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import maps
-from sim.rollout import execute
-from sim.trajectory import Limits, TrajectoryError, polyline_deviation, time_polyline
+from sim.motion.rollout import execute
+from sim.motion.trajectory import Limits, TrajectoryError, polyline_deviation, time_polyline
 from sim.world import World
 
 

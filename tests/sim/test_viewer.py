@@ -7,8 +7,8 @@ import pytest
 from PIL import Image
 
 import maps
-from sim.browser import find_browser, offline_chromium, open_viewer
-from sim.viewer import write_viewer
+from sim.views.browser import find_browser, offline_chromium, open_viewer
+from sim.views.viewer import write_viewer
 
 pytestmark = pytest.mark.skipif(find_browser() is None,
                                 reason="chromium / chromium-driver not installed (scripts/setup.sh installs them as root)")
@@ -103,7 +103,7 @@ def test_a_hostile_map_name_still_draws(tmp_path, name):
 
 
 def test_a_dollar_in_a_plot_title_is_text(tmp_path):
-    from sim.plot import plot_map
+    from sim.views.plot import plot_map
 
     m = maps.load_map("single_cube")
     plot_map(m, {"path": np.array(maps.scenario("single_cube"))}, tmp_path / "p.png", title="x$\\foo$.txt: 1 m")

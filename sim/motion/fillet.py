@@ -21,7 +21,7 @@ import numpy as np
 from scipy.special import fresnel
 
 from planners.corridor import boxes_all_free
-from sim.trajectory import Limits
+from sim.motion.trajectory import Limits
 
 SAFETY = 1.0 - 1e-9            # fillets use the limits times this, against round-off
 MAX_TURN_RAD = math.radians(170.0)   # sharper bends (near reversals) are stopped at
@@ -223,7 +223,7 @@ def placed(fillet: Fillet, vertex: np.ndarray, u_in: np.ndarray, u_out: np.ndarr
 def fitting_speed(turn: float, reach_m: float, limits: Limits) -> float:
     """The highest speed (m/s, at most v_max) whose fillet for ``turn`` has its ends within
     ``reach_m`` of the vertex (bisection: the fillet grows with its speed). A corner none of
-    whose v_max-fraction fillets fits is tried at fractions of this (``sim.blend.corner_speeds``)."""
+    whose v_max-fraction fillets fits is tried at fractions of this (``sim.motion.blend.corner_speeds``)."""
     if Fillet.make(turn, limits.v_max, limits).tangent_m <= reach_m:
         return limits.v_max
     lo, hi = 0.0, limits.v_max

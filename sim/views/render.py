@@ -131,9 +131,9 @@ class OSMesaRenderer:
         GL.glEnd()
 
     def _draw_static(self) -> None:
-        """The map's visible surface (``sim.mesh``: shared faces dropped, coplanar ones merged)
+        """The map's visible surface (``sim.views.mesh``: shared faces dropped, coplanar ones merged)
         as one vertex array, so a large map costs one call, not one per box."""
-        from sim.mesh import surface
+        from sim.views.mesh import surface
 
         GL = self.GL
         mesh = surface(self.map)

@@ -2,7 +2,7 @@
 
 Why plotly: its Python wheel ships plotly.js (WebGL 3-D meshes, orbit/zoom cameras), which is
 inlined into the page, so the file opens from ``file://`` with no network and nothing fetched
-from a CDN. The boxes are one merged mesh (the map's visible surface, ``sim.mesh.surface``:
+from a CDN. The boxes are one merged mesh (the map's visible surface, ``sim.views.mesh.surface``:
 shared faces dropped, coplanar faces merged), so a large map is one WebGL draw, not one
 object per box. The robot is moved by our own time slider and play button, which restyle one
 marker trace; a readout shows the time and speed of the rollout sample.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.mesh import surface
+from sim.views.mesh import surface
 
 MAX_SLIDER_SAMPLES = 2000   # rollout samples the slider steps through (evenly picked)
 MAX_CURVE_POINTS = 20000    # executed-curve points drawn

@@ -24,9 +24,9 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     ``bad_segments`` (S, 2, 3): segments drawn thick and red (colliding ones); ``marks`` (P, 3):
     points marked with a red cross (where they enter a box).
 
-    The boxes are drawn as their visible surface (``sim.mesh``); a map whose surface has more
+    The boxes are drawn as their visible surface (``sim.views.mesh``); a map whose surface has more
     than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
-    from sim.mesh import surface
+    from sim.views.mesh import surface
 
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
@@ -72,7 +72,7 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
 
 
 def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -> None:
-    """Save a 2-D projection (``view``: two of x, y, z) of a ``sim.blend.BlendedTrajectory``: the
+    """Save a 2-D projection (``view``: two of x, y, z) of a ``sim.motion.blend.BlendedTrajectory``: the
     boxes, the verified polyline, the polyline actually followed (moved vertices) and the
     executed curve coloured by speed, with the corners it stops at marked."""
     from matplotlib.collections import LineCollection
@@ -80,7 +80,7 @@ def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -
 
     axes = ["xyz".index(c) for c in view]
     fig, ax = plt.subplots(figsize=(9, 5))
-    from sim.mesh import drawn_blocks
+    from sim.views.mesh import drawn_blocks
 
     for b in drawn_blocks(world_map):
         lo, hi = b[axes], b[[a + 3 for a in axes]]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.vehicle import GRAVITY_M_S2, Vehicle
+from sim.motion.vehicle import GRAVITY_M_S2, Vehicle
 
 E3 = np.array([0.0, 0.0, 1.0])
 

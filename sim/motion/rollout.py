@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.collision import distance_to_boxes, segments_free, world_tree
-from sim.trajectory import polyline_deviation, sample_times
+from sim.motion.trajectory import polyline_deviation, sample_times
 from sim.world import World
 
 
@@ -34,7 +34,7 @@ class Rollout:
 
 def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: float = 0.05) -> Rollout:
     """Drive a visual-only robot marker along ``trajectory`` (a ``PolylineTrajectory`` or a
-    ``sim.blend.BlendedTrajectory``) every ``period_s`` seconds.
+    ``sim.motion.blend.BlendedTrajectory``) every ``period_s`` seconds.
 
     The motion is checked at the samples and at every piece boundary (for rest-to-rest motion,
     the polyline's vertices), and every step between consecutive check points is a PyBullet ray

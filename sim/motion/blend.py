@@ -5,7 +5,7 @@ Why the corners move: our paths are shortest paths, so every bend hugs a box on 
 of the turn and a curve cut through the corner has no room. The motion takes each bend the
 way a racing line does: its vertex moves out (along the outer bisector, or sideways along
 either segment's outward normal, which widens a hairpin) by a little more than the depth of
-the curve that will round it, and a clothoid-arc-clothoid fillet (``sim.fillet``) rounds the
+the curve that will round it, and a clothoid-arc-clothoid fillet (``sim.motion.fillet``) rounds the
 moved vertex at a constant speed. The segments between moved vertices are re-verified
 exactly (the slab test against the boxes inflated by the clearance); along them the robot
 runs 1-D ruckig moves between the corner speeds.
@@ -13,7 +13,7 @@ runs 1-D ruckig moves between the corner speeds.
 Certificates, per piece:
 - a straight stays on its verified (possibly moved) segment: its 1-D position extrema lie in
   the segment's parameter range;
-- a fillet lies in its chord boxes (``sim.fillet``), each proved free by an exact box-vs-box
+- a fillet lies in its chord boxes (``sim.motion.fillet``), each proved free by an exact box-vs-box
   test; merged along the curve while their union stays free, then grown face by face into the
   free space (``planners.corridor.grow_box``), they are the corridor the report counts.
 
@@ -46,9 +46,9 @@ import numpy as np
 
 from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
-from sim.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
+from sim.motion.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
                         placed, turn_angle)
-from sim.trajectory import (Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move, sample_times,
+from sim.motion.trajectory import (Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move, sample_times,
                             time_polyline)
 
 log = logging.getLogger(__name__)
@@ -77,7 +77,7 @@ class BlendParams:
 class Piece:
     """One certified piece starting at ``t0`` for ``duration`` seconds: ``kind`` 'line' (at
     ``origin + direction * (offset + s(t))``, s from the 1-D ruckig ``traj``, on a verified
-    segment of ``length`` m) or 'curve' (a ``sim.fillet.FilletMotion`` in world coordinates,
+    segment of ``length`` m) or 'curve' (a ``sim.motion.fillet.FilletMotion`` in world coordinates,
     inside its chord ``boxes``). ``corners``: the polyline vertices whose blend this piece is
     part of (a curve's vertex; a line's moved end vertices)."""
 
@@ -327,7 +327,7 @@ def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> l
 def corner_speeds(fractions, turn: float, reach_m: float, limits: Limits) -> list[float]:
     """Corner speeds to try (m/s): ``fractions`` of v_max; or, when the fillet of even the
     smallest of them would not fit within ``reach_m`` of the vertex, the same fractions of the
-    fastest speed whose fillet fits (``sim.fillet.fitting_speed``). So a corner's speeds do not
+    fastest speed whose fillet fits (``sim.motion.fillet.fitting_speed``). So a corner's speeds do not
     shrink to none when v_max grows past what the corner can use: raising v_max does not turn a
     blended corner into a stop."""
     low = min(fractions) * limits.v_max

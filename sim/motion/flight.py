@@ -4,7 +4,7 @@ Every physics step (``physics_hz``) applies, in the world frame, the four rotor 
 the body z axis and their moments, the rotors' reaction torque about body z, and the body drag
 ``-(sum of rotor speeds) * R diag(dxy, dxy, dz) R^T (v - wind)``; PyBullet adds gravity and
 integrates. Rotor speeds follow their commands with a first-order lag and saturate at the
-vehicle's maximum. The controller (``sim.control``) runs every ``1 / control_hz`` s on the
+vehicle's maximum. The controller (``sim.motion.control``) runs every ``1 / control_hz`` s on the
 state PyBullet reports. The vehicle is a sphere of ``Vehicle.radius_m``, a real collision
 body among the map's boxes near the reference (static bodies, true size): PyBullet's
 ``getContactPoints`` counts contacts at every step and ``getClosestPoints`` measures the
@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, world_tree
-from sim.control import ControlGains, SE3Controller
-from sim.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
-from sim.wind import Wind
+from sim.motion.control import ControlGains, SE3Controller
+from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
+from sim.motion.wind import Wind
 from sim.world import _quiet_stdio
 
 with _quiet_stdio():

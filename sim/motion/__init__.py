@@ -1,0 +1,2 @@
+"""How things move: timing (ruckig, blends, fillets), the kinematic rollout and the simulated quadrotor
+(vehicle, controller, wind, flight)."""

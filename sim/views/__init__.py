@@ -1,0 +1,1 @@
+"""How things look: offscreen frames, the browser viewer, surface meshes and plots."""
