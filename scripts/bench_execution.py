@@ -1,6 +1,7 @@
 """Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
 
-    python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--out FILE.md]
+    python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--robot point|quadrotor]
+                                      [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ def main(argv=None) -> int:
     p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
     p.add_argument("--seeds", type=count(1, 1000), default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
+    p.add_argument("--robot", choices=["point", "quadrotor"], default="point",
+                   help="quadrotor: the paths keep the Crazyflie's clearance and each blend is also flown")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
     for name in args.planners:
@@ -34,7 +37,7 @@ def main(argv=None) -> int:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2
     rows = execution_rows(args.maps, [n.replace("-", "_") for n in args.planners], seeds=tuple(range(args.seeds)),
-                          progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+                          progress=lambda msg: print(msg, file=sys.stderr, flush=True), robot=args.robot)
     table = execution_table(rows)
     print(table)
     if args.out:

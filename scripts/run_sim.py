@@ -15,7 +15,7 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sim.cli import Parser, byte_count as _bytes, number as _number  # noqa: E402
+from sim.cli import Parser, add_flight_options, byte_count as _bytes, number as _number  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -26,7 +26,6 @@ def parse_args(argv=None):
     from sim.run import DEFAULT_PERIOD_S, EXECUTION_MODES, VIDEO_CHOICES, RunOptions
     from sim.motion.trajectory import Limits
     from sim.motion.vehicle import CRAZYFLIE
-    from sim.run import ROBOTS
 
     p = Parser(prog="run_sim", description=__doc__)
     p.add_argument("--map", required=True, help="bundled map name or path to a map file")
@@ -61,19 +60,7 @@ def parse_args(argv=None):
     p.add_argument("--memory-limit", type=_bytes, default=None,
                    help="memory limit of a FILE.py:NAME planner's child process, bytes (K, M, G suffixes; "
                         "default 4G)")
-    p.add_argument("--robot", choices=ROBOTS, default=RunOptions.robot,
-                   help="point: the kinematic check; quadrotor: also fly the trajectory with a simulated "
-                        "quadrotor in PyBullet's physics (default point)")
-    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.motion.vehicle.Vehicle fields "
-                                     "(default: the Crazyflie 2.x)")
-    p.add_argument("--wind", nargs=3, type=_number, metavar=("VX", "VY", "VZ"), default=RunOptions.wind,
-                   help="constant wind, m/s (default 0 0 0)")
-    p.add_argument("--gust", type=_number, default=RunOptions.gust,
-                   help="turbulence RMS per axis, m/s (seeded by --seed; default 0)")
-    p.add_argument("--physics-rate", type=_number, default=RunOptions.physics_hz,
-                   help=f"physics steps per second, >= 500 (default {RunOptions.physics_hz:g})")
-    p.add_argument("--control-rate", type=_number, default=RunOptions.control_hz,
-                   help=f"controller updates per second, >= 100 (default {RunOptions.control_hz:g})")
+    add_flight_options(p)
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")

@@ -19,7 +19,7 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from run_sim import _hard_exit  # noqa: E402
-from sim.cli import Parser, byte_count as _bytes, number as _number, scheduler_address  # noqa: E402
+from sim.cli import Parser, add_flight_options, byte_count as _bytes, number as _number, scheduler_address  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -46,6 +46,7 @@ def parse_args(argv=None):
     one.add_argument("--a-max", type=_number, default=Limits.a_max, help="m/s^2")
     one.add_argument("--j-max", type=_number, default=Limits.j_max, help="m/s^3")
     one.add_argument("--control-period", type=_number, default=0.01, help="s")
+    add_flight_options(one)
     suite = p.add_argument_group("a planner on a suite")
     suite.add_argument("--suite", help="'bundled' (the seven maps) or a JSON list of {map, start, goal}")
     suite.add_argument("--planner", help="FILE.py:NAME or package.module:NAME (the course's interface)")
@@ -56,7 +57,8 @@ def parse_args(argv=None):
     suite.add_argument("--scheduler", type=scheduler_address, help="run the problems on a Dask scheduler, tcp://HOST:PORT")
     p.add_argument("--clearance", type=_number, default=None,
                    help=f"boxes are inflated by this, m (default 0 for --path: touching is a collision; "
-                        f"{DEFAULT_CLEARANCE_M:g} for --suite, as for our planners)")
+                        f"{DEFAULT_CLEARANCE_M:g} for --suite, as for our planners; with --robot quadrotor the vehicle's "
+                        f"radius plus its tracking margin)")
     p.add_argument("--goal-tolerance", type=_number, default=1e-6,
                    help="how far the last point may be from the goal, m (default 1e-6; the course's rule is 0.3162)")
     p.add_argument("--out", help="output directory (default runs/validate-<map>-<path>/ or runs/suite-<planner>/)")
@@ -64,6 +66,8 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if (args.path is None) == (args.suite is None):
         p.error("give either --map and --path (one path) or --suite and --planner (a planner on a suite)")
+    if args.suite is not None and (args.robot != "point" or args.vehicle or any(args.wind) or args.gust):
+        p.error("--robot, --vehicle, --wind and --gust are for --path (a suite is judged by the point check)")
     if args.path is not None and args.map is None:
         p.error("--path needs --map")
     if args.suite is not None:
@@ -114,7 +118,9 @@ def _one(args, progress) -> int:
     from sim.validate import ValidateOptions, validate
 
     opts = ValidateOptions(map=args.map, path=args.path, start=args.start, goal=args.goal,
-                           clearance=0.0 if args.clearance is None else args.clearance,
+                           clearance=args.clearance, robot=args.robot, vehicle=args.vehicle, wind=tuple(args.wind),
+                           gust=args.gust, physics_hz=args.physics_rate, control_hz=args.control_rate,
+                           seed=args.seed,
                            goal_tolerance=args.goal_tolerance, execution=args.execution,
                            execute=not args.no_execute, execute_anyway=args.execute_anyway,
                            render=not args.no_render, out=args.out, report=args.report, video=args.video,

@@ -124,3 +124,23 @@ def check_scheduler(address: str, timeout_s: float = 5.0) -> str | None:
     except OSError as exc:
         return f"--scheduler {address}: cannot connect ({exc.strerror or exc})"
     return None
+
+
+def add_flight_options(p) -> None:
+    """``--robot``, ``--vehicle``, ``--wind``, ``--gust``, ``--physics-rate``, ``--control-rate``
+    (run_sim.py and validate.py --path)."""
+    from sim.run import ROBOTS, RunOptions
+
+    p.add_argument("--robot", choices=ROBOTS, default=RunOptions.robot,
+                   help="point: the kinematic check; quadrotor: also fly the trajectory with a simulated "
+                        "quadrotor in PyBullet's physics (default point)")
+    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.motion.vehicle.Vehicle fields "
+                                     "(default: the Crazyflie 2.x)")
+    p.add_argument("--wind", nargs=3, type=number, metavar=("VX", "VY", "VZ"), default=RunOptions.wind,
+                   help="constant wind, m/s (default 0 0 0)")
+    p.add_argument("--gust", type=number, default=RunOptions.gust,
+                   help="turbulence RMS per axis, m/s (seeded by --seed; default 0)")
+    p.add_argument("--physics-rate", type=number, default=RunOptions.physics_hz,
+                   help=f"physics steps per second, >= 500 (default {RunOptions.physics_hz:g})")
+    p.add_argument("--control-rate", type=number, default=RunOptions.control_hz,
+                   help=f"controller updates per second, >= 100 (default {RunOptions.control_hz:g})")

@@ -109,12 +109,12 @@ def flight_setup(opts) -> FlightSetup | None:
     return FlightSetup(vehicle, params, wind)
 
 
-def resolved_clearance(opts, setup: FlightSetup | None) -> float:
-    """``--clearance``, or its default: DEFAULT_CLEARANCE_M for the point robot, the vehicle's
+def resolved_clearance(opts, setup: FlightSetup | None, point_default: float = DEFAULT_CLEARANCE_M) -> float:
+    """``--clearance``, or its default: ``point_default`` for the point robot, the vehicle's
     radius plus its tracking margin for a quadrotor. Raises BadInput when a quadrotor's
     clearance is below its radius."""
     if setup is None:
-        return DEFAULT_CLEARANCE_M if opts.clearance is None else opts.clearance
+        return point_default if opts.clearance is None else opts.clearance
     v = setup.vehicle
     if opts.clearance is None:
         return v.radius_m + v.tracking_margin_m
@@ -427,13 +427,14 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         try:
-            flight = _fly(opts, world_map, problem, rollout, report, staging, progress)
+            flight = fly_execution(opts, world_map, problem.clearance, rollout, report, staging, progress)
         except ExecutionRefused as exc:
             report["execution_refused"] = str(exc)
             return False
         ok = ok and (flight is None or not flight.touched)
         if flight is not None and (ok or flight.touched):
-            report["verdict"] = flight_verdict(flight.report)
+            phrase = flight_verdict(flight.report)
+            report["verdict"] = phrase if flight.touched else f"OK: path found, verified, executed and {phrase}"
         if opts.render:
             report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, rollout.times,
                                          rollout.positions, staging, progress, opts.video))
@@ -441,18 +442,17 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
 
 
 def flight_verdict(f: dict) -> str:
-    """One line: did the flight touch anything, and how close it came."""
+    """One line: did the flight touch anything (then it starts with TOUCHED), and how close it came."""
     if f["contacts"] or f["exact_violations"]:
         first = f"first at {f['first_contact_s']:.3f} s, " if f["first_contact_s"] is not None else ""
         return (f"TOUCHED: the {f['vehicle']} flight touched a box ({f['contacts']} PyBullet contact steps, {first}"
                 f"{f['exact_violations']} exact-test violations)")
     tube = "inside its certified tube" if f["tube_ok"] else "OUTSIDE its certified tube (tracking error + radius > clearance)"
-    return (f"OK: path found, verified, executed and flown by the {f['vehicle']} without touching anything; closest "
-            f"{f['min_distance_m'] * 1000:.1f} mm to a box, max tracking error {f['max_tracking_error_m'] * 1000:.1f} mm, "
-            f"{tube}")
+    return (f"flown by the {f['vehicle']} without touching anything; closest {f['min_distance_m'] * 1000:.1f} mm to a "
+            f"box, max tracking error {f['max_tracking_error_m'] * 1000:.1f} mm, {tube}")
 
 
-def _fly(opts, world_map, problem, rollout, report: dict, staging: Staging, progress):
+def fly_execution(opts, world_map, clearance_m: float, rollout, report: dict, staging: Staging, progress):
     """For ``--robot quadrotor``: fly the executed trajectory in PyBullet's physics, put
     ``execution.flight`` in the report and write flight.csv; the FlightResult, or None."""
     setup = flight_setup(opts)
@@ -464,13 +464,13 @@ def _fly(opts, world_map, problem, rollout, report: dict, staging: Staging, prog
              f"physics ({setup.params.physics_hz:g} Hz physics, {setup.params.control_hz:g} Hz control) ...")
     try:
         result = fly(world_map, rollout.trajectory, setup.vehicle, setup.params, setup.wind,
-                     clearance_m=problem.clearance, progress=progress)
+                     clearance_m=clearance_m, progress=progress)
     except FlightError as exc:
         report["execution"]["flight"] = None
         report["verdict"] = f"NOT FLOWN: {exc}"
         raise ExecutionRefused(str(exc)) from None
     report["execution"]["flight"] = result.report
-    if opts.write_report:
+    if getattr(opts, "write_report", True):
         write_flight_csv(staging.path("flight.csv"), result.rows)
     return result
 

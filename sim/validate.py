@@ -28,7 +28,8 @@ from planners.exact import judge_path
 from planners.pathfile import PathFileError, load_path
 from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
 from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, OutputPlan,
-                     _finish_report, animation_files, render_outputs, write_trajectory_csv)
+                     _finish_report, animation_files, flight_setup, flight_verdict, fly_execution, render_outputs,
+                     resolved_clearance, write_trajectory_csv)
 from sim.motion.trajectory import Limits, TrajectoryError, check_limits
 
 log = logging.getLogger(__name__)
@@ -44,7 +45,7 @@ class ValidateOptions:
     path: str
     start: tuple | None = None
     goal: tuple | None = None
-    clearance: float = 0.0
+    clearance: float | None = None     # None: 0, or for a quadrotor its radius + tracking margin
     goal_tolerance: float = 1e-6
     execution: str = "blend"
     execute: bool = True
@@ -57,6 +58,13 @@ class ValidateOptions:
     a_max: float = Limits.a_max
     j_max: float = Limits.j_max
     period_s: float = 0.01
+    robot: str = "point"               # as run_sim's --robot and the flight options after it
+    vehicle: str | None = None
+    wind: tuple = (0.0, 0.0, 0.0)
+    gust: float = 0.0
+    physics_hz: float = 1000.0
+    control_hz: float = 200.0
+    seed: int | None = None            # the gusts'
     extra: dict = field(default_factory=dict)
 
 
@@ -160,6 +168,10 @@ def _prepare(opts: ValidateOptions):
         start, goal = maps.scenario(opts.map)
     else:
         start, goal = path[0].copy(), path[-1].copy()
+    if opts.clearance is not None and not (math.isfinite(opts.clearance) and opts.clearance >= 0):
+        raise BadInput(f"--clearance must be a finite number >= 0 m, got {opts.clearance}")
+    opts = dataclasses.replace(opts, clearance=resolved_clearance(opts, flight_setup(opts) if opts.execute else None,
+                                                                  point_default=0.0))
     for name, value in (("--clearance", opts.clearance), ("--goal-tolerance", opts.goal_tolerance)):
         if not (math.isfinite(value) and value >= 0):
             raise BadInput(f"{name} must be a finite number >= 0 m, got {value}")
@@ -180,24 +192,27 @@ def _prepare(opts: ValidateOptions):
     report = Path(opts.report) if opts.report else out / "report.json"
     try:
         check_dir(out, "output directory (--out)")
-        for name in ["trajectory.csv"] + (["plot.png", "viewer.html"] + animation_files(opts.video)
-                                          if opts.render else []):
+        flying = opts.execute and opts.robot == "quadrotor"
+        for name in ["trajectory.csv"] + (["flight.csv"] if flying else []) + \
+                (["plot.png", "viewer.html"] + animation_files(opts.video) if opts.render else []):
             check_file(out / name)
         check_file(report, "report (--report)" if opts.report else "report")
         written = {"report (--report)" if opts.report else "report": report, "trajectory CSV": out / "trajectory.csv"}
+        if flying:
+            written["flight CSV"] = out / "flight.csv"
         if opts.render:
             written.update({name: out / name for name in ["plot.png", "viewer.html"] + animation_files(opts.video)})
         check_distinct(written, {"map file": opts.map, "path file": opts.path})
     except OutputError as exc:
         raise BadInput(str(exc)) from None
-    return world_map, path, start, goal, limits, out, report
+    return opts, world_map, path, start, goal, limits, out, report
 
 
 def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
     """``validate.py --path``: returns (report, exit status 0 valid or 1 invalid); raises BadInput."""
     from sim.world import World
 
-    world_map, path, start, goal, limits, out, report_path = _prepare(opts)
+    opts, world_map, path, start, goal, limits, out, report_path = _prepare(opts)
     progress = progress or (lambda msg: None)
     report = {"map": world_map.name, "path_file": str(opts.path), "start": start.tolist(), "goal": goal.tolist(),
               "params": {"clearance": opts.clearance, "goal_tolerance": opts.goal_tolerance,
@@ -226,6 +241,15 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
                 ok = ok and rollout.collisions == 0
                 write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
                 times, positions = rollout.times, rollout.positions
+                try:
+                    flight = fly_execution(opts, world_map, opts.clearance, rollout, report, staging, progress)
+                except ExecutionRefused as exc:
+                    report["execution_refused"] = str(exc)
+                    report["verdict"] += f"; NOT FLOWN: {exc}"
+                    flight, ok = None, False
+                if flight is not None:
+                    ok = ok and not flight.touched
+                    report["verdict"] += "; " + flight_verdict(flight.report)
         report["renderer"], report["frames"] = "none", []
         if opts.render:
             segs, entries = bad_segments(val)

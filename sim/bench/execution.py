@@ -22,16 +22,23 @@ TOPPRA_GRID = 2000        # toppra's grid points along the path
 
 
 def execution_rows(map_names: list[str], planner_names: list[str], limits: Limits = Limits(), seeds=(0,),
-                   progress=None) -> list[dict]:
+                   progress=None, robot: str = "point") -> list[dict]:
     """One row per map, planner and seed (one seed for a deterministic planner): stop and blend
     durations (s), the lower bound, blend compute time, corners blended, toppra's reference
-    time (None without toppra); every blended motion re-checked exactly at 5 ms steps."""
+    time (None without toppra); every blended motion re-checked exactly at 5 ms steps. With
+    ``robot`` "quadrotor" the paths keep the Crazyflie's default clearance and each blend is
+    also flown (``flight_*`` fields)."""
     from planners.collision import segments_free
+    from planners.problem import DEFAULT_CLEARANCE_M
+    from sim.motion.flight import fly
+    from sim.motion.vehicle import CRAZYFLIE
 
+    flying = robot == "quadrotor"
+    clearance = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m if flying else DEFAULT_CLEARANCE_M
     rows = []
     for name in map_names:
         m = maps.load_map(name)
-        problem = Problem(m, *maps.scenario(name))
+        problem = Problem(m, *maps.scenario(name), clearance=clearance)
         for planner in planner_names:
             for seed in (seeds if registry.entry(planner).seeded else seeds[:1]):
                 if progress:
@@ -49,6 +56,12 @@ def execution_rows(map_names: list[str], planner_names: list[str], limits: Limit
                              "blended": len(blend.blended),
                              "toppra_s": toppra_duration(blend, limits),
                              "free": free and float(blend.corridor_violation(ts, pos).max()) == 0.0})
+                if flying:
+                    f = fly(m, blend, clearance_m=clearance).report
+                    rows[-1].update({"flight_error_mm": f["max_tracking_error_m"] * 1e3,
+                                     "flight_contacts": f["contacts"] + f["exact_violations"],
+                                     "flight_tube_ok": f["tube_ok"]})
+                    rows[-1]["free"] = rows[-1]["free"] and f["contacts"] == 0 and f["exact_violations"] == 0
     return rows
 
 
@@ -114,6 +127,10 @@ def execution_table(rows: list[dict]) -> str:
              f"{r['lower_bound_s']:.2f}", f"{r['stop_s'] / r['lower_bound_s']:.3f}",
              f"{r['blend_s'] / r['lower_bound_s']:.3f}", f"{r['blended']}/{r['corners']}", f"{r['compute_s']:.3f}",
              "yes" if r["free"] else "NO"] for r in rows]
+    if any("flight_error_mm" in r for r in rows):
+        header = header + ["flight max error mm", "flight contacts", "flight tube"]
+        for line, r in zip(body, rows):
+            line += [f"{r['flight_error_mm']:.2f}", str(r["flight_contacts"]), "ok" if r["flight_tube_ok"] else "EXCEEDED"]
     for planner, seed in dict.fromkeys((r["planner"], r["seed"]) for r in rows):
         sel = [r for r in rows if r["planner"] == planner and r["seed"] == seed]
         stop, blend, bound = (sum(r[k] for r in sel) for k in ("stop_s", "blend_s", "lower_bound_s"))
@@ -123,5 +140,7 @@ def execution_table(rows: list[dict]) -> str:
                      str(seed), f"{stop:.1f}", f"{blend:.1f}", tp(toppra), f"{bound:.1f}",
                      f"{stop / bound:.3f}", f"**{blend / bound:.3f}**",
                      f"{sum(r['blended'] for r in sel)}/{sum(r['corners'] for r in sel)}",
-                     f"max {max(r['compute_s'] for r in sel):.3f}", "yes" if all(r["free"] for r in sel) else "NO"])
+                     f"max {max(r['compute_s'] for r in sel):.3f}", "yes" if all(r["free"] for r in sel) else "NO"]
+                    + ([f"max {max(r['flight_error_mm'] for r in sel):.2f}", str(sum(r["flight_contacts"] for r in sel)),
+                        "ok" if all(r["flight_tube_ok"] for r in sel) else "EXCEEDED"] if len(header) > 12 else []))
     return markdown_table(header, body)
