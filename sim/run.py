@@ -35,6 +35,7 @@ VIDEO_CHOICES = ("gif", "mp4", "both")
 VIDEO_FPS = 10
 MAX_BLEND_ROUNDS = 4      # a corner whose blend fails the rollout checks stops; then the rest is re-timed
 MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
+VEHICLE_DRAWN_FRACTION = 0.06   # a flown vehicle is drawn at least this fraction of the map's diagonal across
 
 
 class BadInput(ValueError):
@@ -437,7 +438,7 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
             report["verdict"] = phrase if flight.touched else f"OK: path found, verified, executed and {phrase}"
         if opts.render:
             report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, rollout.times,
-                                         rollout.positions, staging, progress, opts.video))
+                                         rollout.positions, staging, progress, opts.video, flight=flight))
     return ok
 
 
@@ -574,13 +575,15 @@ def write_trajectory_csv(path: Path, times: np.ndarray, positions: np.ndarray) -
 
 
 def render_outputs(world, world_map, start, goal, path, times, positions, staging: Staging, progress,
-                   video: str = "both", bad_segments=None, marks=None, executed: bool = True):
+                   video: str = "both", bad_segments=None, marks=None, executed: bool = True, flight=None):
     """Frames (PNG), animations (GIF and/or H.264 MP4, ``video``), a 3-D plot and the
     interactive viewer (``sim.views.viewer``) of ``path`` and the motion ``times`` (T,) / ``positions``
     (T, 3), staged; ``bad_segments`` (S, 2, 3) and ``marks`` (P, 3) are drawn red (colliding
     segments, entry points); ``executed`` False: the motion is a preview along the path, not a
-    rollout. Returns the report's fields for them: ``renderer``, ``frames``, ``animations``,
-    ``viewer``."""
+    rollout; ``flight`` (a ``sim.motion.flight.FlightResult``): the flown motion is shown instead,
+    the vehicle drawn at its attitude (enlarged to be seen), the reference beside it and the
+    tracking error in a panel of the plot. Returns the report's fields for them: ``renderer``,
+    ``frames``, ``animations``, ``viewer``."""
     from PIL import Image
 
     from sim.views.plot import plot_map
@@ -590,13 +593,26 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     frames_dir = staging.subdir("frames")
     if len(world_map.blocks) > 10_000:
         progress(f"rendering: merging the faces of {len(world_map.blocks)} boxes into one surface ...")
+    reference = shapes = None
+    if flight is not None:
+        step = max(1, int(round(len(flight.times) / max(len(times), 1))))
+        rows = np.arange(0, len(flight.times), step)
+        reference, times, positions = positions, flight.times[rows], flight.positions[rows]
+        rotations = flight.rotations(rows)
+        vehicle = flight.vehicle
+        span = float(np.linalg.norm(np.asarray(world_map.boundary[3:]) - world_map.boundary[:3]))
+        scale = max(1.0, VEHICLE_DRAWN_FRACTION * span / (2 * vehicle.radius_m))
+
+        def shapes(i: int) -> list:
+            return vehicle.outline(rotations[i], positions[i], scale)
     renderer = make_renderer(world, path, bad_segments, marks)
     length = path_length(path)
     picks = np.unique(np.linspace(0, len(positions) - 1, N_FRAMES).round().astype(int))
     names, images, rgb = [], [], []
     try:
         for k, i in enumerate(picks):
-            img = Image.fromarray(renderer.frame(positions[i], positions[: i + 1]))
+            img = Image.fromarray(renderer.frame(positions[i], positions[: i + 1],
+                                                 shapes(i) if shapes is not None else None))
             rgb.append(np.ascontiguousarray(np.asarray(img.convert("RGB"))))
             img.save(frames_dir / f"{k:04d}.png")
             names.append(f"frames/{k:04d}.png")
@@ -613,14 +629,23 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
         write_mp4(staging.path("rollout.mp4"), rgb, VIDEO_FPS)
     progress("plotting the map, path and executed trajectory ...")
     shown = {"path": path, "executed": positions} if executed else {"path": path}
+    error = None
+    if flight is not None:
+        shown = {"path": path, "reference": reference, "flown": positions}
+        f = flight.report
+        bound = None if f.get("clearance_m") is None else f["clearance_m"] - f["radius_m"]
+        error = (flight.times, flight.tracking_error, bound)
     bad = len(bad_segments) if bad_segments is not None else 0
     verdict = f", {bad} colliding segment{'' if bad == 1 else 's'}" if bad else ""
     plot_map(world_map, shown, staging.path("plot.png"), title=f"{world_map.name}: {length:.2f} m{verdict}",
-             start=start, goal=goal, bad_segments=bad_segments, marks=marks)
+             start=start, goal=goal, bad_segments=bad_segments, marks=marks, error=error)
     progress("writing the interactive viewer ...")
     motion = f"{times[-1]:.2f} s execution" if executed else "not executed (preview along the path)"
+    if flight is not None:
+        motion = f"{times[-1]:.2f} s flight of the {flight.vehicle.name} (drawn {scale:.0f}x its size)"
     write_viewer(staging.path("viewer.html"), world_map, path, times, positions, start, goal,
-                 f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks)
+                 f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks,
+                 shapes=shapes, reference=reference)
     return {"renderer": renderer.name, "frames": names, "animations": animation_files(video), "viewer": "viewer.html"}
 
 

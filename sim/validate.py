@@ -225,6 +225,7 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
         report["execution"] = None
         ok = val["valid"]
         run_it = opts.execute and (ok or opts.execute_anyway)
+        flight = None
         times, positions = preview(path, limits.v_max)
         if run_it:
             progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
@@ -254,7 +255,8 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
         if opts.render:
             segs, entries = bad_segments(val)
             report.update(render_outputs(world, world_map, start, goal, path, times, positions, staging, progress,
-                                         opts.video, bad_segments=segs, marks=entries, executed=run_it))
+                                         opts.video, bad_segments=segs, marks=entries, executed=run_it,
+                                         flight=flight))
         return _finish_report(report, OutputPlan(out, report_path, report_in_out=not opts.report), staging, ok)
 
 

@@ -78,6 +78,7 @@ class FlightResult:
     rows: np.ndarray
     reference: np.ndarray        # (T, 3) the reference position at each row's time
     report: dict
+    vehicle: Vehicle = CRAZYFLIE  # the flown one (the physics' plant)
 
     @property
     def times(self) -> np.ndarray:
@@ -86,6 +87,14 @@ class FlightResult:
     @property
     def positions(self) -> np.ndarray:
         return self.rows[:, 1:4]
+
+    def rotations(self, rows=slice(None)) -> np.ndarray:
+        """Body-to-world rotation matrices (T, 3, 3) of the chosen rows, from the quaternions."""
+        x, y, z, w = self.rows[rows, 4:8].T
+        return np.stack([np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)]),
+                         np.column_stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)]),
+                         np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])],
+                        axis=2)
 
     @property
     def touched(self) -> bool:
@@ -271,7 +280,7 @@ class FlightWorld:
                 t_last = time.perf_counter()
         return FlightResult(rows, ref_p, self._report(rows, ref_p, contact_steps, first_contact, min_pb,
                                                      saturated / max(controls, 1), wind,
-                                                     time.perf_counter() - t_wall))
+                                                     time.perf_counter() - t_wall), veh)
 
     def _near(self, pos: np.ndarray, reach: float) -> list[int]:
         """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""

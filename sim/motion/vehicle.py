@@ -126,6 +126,19 @@ class Vehicle:
     def describe(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def outline(self, rotation: np.ndarray, position: np.ndarray, scale: float = 1.0) -> list[np.ndarray]:
+        """Polylines (each (N, 3), world metres) that draw the vehicle at an attitude
+        (``rotation``, body to world) and ``position``, ``scale`` times its size: the two arms
+        and the four rotor discs (radius ``radius_m - arm_m``)."""
+        R = np.asarray(rotation, dtype=float).reshape(3, 3)
+        p = np.asarray(position, dtype=float).reshape(3)
+        rotors = self.rotor_positions
+        ring = np.linspace(0.0, 2.0 * math.pi, 17)
+        disc = max(self.radius_m - self.arm_m, 0.3 * self.arm_m)
+        shapes = [rotors[[0, 2]], rotors[[1, 3]]]
+        shapes += [c + disc * np.column_stack([np.cos(ring), np.sin(ring), np.zeros_like(ring)]) for c in rotors]
+        return [p + scale * (shape @ R.T) for shape in shapes]
+
 
 CRAZYFLIE = Vehicle()
 

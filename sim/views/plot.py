@@ -18,18 +18,25 @@ def plain(text: str) -> str:
 
 
 def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None,
-             bad_segments=None, marks=None) -> None:
+             bad_segments=None, marks=None, error=None) -> None:
     """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``.
 
     ``bad_segments`` (S, 2, 3): segments drawn thick and red (colliding ones); ``marks`` (P, 3):
-    points marked with a red cross (where they enter a box).
+    points marked with a red cross (where they enter a box); ``error``: (times s, tracking
+    error m, its bound m or None) of a flight, drawn in a panel below.
 
     The boxes are drawn as their visible surface (``sim.views.mesh``); a map whose surface has more
     than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
     from sim.views.mesh import surface
 
-    fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
+    if error is None:
+        fig = plt.figure(figsize=(8, 7))
+        ax = fig.add_subplot(projection="3d")
+    else:
+        fig = plt.figure(figsize=(8, 9))
+        grid = fig.add_gridspec(2, 1, height_ratios=[4, 1])
+        ax = fig.add_subplot(grid[0], projection="3d")
+        _error_panel(fig.add_subplot(grid[1]), *error)
     mesh = surface(world_map)
     rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
     if 0 < len(mesh) <= MAX_PLOT_FACES:
@@ -69,6 +76,19 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     fig.tight_layout()
     fig.savefig(path_file, dpi=110, format="png")
     plt.close(fig)
+
+
+def _error_panel(ax, times, error, bound) -> None:
+    """Tracking error (mm) against time, and the tube's bound (clearance - radius)."""
+    ax.plot(times, np.asarray(error) * 1e3, lw=1.2, color="tab:purple", label="tracking error")
+    if bound is not None:
+        ax.axhline(bound * 1e3, color="tab:red", ls="--", lw=1, label="tube (clearance - radius)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("error [mm]")
+    ax.set_xlim(times[0], times[-1])
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
 
 
 def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -> None:

@@ -17,6 +17,7 @@ WIDTH, HEIGHT = 640, 480
 PATH_RGB = (0.1, 0.35, 0.95)
 TRAIL_RGB = (0.95, 0.55, 0.05)
 ROBOT_RGB = (0.9, 0.1, 0.1)
+VEHICLE_RGB = (0.15, 0.15, 0.15)   # a flown quadrotor's arms and rotor discs
 BAD_RGB = (1.0, 0.0, 0.0)     # colliding segments and their entry points (validation)
 
 
@@ -175,7 +176,9 @@ class OSMesaRenderer:
             GL.glVertex3d(*p)
         GL.glEnd()
 
-    def frame(self, robot, trail=None) -> np.ndarray:
+    def frame(self, robot, trail=None, shapes=None) -> np.ndarray:
+        """The scene with the robot at ``robot``, the ``trail`` behind it and ``shapes``
+        (polylines, e.g. a vehicle's arms and rotors) drawn over it."""
         GL = self.GL
         GL.glClearColor(0.97, 0.97, 0.99, 1.0)
         GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
@@ -188,9 +191,11 @@ class OSMesaRenderer:
             self._polyline(trail, TRAIL_RGB, 3.0)
         for p, q in self.bad:
             self._polyline([p, q], BAD_RGB, 5.0)
+        for shape in shapes or ():
+            self._polyline(shape, VEHICLE_RGB, 3.0)
         GL.glEnable(GL.GL_LIGHTING)
         GL.glColor3d(*ROBOT_RGB)
-        r = self._robot_radius
+        r = self._robot_radius * (0.4 if shapes else 1.0)
         self._box(np.asarray(robot) - r, np.asarray(robot) + r)
         GL.glColor3d(*BAD_RGB)
         for m in self.marks:
@@ -228,7 +233,8 @@ class TinyRenderer:
         for m in (() if marks is None else np.asarray(marks, float).reshape(-1, 3)):
             world.add_marker(m, radius=radius * 0.015, rgba=(*BAD_RGB, 1.0))  # lines are not drawn here
 
-    def frame(self, robot, trail=None) -> np.ndarray:
+    def frame(self, robot, trail=None, shapes=None) -> np.ndarray:
+        """As OSMesaRenderer.frame; lines are not drawn here, so ``shapes`` are left out."""
         self.world.move_marker(self._robot, robot)
         _, _, rgba, _, _ = self.world.client.getCameraImage(
             self.width, self.height, self._view, self._proj, renderer=self._pb.ER_TINY_RENDERER)

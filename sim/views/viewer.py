@@ -101,10 +101,13 @@ def _marker(p: np.ndarray, name: str, color: str, size: float, symbol: str = "ci
 
 
 def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, positions: np.ndarray,
-                 start: np.ndarray, goal: np.ndarray, title: str, bad_segments=None, marks=None) -> None:
+                 start: np.ndarray, goal: np.ndarray, title: str, bad_segments=None, marks=None,
+                 shapes=None, reference=None) -> None:
     """Write the viewer for a map, its planned path (K, 3) and the executed rollout (T,) / (T, 3).
 
-    ``bad_segments`` (S, 2, 3) are drawn red (colliding segments), ``marks`` (P, 3) as red crosses."""
+    ``bad_segments`` (S, 2, 3) are drawn red (colliding segments), ``marks`` (P, 3) as red
+    crosses; ``shapes(i)``, if given, gives sample i's polylines (a flown vehicle's arms and
+    rotors), moved with the robot; ``reference`` (R, 3): the trajectory the flight tracked."""
     from plotly.offline import get_plotlyjs
 
     times = np.asarray(times, dtype=float)
@@ -133,7 +136,16 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
         traces.append({"type": "scatter3d", "mode": "markers", "name": "enters a box", "x": _round(m[:, 0]),
                        "y": _round(m[:, 1]), "z": _round(m[:, 2]),
                        "marker": {"color": "#8b0000", "size": 6, "symbol": "x"}})
-    traces.append(_marker(positions[0], "robot", "#ff0000", 10))
+    if reference is not None:
+        ref = np.asarray(reference, dtype=float)
+        traces.append(_line(ref[:: max(1, math.ceil(len(ref) / MAX_CURVE_POINTS))], "reference", "#9467bd", 2, "dot"))
+    vehicle = None
+    if shapes is not None:
+        outlines = [_gapped(shapes(int(i))) for i in pick]
+        vehicle = {k: [_round_gaps(o[:, a]) for o in outlines] for a, k in enumerate("xyz")}
+        traces.append({**_line(np.zeros((0, 3)), "vehicle", "#222222", 5), "connectgaps": False,
+                       **{k: vehicle[k][0] for k in "xyz"}})
+    traces.append(_marker(positions[0], "robot", "#ff0000", 10 if shapes is None else 4))
     span = np.maximum(b[3:] - b[:3], 1e-9)
     layout = {"title": {"text": title}, "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
               "legend": {"x": 0, "y": 1},
@@ -144,10 +156,24 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
                         "zaxis": {"range": [b[2], b[5]], "title": "z (m)"}}}
     data = {"t": _round(times[pick]), "x": _round(positions[pick, 0]), "y": _round(positions[pick, 1]),
             "z": _round(positions[pick, 2]), "v": _round(speed[pick])}
+    if vehicle is not None:
+        data["vehicle"] = vehicle
     html = _PAGE.format(title=_escape(title), plotly=get_plotlyjs(), traces=_script_json(traces),
                         layout=_script_json(layout), samples=_script_json(data), last=len(pick) - 1,
                         robot=len(traces) - 1)
     Path(path).write_text(html, encoding="utf-8")
+
+
+def _gapped(polylines) -> np.ndarray:
+    """Polylines joined into one (N, 3) array with a NaN row between them (a gap in the line)."""
+    out = []
+    for line in polylines:
+        out += [np.asarray(line, dtype=float), np.full((1, 3), np.nan)]
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+def _round_gaps(a: np.ndarray) -> list:
+    return [None if not np.isfinite(v) else round(float(v), 6) for v in a]
 
 
 def _script_json(value) -> str:
@@ -186,6 +212,7 @@ _PAGE = """<!DOCTYPE html>
   var timer = null;
   function show(i) {{
     Plotly.restyle(gd, {{x: [[s.x[i]]], y: [[s.y[i]]], z: [[s.z[i]]]}}, [robot]);
+    if (s.vehicle) Plotly.restyle(gd, {{x: [s.vehicle.x[i]], y: [s.vehicle.y[i]], z: [s.vehicle.z[i]]}}, [robot - 1]);
     readout.textContent = "t = " + s.t[i].toFixed(2) + " s of " + s.t[s.t.length - 1].toFixed(2) +
                           " s, speed " + s.v[i].toFixed(2) + " m/s";
   }}

@@ -212,3 +212,47 @@ def test_bad_flight_options_are_one_line_exit_2(args, words):
     r = run_sim("--map", "room", "--no-render", *extra, *args)
     assert r.returncode == 2, r.stderr
     assert words in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_flown_run_draws_the_vehicle_the_reference_and_the_error_panel(tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "o"
+    r = run_sim("--map", "single_cube", "--robot", "quadrotor", "--video", "gif", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert Image.open(out / "plot.png").size[1] > 900           # the tracking-error panel below the 3-D plot
+    html = (out / "viewer.html").read_text()
+    for name in ('"name": "vehicle"', '"name": "reference"', '"vehicle": {'):
+        assert name in html
+    report = json.loads((out / "report.json").read_text())
+    assert "flight of the crazyflie2" in html and len(report["frames"]) > 10
+    # the vehicle (dark arms and rotor discs) is drawn in the frames, where a point run has none
+    dark = np.asarray(Image.open(out / report["frames"][len(report["frames"]) // 2]).convert("RGB")).astype(int)
+    point = tmp_path / "p"
+    assert run_sim("--map", "single_cube", "--video", "gif", "--out", point).returncode == 0
+    plain = np.asarray(Image.open(point / report["frames"][len(report["frames"]) // 2]).convert("RGB")).astype(int)
+
+    def arms(img):
+        return ((img.max(axis=2) < 60) & (np.ptp(img, axis=2) < 15)).sum()
+    assert arms(dark) > arms(plain) + 30
+
+
+def test_validate_flies_a_path_file_with_the_quadrotor(tmp_path):
+    from cli import ROOT, run
+
+    planned = tmp_path / "p"
+    assert run_sim("--map", "room", "--robot", "quadrotor", "--no-render", "--out", planned).returncode == 0
+    out = tmp_path / "v"
+    r = run(ROOT / "scripts" / "validate.py", "--map", "room", "--path", planned / "report.json", "--robot", "quadrotor",
+                   "--no-render", "--out", out)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["params"]["clearance"] == pytest.approx(CLEARANCE)
+    assert report["execution"]["flight"]["contacts"] == 0 and (out / "flight.csv").exists()
+    assert "flown by the crazyflie2 without touching anything" in report["verdict"]
+    # a path planned for a point robot passes too close for the vehicle: invalid at its clearance
+    point = tmp_path / "q"
+    assert run_sim("--map", "room", "--no-render", "--out", point).returncode == 0
+    r = run(ROOT / "scripts" / "validate.py", "--map", "room", "--path", point / "report.json", "--robot", "quadrotor",
+                   "--no-render", "--out", tmp_path / "w")
+    assert r.returncode == 1 and "clearance zone" in r.stdout

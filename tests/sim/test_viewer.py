@@ -108,3 +108,33 @@ def test_a_dollar_in_a_plot_title_is_text(tmp_path):
     m = maps.load_map("single_cube")
     plot_map(m, {"path": np.array(maps.scenario("single_cube"))}, tmp_path / "p.png", title="x$\\foo$.txt: 1 m")
     assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_a_flight_viewer_moves_the_vehicle_with_the_slider(tmp_path):
+    """The flown quadrotor (arms and rotor discs at its attitude) is one trace restyled per sample."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    from cli import run_sim
+
+    out = tmp_path / "o"
+    assert run_sim("--map", "single_cube", "--robot", "quadrotor", "--video", "gif", "--out", out).returncode == 0
+    with offline_chromium() as driver:
+        open_viewer(driver, out / "viewer.html")
+        time.sleep(1.0)
+        first = _png(driver)
+        slider = driver.find_element(By.ID, "time")
+        slider.click()
+        slider.send_keys(Keys.END)
+        time.sleep(1.0)
+        last = _png(driver)
+        readout = driver.find_element(By.ID, "readout").text
+        vehicle = driver.execute_script(
+            "var gd = document.getElementById('scene');"
+            "var t = gd.data.filter(function (d) { return d.name === 'vehicle'; })[0];"
+            "return t ? t.x.filter(function (v) { return v !== null; }).length : -1;")
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
+    assert vehicle > 40                                   # two arms and four 17-point rotor rings
+    assert readout.startswith("t = ") and "of" in readout
+    assert (np.abs(first - last).sum(axis=2) > 60).sum() > 50
