@@ -1,7 +1,8 @@
 """Flight table: the bundled maps' A* and Bi-RRT paths (blend) flown by the quadrotor in calm air,
 and the largest steady wind each stays contact-free and inside its tube in.
 
-    python scripts/bench_flight.py [--maps a,b] [--planners astar,birrt] [--no-wind] [--out DIR]
+    python scripts/bench_flight.py [--maps a,b] [--planners astar,birrt] [--seeds N] [--modes blend,stop]
+                                   [--no-wind] [--out DIR]
 """
 from __future__ import annotations
 
@@ -15,14 +16,16 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 def main(argv=None) -> int:
     import maps
     from planners import registry
-    from sim.bench.flight import flight_rows, flight_table
-    from sim.cli import Parser, bundled_maps, names_list
+    from sim.bench.flight import flight_rows, flight_summary, flight_table
+    from sim.cli import Parser, bundled_maps, count, names_list
     from sim.outputs import OutputError, check_dir, write_atomic
 
     p = Parser(prog="bench_flight", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names())
     p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
+    p.add_argument("--seeds", type=count(1, 100), default=1, help="seeded planners with seeds 0 .. N-1 (default 1)")
+    p.add_argument("--modes", type=names_list, default=["blend"], help="comma list of blend, stop (default blend)")
     p.add_argument("--no-wind", action="store_true", help="calm air only (skip the wind-margin search)")
     p.add_argument("--out", help="directory for flight.md and flight.json")
     args = p.parse_args(argv)
@@ -36,9 +39,12 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"bench_flight: error: {exc}", file=sys.stderr)
         return 2
-    rows = flight_rows(args.maps, planners, margin=not args.no_wind,
-                       progress=lambda msg: print(msg, file=sys.stderr, flush=True))
-    table = flight_table(rows)
+    for mode in args.modes:
+        if mode not in ("blend", "stop"):
+            p.error(f"--modes: {mode!r} is not blend or stop")
+    rows = flight_rows(args.maps, planners, seeds=tuple(range(args.seeds)), modes=tuple(args.modes),
+                       margin=not args.no_wind, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    table = flight_table(rows) + "\n\n" + flight_summary(rows)
     print(table)
     if args.out:
         os.makedirs(args.out, exist_ok=True)

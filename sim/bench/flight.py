@@ -54,51 +54,71 @@ def wind_margin(world_map, trajectory, clearance: float, vehicle: Vehicle = CRAZ
     return lo * WIND_STEP_M_S, max(worst, key=worst.get) if lo else None
 
 
-def flight_rows(names, planners=("astar", "birrt"), seed: int = 0, margin: bool = True, progress=None) -> list[dict]:
-    """One row per map and planner: calm-air flight figures and (``margin``) the wind margin."""
+def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",), margin: bool = True,
+                progress=None) -> list[dict]:
+    """One row per map, planner, seed (seeded planners only) and execution mode: calm-air
+    flight figures and (``margin``) the wind margin, for the first seed's blend."""
+    from sim.motion.trajectory import time_polyline
+
     clearance = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
     rows = []
     for name in names:
         m = maps.load_map(name)
         problem = Problem(m, *maps.scenario(name), clearance=clearance)
         checker = problem.checker()
-        for planner in planners:
+        for planner, seed, mode in ((p, s, md) for p in planners
+                                    for s in (seeds if registry.entry(p).seeded else seeds[:1]) for md in modes):
             result = registry.make_planner(planner).solve(problem, rng=np.random.default_rng(seed))
             if not result.ok:
-                rows.append({"map": name, "planner": planner, "status": result.status.value})
+                rows.append({"map": name, "planner": planner, "seed": seed, "mode": mode,
+                             "status": result.status.value})
                 continue
             path, _ = corners_only(result.path, checker, m)
-            traj = time_blended(path, Limits(), checker.tree, checker.boundary)
+            traj = (time_blended(path, Limits(), checker.tree, checker.boundary) if mode == "blend"
+                    else time_polyline(path, Limits()))
             t0 = time.perf_counter()
             calm = fly(m, traj, clearance_m=clearance).report
             wall = time.perf_counter() - t0
-            row = {"map": name, "planner": planner, "status": "solved", "duration_s": calm["duration_s"],
+            row = {"map": name, "planner": planner, "seed": seed, "mode": mode, "status": "solved",
+                   "duration_s": calm["duration_s"],
                    "wall_s": wall, "max_error_mm": calm["max_tracking_error_m"] * 1e3,
                    "rms_error_mm": calm["rms_tracking_error_m"] * 1e3, "max_tilt_deg": calm["max_tilt_deg"],
                    "contacts": calm["contacts"], "exact_violations": calm["exact_violations"],
                    "tube_ok": calm["tube_ok"], "min_distance_mm": calm["min_distance_m"] * 1e3}
-            if margin:
+            if margin and mode == modes[0] and seed == seeds[0]:
                 row["wind_margin_m_s"], row["worst_heading_deg"] = wind_margin(m, traj, clearance)
             rows.append(row)
             if progress is not None:
-                progress(f"{name} / {planner}: flown {calm['duration_s']:.1f} s in {wall:.1f} s wall, max error "
+                progress(f"{name} / {planner} / seed {seed} / {mode}: flown {calm['duration_s']:.1f} s in {wall:.1f} s wall, max error "
                          f"{row['max_error_mm']:.2f} mm" + (f", wind margin {row['wind_margin_m_s']:g} m/s"
-                                                           if margin else ""))
+                                                           if "wind_margin_m_s" in row else ""))
     return rows
 
 
 def flight_table(rows: list[dict]) -> str:
     """Markdown."""
-    head = ("| map | planner | flown s | wall s | max error mm | RMS mm | max tilt deg | closest mm | contacts | "
-            "tube | wind margin m/s |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| map | planner | seed | mode | flown s | wall s | max error mm | RMS mm | max tilt deg | closest mm | "
+            "contacts | tube | wind margin m/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         if r["status"] != "solved":
-            lines.append(f"| {r['map']} | {r['planner']} | {r['status']} | | | | | | | | |")
+            lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['status']} | | | | | | | | |")
             continue
         wind = f"{r['wind_margin_m_s']:g}" + (f" (worst {r['worst_heading_deg']:g} deg)" if r.get("worst_heading_deg")
                                               is not None else "") if "wind_margin_m_s" in r else "-"
-        lines.append(f"| {r['map']} | {r['planner']} | {r['duration_s']:.2f} | {r['wall_s']:.2f} | "
+        lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['duration_s']:.2f} | {r['wall_s']:.2f} | "
                      f"{r['max_error_mm']:.2f} | {r['rms_error_mm']:.2f} | {r['max_tilt_deg']:.1f} | "
                      f"{r['min_distance_mm']:.1f} | {r['contacts']} | {'ok' if r['tube_ok'] else 'EXCEEDED'} | {wind} |")
+    return "\n".join(lines)
+
+
+def flight_summary(rows: list[dict]) -> str:
+    """Markdown: per map, the flights, how many stayed clean, and the worst tracking error."""
+    lines = ["| map | flights | contact-free, no exact violation, in tube | worst max error mm | worst RMS mm |",
+             "|---|---|---|---|---|"]
+    for name in dict.fromkeys(r["map"] for r in rows):
+        sel = [r for r in rows if r["map"] == name and r["status"] == "solved"]
+        clean = sum(r["contacts"] == 0 and r["exact_violations"] == 0 and r["tube_ok"] for r in sel)
+        lines.append(f"| {name} | {len(sel)} | {clean} | {max(r['max_error_mm'] for r in sel):.2f} | "
+                     f"{max(r['rms_error_mm'] for r in sel):.2f} |")
     return "\n".join(lines)

@@ -256,3 +256,15 @@ def test_validate_flies_a_path_file_with_the_quadrotor(tmp_path):
     r = run(ROOT / "scripts" / "validate.py", "--map", "room", "--path", point / "report.json", "--robot", "quadrotor",
                    "--no-render", "--out", tmp_path / "w")
     assert r.returncode == 1 and "clearance zone" in r.stdout
+    r = run(ROOT / "scripts" / "validate.py", "--map", "room", "--path", point / "report.json", "--robot", "quadrotor",
+            "--clearance", "0.05", "--no-render", "--out", tmp_path / "x")
+    assert r.returncode == 2 and "collision radius 0.065 m" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("name", maps.names())
+def test_every_bundled_map_flies_clean_in_calm_air(name):
+    """A* and blend on each map (the full matrix, Bi-RRT seeds and stop too, is bench_flight.py's)."""
+    m, traj = _blend(name)
+    f = fly(m, traj, clearance_m=CLEARANCE).report
+    assert f["contacts"] == 0 and f["exact_violations"] == 0 and f["tube_ok"], f
+    assert f["max_tracking_error_m"] < 0.01 and f["saturated_fraction"] == 0.0
