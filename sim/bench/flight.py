@@ -28,30 +28,33 @@ def _ok(report: dict) -> bool:
 
 def wind_margin(world_map, trajectory, clearance: float, vehicle: Vehicle = CRAZYFLIE,
                 params: FlightParams = FlightParams(), cap: float = WIND_CAP_M_S) -> tuple[float, float | None]:
-    """(the largest steady horizontal wind, to WIND_STEP_M_S, from which no one of DIRECTIONS
-    directions makes the flight touch or leave its tube; the worst direction's heading in
-    degrees there, or None). Bisection on the grid, assuming a wind that fails also fails
-    when stronger; each speed's directions stop at the first failure (worst first)."""
+    """(the largest steady horizontal wind, to WIND_STEP_M_S and at most ``cap``, from which none
+    of DIRECTIONS headings makes the flight touch a box or leave its tube; a heading (degrees,
+    the wind's direction of travel) that fails one step stronger, or None at the cap).
+    Bisection on the grid, taking a wind that fails to fail when stronger; at each speed the
+    headings with the largest errors so far are flown first and the first failure ends it."""
     headings = [360.0 * i / DIRECTIONS for i in range(DIRECTIONS)]
     worst: dict[float, float] = {h: 0.0 for h in headings}
 
-    def holds(speed: float) -> bool:
+    def failing(speed: float) -> float | None:
         for h in sorted(headings, key=lambda h: -worst[h]):
             rad = math.radians(h)
             r = fly(world_map, trajectory, vehicle, params, Wind((speed * math.cos(rad), speed * math.sin(rad), 0.0)),
                     clearance_m=clearance).report
             worst[h] = max(worst[h], r["max_tracking_error_m"])
             if not _ok(r):
-                return False
-        return True
+                return h
+        return None
 
-    lo, hi = 0, int(round(cap / WIND_STEP_M_S))       # in grid steps: lo holds, hi is unknown / fails
-    if holds(hi * WIND_STEP_M_S):
-        return hi * WIND_STEP_M_S, max(worst, key=worst.get)
+    lo, hi = 0, int(round(cap / WIND_STEP_M_S))       # in grid steps: lo holds, hi fails
+    failed = {hi: failing(hi * WIND_STEP_M_S)}
+    if failed[hi] is None:
+        return hi * WIND_STEP_M_S, None
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if holds(mid * WIND_STEP_M_S) else (lo, mid)
-    return lo * WIND_STEP_M_S, max(worst, key=worst.get) if lo else None
+        failed[mid] = failing(mid * WIND_STEP_M_S)
+        lo, hi = (mid, hi) if failed[mid] is None else (lo, mid)
+    return lo * WIND_STEP_M_S, failed[hi]
 
 
 def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",), margin: bool = True,
@@ -86,7 +89,7 @@ def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",)
                    "contacts": calm["contacts"], "exact_violations": calm["exact_violations"],
                    "tube_ok": calm["tube_ok"], "min_distance_mm": calm["min_distance_m"] * 1e3}
             if margin and mode == modes[0] and seed == seeds[0]:
-                row["wind_margin_m_s"], row["worst_heading_deg"] = wind_margin(m, traj, clearance)
+                row["wind_margin_m_s"], row["failing_heading_deg"] = wind_margin(m, traj, clearance)
             rows.append(row)
             if progress is not None:
                 progress(f"{name} / {planner} / seed {seed} / {mode}: flown {calm['duration_s']:.1f} s in {wall:.1f} s wall, max error "
@@ -104,8 +107,9 @@ def flight_table(rows: list[dict]) -> str:
         if r["status"] != "solved":
             lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['status']} | | | | | | | | |")
             continue
-        wind = f"{r['wind_margin_m_s']:g}" + (f" (worst {r['worst_heading_deg']:g} deg)" if r.get("worst_heading_deg")
-                                              is not None else "") if "wind_margin_m_s" in r else "-"
+        wind = f"{r['wind_margin_m_s']:g}" + (f" (+0.25 fails from {r['failing_heading_deg']:g} deg)"
+                                              if r.get("failing_heading_deg") is not None else "") \
+            if "wind_margin_m_s" in r else "-"
         lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['duration_s']:.2f} | {r['wall_s']:.2f} | "
                      f"{r['max_error_mm']:.2f} | {r['rms_error_mm']:.2f} | {r['max_tilt_deg']:.1f} | "
                      f"{r['min_distance_mm']:.1f} | {r['contacts']} | {'ok' if r['tube_ok'] else 'EXCEEDED'} | {wind} |")
