@@ -25,6 +25,8 @@ CASES = [
     ("benchmark.py", ["--runs", "-1"], "--runs"),
     ("benchmark.py", ["--planners", "astar,nope.py:X"], "nope.py: no such file"),
     ("bench_execution.py", ["--robot", "blimp"], "--robot"),
+    ("bench_execution.py", ["--sweep-v-max", "2,x"], "expected numbers"),
+    ("bench_execution.py", ["--sweep-v-max", "2,-1"], "must be > 0"),
     ("bench_flight.py", ["--maps", "nowhere"], "unknown map 'nowhere'"),
     ("bench_flight.py", ["--planners", "dijkstra"], "is not one of our planners"),
     ("bench_flight.py", ["--seeds", "0"], "--seeds"),

@@ -144,3 +144,32 @@ def execution_table(rows: list[dict]) -> str:
                     + ([f"max {max(r['flight_error_mm'] for r in sel):.2f}", str(sum(r["flight_contacts"] for r in sel)),
                         "ok" if all(r["flight_tube_ok"] for r in sel) else "EXCEEDED"] if len(header) > 12 else []))
     return markdown_table(header, body)
+
+
+def v_max_sweep(map_names: list[str], speeds: list[float], limits: Limits = Limits(), progress=None) -> str:
+    """Markdown: each map's A* path blended at each v_max (other limits as ``limits``): the
+    duration (s) and the blend's compute time; a duration above the one to its left (a higher
+    v_max giving a slower motion) is marked."""
+    import dataclasses
+    import time
+
+    from sim.run import corners_only
+
+    header = ["map"] + [f"v_max {v:g}" for v in speeds]
+    body = []
+    for name in map_names:
+        m = maps.load_map(name)
+        problem = Problem(m, *maps.scenario(name))
+        checker = problem.checker()
+        path, _ = corners_only(registry.make_planner("astar").solve(problem).path, checker, m)
+        cells, best = [name], float("inf")
+        for v in speeds:
+            if progress:
+                progress(f"{name}: v_max {v:g}")
+            t0 = time.perf_counter()
+            d = time_blended(path, dataclasses.replace(limits, v_max=v), checker.tree, checker.boundary).duration
+            slower = " **slower**" if d > best * (1 + 1e-12) else ""
+            best = min(best, d)
+            cells.append(f"{d:.2f} s ({time.perf_counter() - t0:.2f} s){slower}")
+        body.append(cells)
+    return markdown_table(header, body)
