@@ -25,7 +25,7 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def _quiet_stdio():
+def quiet_stdio():
     """Silence what Bullet's C code prints (build time, ``argv[0]=``) on stdout and stderr."""
     try:
         sys.stdout.flush()
@@ -50,7 +50,7 @@ def _quiet_stdio():
         os.close(devnull)
 
 
-with _quiet_stdio():
+with quiet_stdio():
     import pybullet
     from pybullet_utils import bullet_client
 
@@ -78,7 +78,7 @@ class World:
         """``progress(message)``, if given, hears about loads that take more than a few seconds."""
         self.map = world_map
         self._progress = progress
-        with _quiet_stdio():
+        with quiet_stdio():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.client_id = self._client._client
         try:

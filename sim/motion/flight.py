@@ -24,9 +24,9 @@ from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, 
 from sim.motion.control import ControlGains, SE3Controller
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind
-from sim.world import _quiet_stdio
+from sim.world import quiet_stdio
 
-with _quiet_stdio():
+with quiet_stdio():
     import pybullet
     from pybullet_utils import bullet_client
 
@@ -122,6 +122,24 @@ def _world_torque_flag(client) -> int:
     return pybullet.WORLD_FRAME if abs(omega[0]) > abs(omega[2]) else pybullet.LINK_FRAME
 
 
+def reference_states(trajectory, times, with_jerk: bool = True):
+    """The reference at ``times`` (s): positions, velocities, accelerations and jerks (T, 3);
+    at rest at the end after the trajectory's duration. The jerk is the central difference of
+    the exact acceleration over JERK_STEP_S (one-sided at the ends); None without ``with_jerk``."""
+    times = np.asarray(times, dtype=float)
+    end = float(trajectory.duration)
+    p, v, a = trajectory.states(np.minimum(times, end))
+    after = times >= end
+    v[after] = 0.0
+    a[after] = 0.0
+    if not with_jerk:
+        return p, v, a, None
+    hi, lo = np.minimum(times + JERK_STEP_S, end), np.clip(times - JERK_STEP_S, 0.0, end)
+    j = (trajectory.states(hi)[2] - trajectory.states(lo)[2]) / np.where(hi > lo, hi - lo, 1.0)[:, None]
+    j[(hi <= lo) | after] = 0.0
+    return p, v, a, j
+
+
 class FlightWorld:
     """A PyBullet physics world in metres owning its client: the map's boxes near a reference
     curve as static collision bodies and one quadrotor body. Use as a context manager."""
@@ -134,7 +152,7 @@ class FlightWorld:
         self.vehicle = vehicle
         self.plant = plant or vehicle
         self.params = params
-        with _quiet_stdio():
+        with quiet_stdio():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         try:
             self._build(np.asarray(reference_points, dtype=float).reshape(-1, 3))
@@ -207,18 +225,10 @@ class FlightWorld:
                               f"steps (limit {MAX_PHYSICS_STEPS:.0e}); use a lower rate")
         k = prm.steps_per_control
         ctrl = SE3Controller(self.vehicle, prm.gains)
-        end = float(trajectory.duration)
 
         times = np.arange(n_steps + 1) * dt
-        ref_p, ref_v, ref_a = trajectory.states(np.minimum(times, end))
-        after = times >= end
-        ref_v[after] = 0.0
-        ref_a[after] = 0.0
-        tc = times[::k]
-        hi, lo = np.minimum(tc + JERK_STEP_S, end), np.clip(tc - JERK_STEP_S, 0.0, end)
-        span = np.where(hi > lo, hi - lo, 1.0)
-        ref_j = (trajectory.states(hi)[2] - trajectory.states(lo)[2]) / span[:, None]
-        ref_j[(hi <= lo) | (tc >= end)] = 0.0
+        ref_p, ref_v, ref_a, _ = reference_states(trajectory, times, with_jerk=False)
+        ref_j = reference_states(trajectory, times[::k])[3]
 
         start = ref_p[0]
         c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])

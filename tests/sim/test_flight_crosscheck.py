@@ -10,7 +10,7 @@ from planners.problem import Problem
 from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.control import SE3Controller
-from sim.motion.flight import JERK_STEP_S, FlightParams, fly
+from sim.motion.flight import FlightParams, fly, reference_states
 from sim.run import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE
@@ -42,13 +42,7 @@ def test_pybullet_and_rotorpy_fly_the_room_alike():
 
     dt = 1.0 / params.control_hz
     times = np.arange(int(np.ceil((traj.duration + params.settle_s) / dt)) + 1) * dt
-    end = traj.duration
-    ref_p, ref_v, ref_a = traj.states(np.minimum(times, end))
-    ref_v[times >= end] = 0.0
-    ref_a[times >= end] = 0.0
-    hi, lo = np.minimum(times + JERK_STEP_S, end), np.clip(times - JERK_STEP_S, 0.0, end)
-    ref_j = (traj.states(hi)[2] - traj.states(lo)[2]) / np.where(hi > lo, hi - lo, 1.0)[:, None]
-    ref_j[(hi <= lo) | (times >= end)] = 0.0
+    ref_p, ref_v, ref_a, ref_j = reference_states(traj, times)
     state = {"x": ref_p[0].copy(), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
              "wind": np.zeros(3), "rotor_speeds": np.full(4, CRAZYFLIE.hover_rotor_speed)}
     other = Multirotor(_rotorpy_params(CRAZYFLIE), initial_state=state, control_abstraction="cmd_motor_speeds",
