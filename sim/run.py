@@ -605,7 +605,8 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
 
         def shapes(i: int) -> list:
             return vehicle.outline(rotations[i], positions[i], scale)
-    renderer = make_renderer(world, path, bad_segments, marks)
+    renderer = make_renderer(world, path, bad_segments, marks,
+                             None if reference is None else reference[:: max(1, len(reference) // 2000)])
     length = path_length(path)
     picks = np.unique(np.linspace(0, len(positions) - 1, N_FRAMES).round().astype(int))
     names, images, rgb = [], [], []

@@ -17,7 +17,8 @@ WIDTH, HEIGHT = 640, 480
 PATH_RGB = (0.1, 0.35, 0.95)
 TRAIL_RGB = (0.95, 0.55, 0.05)
 ROBOT_RGB = (0.9, 0.1, 0.1)
-VEHICLE_RGB = (0.15, 0.15, 0.15)   # a flown quadrotor's arms and rotor discs
+VEHICLE_RGB = (0.15, 0.15, 0.15)
+REFERENCE_RGB = (0.58, 0.40, 0.74)  # the trajectory a flight tracks   # a flown quadrotor's arms and rotor discs
 BAD_RGB = (1.0, 0.0, 0.0)     # colliding segments and their entry points (validation)
 
 
@@ -63,7 +64,9 @@ class OSMesaRenderer:
 
     name = "osmesa"
 
-    def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None):
+    def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None,
+                 reference=None):
+        """``reference`` (R, 3): a curve drawn thin in every frame (a flight's reference trajectory)."""
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
         if os.environ["PYOPENGL_PLATFORM"] != "osmesa":
             raise RendererUnavailable(f"PYOPENGL_PLATFORM is {os.environ['PYOPENGL_PLATFORM']!r}, not osmesa")
@@ -85,6 +88,7 @@ class OSMesaRenderer:
         self.path = np.asarray(path, dtype=float).reshape(-1, 3)
         self.bad = np.zeros((0, 2, 3)) if bad_segments is None else np.asarray(bad_segments, float).reshape(-1, 2, 3)
         self.marks = np.zeros((0, 3)) if marks is None else np.asarray(marks, float).reshape(-1, 3)
+        self.reference = None if reference is None else np.asarray(reference, float).reshape(-1, 3)
         eye, target, up, dist, radius = camera_for(world_map.boundary)
         self._view = _look_at(eye, target, up)
         self._proj = _perspective(40.0, width / height, max(dist - 3 * radius, dist * 0.01), dist + 3 * radius)
@@ -187,6 +191,8 @@ class OSMesaRenderer:
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_LIGHTING)
         self._polyline(self.path, PATH_RGB, 2.0)
+        if self.reference is not None:
+            self._polyline(self.reference, REFERENCE_RGB, 1.5)
         if trail is not None and len(trail) > 1:
             self._polyline(trail, TRAIL_RGB, 3.0)
         for p, q in self.bad:
@@ -216,7 +222,8 @@ class TinyRenderer:
 
     name = "tiny"
 
-    def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None):
+    def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None,
+                 reference=None):
         import pybullet
         from sim.world import SCALE
 
@@ -244,11 +251,12 @@ class TinyRenderer:
         pass
 
 
-def make_renderer(world, path, bad_segments=None, marks=None):
+def make_renderer(world, path, bad_segments=None, marks=None, reference=None):
     """OSMesa when it works, else TinyRenderer with one warning. ``bad_segments`` (S, 2, 3) are
-    drawn red, ``marks`` (P, 3) as small red cubes (colliding segments and their entry points)."""
+    drawn red, ``marks`` (P, 3) as small red cubes (colliding segments and their entry points),
+    ``reference`` (R, 3) as a thin curve (OSMesa only: TinyRenderer draws no lines)."""
     try:
-        return OSMesaRenderer(world.map, path, bad_segments=bad_segments, marks=marks)
+        return OSMesaRenderer(world.map, path, bad_segments=bad_segments, marks=marks, reference=reference)
     except RendererUnavailable as exc:
         log.warning("%s; falling back to PyBullet's TinyRenderer", exc)
-        return TinyRenderer(world, path, bad_segments=bad_segments, marks=marks)
+        return TinyRenderer(world, path, bad_segments=bad_segments, marks=marks, reference=reference)

@@ -235,6 +235,11 @@ def test_a_flown_run_draws_the_vehicle_the_reference_and_the_error_panel(tmp_pat
     def arms(img):
         return ((img.max(axis=2) < 60) & (np.ptp(img, axis=2) < 15)).sum()
     assert arms(dark) > arms(plain) + 30
+    # the reference curve (purple) ahead of the vehicle, absent from a point run's frames
+
+    def reference(img):
+        return (np.abs(img - np.array([148, 102, 189])).sum(axis=2) < 60).sum()
+    assert reference(dark) > 50 and reference(plain) == 0
 
 
 def test_validate_flies_a_path_file_with_the_quadrotor(tmp_path):
