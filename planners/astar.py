@@ -147,19 +147,21 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: D
 
 
 @numba.njit(cache=True, nogil=True)
-def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, counts):
+def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, counts, budget):
     """Per axis a, the gaps narrower than ``narrower_than`` (and wider than ``wider_than``) m
     along a between two boxes whose cross-sections overlap, or between a box and the boundary:
     their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). Stops adding to an
-    axis once its row is full, and looks no further along it."""
+    axis once its row is full, and looks no further along it; an axis whose box pairs less
+    than ``narrower_than`` apart exceed ``budget`` is cluttered: counts[a] = -1."""
     n = boxes.shape[0]
     room = middle.shape[1]
     for a in range(3):
         b1, b2 = (a + 1) % 3, (a + 2) % 3
         order = np.argsort(boxes[:, a])
         lows = boxes[order, a]
+        pairs = 0
         for i in range(n):
-            if counts[a] >= room:
+            if counts[a] >= room or counts[a] < 0:
                 break
             for side in range(2):
                 gap = boxes[i, a] - boundary[a] if side == 0 else boundary[a + 3] - boxes[i, a + 3]
@@ -170,6 +172,10 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
             # the boxes whose low face lies within the gap widths above box i's high face
             lo_i = np.searchsorted(lows, boxes[i, a + 3] + wider_than, side="right")
             hi_i = np.searchsorted(lows, boxes[i, a + 3] + narrower_than, side="left")
+            pairs += hi_i - lo_i
+            if pairs > budget:
+                counts[a] = -1
+                break
             for s in range(lo_i, hi_i):
                 j = order[s]
                 gap = boxes[j, a] - boxes[i, a + 3]
@@ -183,6 +189,7 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
 
 
 GAP_BUFFER = 4096   # gaps collected per axis before the narrowest are kept
+GAP_PAIRS_PER_BOX = 64   # box pairs an axis may examine per box before it counts as cluttered
 
 
 def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most=64) -> list:
@@ -190,18 +197,23 @@ def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, m
     narrower than ``narrower_than`` m: between two boxes facing each other along the axis, or
     between a box and the boundary, inside the boundary. A lattice coarser than such an opening may have no point in
     it; a plane through its middle gives it one. Boxes sorted by their low face, so the cost
-    is O(n log n) plus the pairs less than ``narrower_than`` apart along the axis (which on a
-    map of many small boxes is most of them: keep n to a few thousand). An axis stops at the
-    first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those."""
+    is O(n log n) plus the pairs less than ``narrower_than`` apart along the axis, at most
+    GAP_PAIRS_PER_BOX per box: an axis with more is cluttered at this width (a forest, or
+    pieces of boxes stacked along it) and gets no gaps, whatever the box count. An axis stops
+    at the first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
     boundary = np.ascontiguousarray(boundary, dtype=np.float64)[:6]
     most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
     middle = np.zeros((3, GAP_BUFFER))
     width = np.zeros((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
-    _gap_middles(boundary, boxes, 1e-9, float(narrower_than), middle, width, counts)
+    _gap_middles(boundary, boxes, 1e-9, float(narrower_than), middle, width, counts,
+                 GAP_PAIRS_PER_BOX * max(len(boxes), 1))
     out = []
     for a in range(3):
+        if counts[a] < 0:
+            out.append(np.zeros(0))
+            continue
         # a gap between boxes that reach beyond the boundary may lie outside it: no plane there
         inside = np.flatnonzero((middle[a, : counts[a]] > boundary[a]) & (middle[a, : counts[a]] < boundary[a + 3]))
         order = inside[np.argsort(width[a, inside], kind="stable")][: int(most[a])]

@@ -54,7 +54,6 @@ HASH_CELLS_PER_STEP = 2    # hash cells per step (2-3 beat 1: docs/RESULTS.md)
 INITIAL_CAPACITY = 1024    # vertices per tree before the first doubling
 WORK_PER_CALL = 4_000_000  # work units one compiled call may do before the deadline is checked (~5-10 ms)
 WORK_PER_CHECK = 100       # ... a segment check counted as this many vertex distances
-LEAD_GAP_BOXES = 2000      # the lead looks for openings narrower than its spacing on maps up to this size
 MAX_EXTENT_M = 1e150       # beyond this squared distances overflow a double
 
 
@@ -558,10 +557,11 @@ class BiRRT(Planner):
         needed many iterations met narrow passages, and the lattice search costs about 0.3 us a
         point against 1.5-3 us an iteration, so the lead stays a fraction of the search.
 
-        An opening narrower than the spacing may hold no lattice point, so on maps of up to
-        ``LEAD_GAP_BOXES`` boxes a plane goes through the middle of every such gap between two
-        facing boxes or a box and the boundary (``planners.astar.narrow_gaps``), except on an
-        axis with more such gaps than planes (clutter). Every edge is checked exactly, so the
+        An opening narrower than the spacing may hold no lattice point, so a plane goes through
+        the middle of every such gap between two facing boxes or a box and the boundary
+        (``planners.astar.narrow_gaps``, on the checker's boxes, pieces of one box merged),
+        except on an axis with more such gaps than planes, or too many box pairs that close
+        (clutter), at any box count. Every edge is checked exactly, so the
         chain is as free as a tree edge. None when it is off, finds nothing or runs out of time."""
         p = self.params
         if p.lead_cells <= 0 or deadline.expired():
@@ -570,15 +570,13 @@ class BiRRT(Planner):
         cells = min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
-        extra = None
-        if len(checker.boxes) <= LEAD_GAP_BOXES:
-            # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
-            # forest): planes through them would multiply the lattice, not open a passage
-            lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
-            gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1)
-            extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
-            if not any(len(g) for g in extra):
-                extra = None
+        # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
+        # forest): planes through them would multiply the lattice, not open a passage
+        lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
+        gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1)
+        extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
+        if not any(len(g) for g in extra):
+            extra = None
         lat = build_lattice(boundary, checker.boxes, r, deadline, extra)
         if lat is None:
             return None

@@ -603,6 +603,59 @@ def _cached_tree(world) -> BoxTree | None:
         return None
 
 
+@numba.njit(cache=True, nogil=True)
+def _merge_sorted(s: np.ndarray, a: int) -> np.ndarray:
+    """Boxes sorted by cross-section (the other two axes' bounds) and then by their low face on
+    axis ``a``: each run with one cross-section whose intervals on ``a`` touch or overlap is
+    one box (their union is exactly that box)."""
+    o1, o2 = (a + 1) % 3, (a + 2) % 3
+    out = np.empty_like(s)
+    m = 0
+    for i in range(s.shape[0]):
+        if (m > 0 and out[m - 1, o1] == s[i, o1] and out[m - 1, o1 + 3] == s[i, o1 + 3]
+                and out[m - 1, o2] == s[i, o2] and out[m - 1, o2 + 3] == s[i, o2 + 3]
+                and s[i, a] <= out[m - 1, a + 3]):
+            out[m - 1, a + 3] = max(out[m - 1, a + 3], s[i, a + 3])
+        else:
+            out[m] = s[i]
+            m += 1
+    return out[:m]
+
+
+def merge_boxes(boxes: np.ndarray) -> np.ndarray:
+    """The same closed set with fewer boxes: boxes that share a cross-section and touch or
+    overlap along the third axis are merged, along x, y and z in turn until none merges (a map
+    whose blocks were cut into pieces gets its blocks back). Exact: only unions that are boxes
+    are formed, from the same numbers. When nothing merges, the boxes come back in their order."""
+    b = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    out = b
+    while len(out) > 1:
+        n = len(out)
+        for a in range(3):
+            o1, o2 = (a + 1) % 3, (a + 2) % 3
+            order = np.lexsort((out[:, a], out[:, o2 + 3], out[:, o2], out[:, o1 + 3], out[:, o1]))
+            out = _merge_sorted(np.ascontiguousarray(out[order]), a)
+        if len(out) == n:
+            break
+    return b if len(out) == len(b) else out
+
+
+_MERGED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def merged_blocks(world) -> np.ndarray:
+    """``merge_boxes`` of a map's blocks, once per map object (kept while the map lives)."""
+    try:
+        cached = _MERGED.get(world)
+    except TypeError:
+        cached = None
+    if cached is None:
+        cached = merge_boxes(_geometry(world)[1])
+        with contextlib.suppress(TypeError):
+            _MERGED[world] = cached
+    return cached
+
+
 def world_tree(world) -> BoxTree:
     """The ``BoxTree`` of a map's blocks, built once per map object (kept while the map lives)."""
     tree = _cached_tree(world)
@@ -709,7 +762,10 @@ class BoxChecker:
     def __init__(self, world, clearance: float = 0.0):
         if not np.isfinite(clearance) or clearance < 0:
             raise ValueError(f"clearance must be a finite number >= 0 m, got {clearance}")
-        boundary, boxes = _geometry(world)
+        boundary, blocks = _geometry(world)
+        # the free space decides, not the way it is cut into boxes: pieces of one box are one
+        boxes = merged_blocks(world) if hasattr(world, "blocks") else blocks
+        self._merged = len(boxes) < len(blocks)
         self._world = world
         self.clearance = float(clearance)
         self.boundary = boundary
@@ -723,7 +779,9 @@ class BoxChecker:
         """The ``BoxTree`` of the inflated boxes, built on first use with the split of the map's
         own tree (``world_tree``, built once per map): O(N) for each clearance."""
         if "tree" not in self._shared:
-            self._shared["tree"] = build_tree(self.boxes, order=world_tree(self._world).index)
+            # the map's own tree's split, reused for every clearance (when the boxes are the map's)
+            order = None if self._merged else world_tree(self._world).index
+            self._shared["tree"] = build_tree(self.boxes, order=order)
         return self._shared["tree"]
 
     def copy(self) -> "BoxChecker":

@@ -202,7 +202,7 @@ def test_without_a_lattice_route_independent_searches_run(monkeypatch):
     opinions come from independent searches."""
     import planners.birrt as birrt_module
 
-    monkeypatch.setattr(birrt_module, "LEAD_GAP_BOXES", 0)
+    monkeypatch.setattr(birrt_module, "narrow_gaps", lambda *args, **kw: [np.zeros(0)] * 3)
     m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
     problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
     r = BiRRT(BiRRTParams(lead_cells_per_iteration=0.0)).solve(problem, rng=np.random.default_rng(0))

@@ -1,0 +1,99 @@
+"""Pieces of one box are one box to the planners: the free space decides what they do, not the
+way it is cut into boxes."""
+import numpy as np
+import pytest
+
+import maps
+from maps.generate import split_map
+from planners.astar import narrow_gaps
+from planners.birrt import BiRRT
+from planners.collision import BoxChecker, merge_boxes, segments_free_arrays
+from planners.problem import Problem
+
+
+def _rows(boxes) -> list:
+    return sorted(map(tuple, np.asarray(boxes, float).tolist()))
+
+
+def test_a_split_map_merges_back_into_its_blocks():
+    m = maps.load_map("maze")
+    for k in (2, 4):
+        assert _rows(merge_boxes(split_map(m, k).blocks)) == _rows(m.blocks)
+
+
+def test_nothing_merges_on_the_bundled_maps_and_their_order_is_kept():
+    for name in maps.names():
+        blocks = np.asarray(maps.load_map(name).blocks, dtype=np.float64)
+        assert np.array_equal(merge_boxes(blocks), blocks)
+
+
+def test_merging_keeps_the_closed_set_exactly():
+    """Random boxes cut into random pieces (touching and overlapping along an axis): every
+    segment meets the merged boxes exactly when it meets the pieces."""
+    rng = np.random.default_rng(7)
+    bound = np.array([0, 0, 0, 10, 10, 10.0])
+    for _ in range(20):
+        base = []
+        for _ in range(int(rng.integers(1, 6))):
+            lo = rng.uniform(0, 8, 3)
+            base.append(np.concatenate([lo, lo + rng.uniform(0.2, 2, 3)]))
+        pieces = []
+        for box in base:
+            a = int(rng.integers(3))
+            cuts = np.sort(rng.uniform(box[a], box[a + 3], int(rng.integers(1, 4))))
+            edges = np.concatenate([[box[a]], cuts, [box[a + 3]]])
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                piece = box.copy()
+                piece[a], piece[a + 3] = lo, min(hi + (0.1 if rng.random() < 0.3 else 0.0), box[a + 3])
+                pieces.append(piece)
+        pieces = np.array(pieces)
+        merged = merge_boxes(pieces)
+        assert len(merged) <= len(base)
+        p0, p1 = rng.uniform(0, 10, (3000, 3)), rng.uniform(0, 10, (3000, 3))
+        # segments that end on faces and corners of the pieces too
+        corners = pieces[rng.integers(len(pieces), size=500)][:, [0, 1, 2]]
+        p0 = np.vstack([p0, corners])
+        p1 = np.vstack([p1, rng.uniform(0, 10, (500, 3))])
+        assert np.array_equal(segments_free_arrays(bound, merged, p0, p1), segments_free_arrays(bound, pieces, p0, p1))
+
+
+def test_the_checker_of_a_split_map_is_the_checker_of_the_map():
+    m = maps.load_map("maze")
+    split = split_map(m, 4)
+    a, b = BoxChecker(m, 0.01), BoxChecker(split, 0.01)
+    assert len(split.blocks) == 1280 and _rows(a.boxes) == _rows(b.boxes)
+
+
+def test_bi_rrt_sees_the_same_lattice_planes_and_finds_the_same_path_on_a_split_map():
+    """The lead lattice's gap planes come from the checker's boxes; on the maze split 4x4x4 they
+    are the maze's, and so is every step of the search."""
+    m = maps.load_map("maze")
+    split = split_map(m, 4)
+    start, goal = maps.scenario("maze")
+    plain, cut = Problem(m, start, goal), Problem(split, start, goal)
+    bound = np.asarray(m.boundary, float)
+    for r in (0.3, 0.6, 1.2):
+        for g, h in zip(narrow_gaps(bound, plain.checker().boxes, r), narrow_gaps(bound, cut.checker().boxes, r)):
+            assert np.array_equal(g, h)
+    for seed in (0, 1):
+        x = BiRRT().solve(plain, rng=np.random.default_rng(seed))
+        y = BiRRT().solve(cut, rng=np.random.default_rng(seed))
+        assert x.ok and y.ok and np.array_equal(x.path, y.path)
+        assert x.stats.extra["lead_resolution_m"] == y.stats.extra["lead_resolution_m"]
+
+
+def test_a_cluttered_axis_gets_no_gap_planes_at_any_box_count():
+    """Many boxes close together along x but side by side in y (no two face each other) beside
+    one real opening: the sweep would examine every pair; it stops at its pair budget and calls
+    the axis cluttered (no planes on it), where a switch on the box count used to turn the
+    planes off on every axis of every large map."""
+    n = 20_000
+    x = np.arange(n) * 1e-4
+    y = np.arange(n) * 2.0 / n
+    clutter = np.column_stack([x, y, np.zeros(n), x + 5e-5, y + 1e-4, np.ones(n)])
+    opening = np.array([[5, 5, 5, 6, 9, 9], [6.5, 5, 5, 7, 9, 9.0]])   # 0.5 m apart along x
+    bound = np.array([0, 0, 0, 10, 10, 10.0])
+    assert narrow_gaps(bound, opening, 2.0)[0] == pytest.approx([6.25])
+    gaps = narrow_gaps(bound, np.vstack([clutter, opening]), 2.0)
+    assert len(gaps[0]) == 0
+    assert gaps[2] == pytest.approx([9.5])   # z is not cluttered: it keeps its opening (under the roof)
