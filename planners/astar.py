@@ -147,7 +147,7 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: D
 
 
 @numba.njit(cache=True, nogil=True)
-def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, counts, budget):
+def _gap_middles(boundary, boxes, orders, wider_than, narrower_than, middle, width, counts, budget):
     """Per axis a, the gaps narrower than ``narrower_than`` (and wider than ``wider_than``) m
     along a between two boxes whose cross-sections overlap, or between a box and the boundary:
     their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). Stops adding to an
@@ -157,7 +157,7 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
     room = middle.shape[1]
     for a in range(3):
         b1, b2 = (a + 1) % 3, (a + 2) % 3
-        order = np.argsort(boxes[:, a])
+        order = orders[a]
         lows = boxes[order, a]
         pairs = 0
         for i in range(n):
@@ -189,26 +189,37 @@ def _gap_middles(boundary, boxes, wider_than, narrower_than, middle, width, coun
 
 
 GAP_BUFFER = 4096   # gaps collected per axis before the narrowest are kept
-GAP_PAIRS_PER_BOX = 64   # box pairs an axis may examine per box before it counts as cluttered
+GAP_PAIRS_PER_BOX = 8        # box pairs an axis may examine per box before it counts as cluttered ...
+GAP_PAIRS_FLOOR = 100_000    # ... and at least this many (a map of up to 447 boxes is never cut short)
 
 
-def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most=64) -> list:
+def low_face_orders(boxes: np.ndarray) -> np.ndarray:
+    """(3, N): the boxes' indices sorted by their low face along x, y and z (``narrow_gaps``'s
+    index; a checker keeps it, see ``planners.collision.BoxChecker.low_face_orders``)."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    return np.ascontiguousarray(np.stack([np.argsort(b[:, a], kind="stable") for a in range(3)]), dtype=np.int64)
+
+
+def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, most=64, orders=None) -> list:
     """Per axis, the middles (m) of the ``most`` (an int, or one per axis) narrowest openings
     narrower than ``narrower_than`` m: between two boxes facing each other along the axis, or
     between a box and the boundary, inside the boundary. A lattice coarser than such an opening may have no point in
     it; a plane through its middle gives it one. Boxes sorted by their low face, so the cost
     is O(n log n) plus the pairs less than ``narrower_than`` apart along the axis, at most
-    GAP_PAIRS_PER_BOX per box: an axis with more is cluttered at this width (a forest, or
-    pieces of boxes stacked along it) and gets no gaps, whatever the box count. An axis stops
-    at the first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those."""
+    GAP_PAIRS_PER_BOX per box (and GAP_PAIRS_FLOOR): an axis with more is cluttered at this
+    width (a forest, or pieces of boxes stacked along it) and gets no gaps, whatever the box
+    count. An axis stops
+    at the first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those.
+    ``orders``: ``low_face_orders(boxes)``, when already known."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
     boundary = np.ascontiguousarray(boundary, dtype=np.float64)[:6]
     most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
     middle = np.zeros((3, GAP_BUFFER))
     width = np.zeros((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
-    _gap_middles(boundary, boxes, 1e-9, float(narrower_than), middle, width, counts,
-                 GAP_PAIRS_PER_BOX * max(len(boxes), 1))
+    orders = low_face_orders(boxes) if orders is None else np.ascontiguousarray(orders, dtype=np.int64)
+    _gap_middles(boundary, boxes, orders, 1e-9, float(narrower_than), middle, width, counts,
+                 max(GAP_PAIRS_PER_BOX * len(boxes), GAP_PAIRS_FLOOR))
     out = []
     for a in range(3):
         if counts[a] < 0:

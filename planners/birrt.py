@@ -573,7 +573,8 @@ class BiRRT(Planner):
         # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
         # forest): planes through them would multiply the lattice, not open a passage
         lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
-        gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1)
+        orders = checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
+        gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1, orders)
         extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
         if not any(len(g) for g in extra):
             extra = None

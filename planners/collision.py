@@ -784,6 +784,14 @@ class BoxChecker:
             self._shared["tree"] = build_tree(self.boxes, order=order)
         return self._shared["tree"]
 
+    def low_face_orders(self) -> np.ndarray:
+        """``planners.astar.low_face_orders`` of the inflated boxes, computed once (shared by copies)."""
+        if "orders" not in self._shared:
+            from planners.astar import low_face_orders
+
+            self._shared["orders"] = low_face_orders(self.boxes)
+        return self._shared["orders"]
+
     def copy(self) -> "BoxChecker":
         """A checker on the same boxes and tree with its own ``checks`` count, starting at 0."""
         other = object.__new__(BoxChecker)

@@ -118,9 +118,12 @@ class Problem:
                 raise InvalidProblem(f"{name} {_fmt(p)} is {touched}")
 
     def build_index(self) -> None:
-        """Build the box tree of the inflated boxes now (O(N), reusing the map's own split);
-        otherwise the first ``solve`` builds it inside its time limit."""
+        """Build the checker's indexes now: the box tree of the inflated boxes (O(N), reusing the
+        map's own split; boxes whose union is a box merged first) and their low-face orders (for
+        the gap planes of Bi-RRT's lattice route); otherwise the first ``solve`` builds them
+        inside its time limit."""
         self._checker.tree  # noqa: B018  (the property builds and caches it)
+        self._checker.low_face_orders()
 
     def checker(self) -> BoxChecker:
         """The default collision check: the map's boxes inflated by the clearance (a fresh

@@ -192,3 +192,57 @@ def figure(rows: list[dict], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def compare_splits(splits=(1, 16, 32), rounds: int = 5, seeds: int = 5, progress=None) -> list[dict]:
+    """Plan times in one sitting on the maze and its splits (the same free space): every round
+    plans each map with A* once and Bi-RRT with seeds 0..seeds-1, the maps interleaved so that
+    the machine's load falls on all of them alike; each map's problem index is built first,
+    outside the plan time, as run_sim does. One row per map: medians (s), lengths (m) and the
+    ratios to the first map."""
+    import maps
+    from maps.generate import split_map
+    from planners.problem import Problem
+    from planners.registry import make_planner
+    from planners.warmup import warm_up
+
+    warm_up()
+    start, goal = np.array([0.0, 0.0, 1.0]), np.array([12.0, 12.0, 5.0])
+    base = maps.load_map("maze")
+    problems = {}
+    for k in splits:
+        m = base if k == 1 else split_map(base, k)
+        problems[k] = Problem(m, start, goal, time_limit_s=120)
+        problems[k].build_index()
+    times = {k: {"astar": [], "birrt": []} for k in splits}
+    lengths = {k: {"astar": [], "birrt": []} for k in splits}
+    for rnd in range(rounds):
+        if progress:
+            progress(f"round {rnd + 1} of {rounds}")
+        for k in splits:
+            r = make_planner("astar").solve(problems[k])
+            times[k]["astar"].append(r.plan_time_s)
+            lengths[k]["astar"].append(r.length)
+            for s in range(seeds):
+                r = make_planner("birrt").solve(problems[k], rng=np.random.default_rng(s))
+                times[k]["birrt"].append(r.plan_time_s)
+                lengths[k]["birrt"].append(r.length)
+    rows = []
+    for k in splits:
+        row = {"split": k, "boxes": len(problems[k].map.blocks)}
+        for name in ("astar", "birrt"):
+            row[f"{name}_s"] = float(np.median(times[k][name]))
+            row[f"{name}_length"] = float(np.median(lengths[k][name]))
+            row[f"{name}_ratio"] = row[f"{name}_s"] / float(np.median(times[splits[0]][name]))
+        rows.append(row)
+    return rows
+
+
+def compare_markdown(rows: list[dict]) -> str:
+    lines = ["| maze split | boxes | A* plan s (median) | A* length m | x maze | Bi-RRT plan s (median) | "
+             "Bi-RRT length m (median) | x maze |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['split']}x{r['split']}x{r['split']} | {r['boxes']:,} | {r['astar_s']:.4f} | "
+                     f"{r['astar_length']:.3f} | {r['astar_ratio']:.2f} | {r['birrt_s']:.4f} | {r['birrt_length']:.3f} | "
+                     f"{r['birrt_ratio']:.2f} |")
+    return "\n".join(lines)

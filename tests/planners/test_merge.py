@@ -87,7 +87,7 @@ def test_a_cluttered_axis_gets_no_gap_planes_at_any_box_count():
     one real opening: the sweep would examine every pair; it stops at its pair budget and calls
     the axis cluttered (no planes on it), where a switch on the box count used to turn the
     planes off on every axis of every large map."""
-    n = 20_000
+    n = 20_000    # 2e8 pairs within 2 m along x, against a budget of 160,000
     x = np.arange(n) * 1e-4
     y = np.arange(n) * 2.0 / n
     clutter = np.column_stack([x, y, np.zeros(n), x + 5e-5, y + 1e-4, np.ones(n)])
