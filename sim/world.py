@@ -71,13 +71,13 @@ LOAD_PIECE_M = 1.0      # long segments are cut into pieces this long to find th
 MAX_PIECES = 4096       # ... but into no more pieces than this
 
 
-class World:
-    """Headless (DIRECT) PyBullet world owning its client; use as a context manager."""
+class OwnedClient:
+    """A headless (DIRECT) PyBullet client, owned: connected quietly on construction, then
+    ``_build()``; disconnected by ``close()``, on leaving a ``with`` block or when collected
+    (and at once if ``_build`` fails). Subclasses set their fields before calling this
+    ``__init__`` and do their set-up in ``_build``."""
 
-    def __init__(self, world_map, progress=None):
-        """``progress(message)``, if given, hears about loads that take more than a few seconds."""
-        self.map = world_map
-        self._progress = progress
+    def __init__(self):
         with quiet_stdio():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.client_id = self._client._client
@@ -86,6 +86,42 @@ class World:
         except BaseException:
             self.close()
             raise
+
+    def _build(self) -> None:
+        pass
+
+    @property
+    def client(self):
+        """The owned ``BulletClient`` (for rendering and tests)."""
+        return self._client
+
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            try:
+                client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+
+class World(OwnedClient):
+    """Headless (DIRECT) PyBullet world owning its client; use as a context manager."""
+
+    def __init__(self, world_map, progress=None):
+        """``progress(message)``, if given, hears about loads that take more than a few seconds."""
+        self.map = world_map
+        self._progress = progress
+        super().__init__()
 
     # -- construction -------------------------------------------------------------------
     def _build(self) -> None:
@@ -198,11 +234,6 @@ class World:
         self._client.resetBasePositionAndOrientation(
             body, (np.asarray(position, float) * SCALE).tolist(), [0, 0, 0, 1])
 
-    @property
-    def client(self):
-        """The owned ``BulletClient`` (for rendering and tests)."""
-        return self._client
-
     # -- queries ------------------------------------------------------------------------
     def points_free(self, points) -> np.ndarray:
         """(M, 3) -> (M,) bool from PyBullet point queries plus the boundary comparison."""
@@ -254,22 +285,3 @@ class World:
                 raise RuntimeError(f"rayTestBatch returned {len(results)} results for {len(fr)} rays")
             hit[s:s + len(fr)] = [r[0] >= 0 and r[0] != self._probe for r in results]
         return hit
-
-    # -- lifetime -----------------------------------------------------------------------
-    def close(self) -> None:
-        client = getattr(self, "_client", None)
-        if client is not None:
-            try:
-                client.disconnect()
-            except pybullet.error:
-                pass
-            self._client = None
-
-    def __enter__(self) -> "World":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        self.close()

@@ -24,11 +24,10 @@ from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, 
 from sim.motion.control import ControlGains, SE3Controller
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind
-from sim.world import quiet_stdio
+from sim.world import OwnedClient, quiet_stdio
 
 with quiet_stdio():
     import pybullet
-    from pybullet_utils import bullet_client
 
 log = logging.getLogger(__name__)
 
@@ -140,7 +139,7 @@ def reference_states(trajectory, times, with_jerk: bool = True):
     return p, v, a, j
 
 
-class FlightWorld:
+class FlightWorld(OwnedClient):
     """A PyBullet physics world in metres owning its client: the map's boxes near a reference
     curve as static collision bodies and one quadrotor body. Use as a context manager."""
 
@@ -152,16 +151,11 @@ class FlightWorld:
         self.vehicle = vehicle
         self.plant = plant or vehicle
         self.params = params
-        with quiet_stdio():
-            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
-        try:
-            self._build(np.asarray(reference_points, dtype=float).reshape(-1, 3))
-        except BaseException:
-            self.close()
-            raise
+        self._reference_points = np.asarray(reference_points, dtype=float).reshape(-1, 3)
+        super().__init__()
 
-    def _build(self, ref: np.ndarray) -> None:
-        c = self._client
+    def _build(self) -> None:
+        c, ref = self._client, self._reference_points
         c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
         c.setTimeStep(1.0 / self.params.physics_hz)
         c.setPhysicsEngineParameter(numSubSteps=0)
@@ -189,28 +183,6 @@ class FlightWorld:
         found = [overlapping_rows(tree, pts[i:i + 64].min(axis=0) - reach, pts[i:i + 64].max(axis=0) + reach)
                  for i in range(0, len(pts), 64)]
         return tree.boxes[np.unique(np.concatenate(found))]
-
-    @property
-    def client(self):
-        return self._client
-
-    def close(self) -> None:
-        client = getattr(self, "_client", None)
-        if client is not None:
-            try:
-                client.disconnect()
-            except pybullet.error:
-                pass
-            self._client = None
-
-    def __enter__(self) -> "FlightWorld":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        self.close()
 
     # -- the flight ---------------------------------------------------------------------
     def fly(self, trajectory, wind: Wind = Wind(), progress=None) -> FlightResult:
