@@ -199,10 +199,10 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     boundary = np.asarray(boundary, dtype=float)
     rest = time_polyline(pts, limits).duration
     chain, pace = None, 1.0
+    straight = float(np.linalg.norm(pts[-1] - pts[0]))
     for v in speed_ladder(limits, _reach_speed(pts, limits, params)):
         p = 1.0 if v <= limits.v_max else limits.v_max / v
-        if chain is not None and lower_bound_s(float(np.linalg.norm(pts[-1] - pts[0])), replace(limits, v_max=v)) / p \
-                >= chain.duration / pace:
+        if chain is not None and lower_bound_s(straight, replace(limits, v_max=v)) / p >= chain.duration / pace:
             break          # no motion at this or any lower speed can beat the best found (exact pruning)
         found = _search(pts, replace(limits, v_max=v), tree, boundary, params, force_stop)
         if chain is None or found.duration / p < chain.duration / pace:

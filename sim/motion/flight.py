@@ -121,22 +121,27 @@ def _world_torque_flag(client) -> int:
     return pybullet.WORLD_FRAME if abs(omega[0]) > abs(omega[2]) else pybullet.LINK_FRAME
 
 
-def reference_states(trajectory, times, with_jerk: bool = True):
-    """The reference at ``times`` (s): positions, velocities, accelerations and jerks (T, 3);
-    at rest at the end after the trajectory's duration. The jerk is the central difference of
-    the exact acceleration over JERK_STEP_S (one-sided at the ends); None without ``with_jerk``."""
+def reference_states(trajectory, times):
+    """The reference at ``times`` (s): positions, velocities and accelerations (T, 3), at rest
+    at the end after the trajectory's duration."""
     times = np.asarray(times, dtype=float)
     end = float(trajectory.duration)
     p, v, a = trajectory.states(np.minimum(times, end))
     after = times >= end
     v[after] = 0.0
     a[after] = 0.0
-    if not with_jerk:
-        return p, v, a, None
+    return p, v, a
+
+
+def reference_jerk(trajectory, times) -> np.ndarray:
+    """The reference's jerk (T, 3) at ``times`` (s): the central difference of the exact
+    acceleration over JERK_STEP_S (one-sided at the ends), 0 after the end."""
+    times = np.asarray(times, dtype=float)
+    end = float(trajectory.duration)
     hi, lo = np.minimum(times + JERK_STEP_S, end), np.clip(times - JERK_STEP_S, 0.0, end)
     j = (trajectory.states(hi)[2] - trajectory.states(lo)[2]) / np.where(hi > lo, hi - lo, 1.0)[:, None]
-    j[(hi <= lo) | after] = 0.0
-    return p, v, a, j
+    j[(hi <= lo) | (times >= end)] = 0.0
+    return j
 
 
 class FlightWorld(OwnedClient):
@@ -167,7 +172,6 @@ class FlightWorld(OwnedClient):
             col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
             self.box_ids.append(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
                                                   basePosition=((box[3:] + box[:3]) / 2.0).tolist()))
-        self._box_tree = None
         v = self.plant
         shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
         self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
@@ -199,8 +203,8 @@ class FlightWorld(OwnedClient):
         ctrl = SE3Controller(self.vehicle, prm.gains)
 
         times = np.arange(n_steps + 1) * dt
-        ref_p, ref_v, ref_a, _ = reference_states(trajectory, times, with_jerk=False)
-        ref_j = reference_states(trajectory, times[::k])[3]
+        ref_p, ref_v, ref_a = reference_states(trajectory, times)
+        ref_j = reference_jerk(trajectory, times[::k])
 
         start = ref_p[0]
         c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])
@@ -260,9 +264,10 @@ class FlightWorld(OwnedClient):
             if progress is not None and time.perf_counter() - t_last > 5.0:
                 progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
                 t_last = time.perf_counter()
-        return FlightResult(rows, ref_p, self._report(rows, ref_p, contact_steps, first_contact, min_pb,
-                                                     saturated / max(controls, 1), wind,
-                                                     time.perf_counter() - t_wall), veh)
+        result = FlightResult(rows, ref_p, {}, veh)
+        result.report = self._report(result, contact_steps, first_contact, min_pb, saturated / max(controls, 1), wind,
+                                     time.perf_counter() - t_wall)
+        return result
 
     def _near(self, pos: np.ndarray, reach: float) -> list[int]:
         """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""
@@ -272,14 +277,12 @@ class FlightWorld(OwnedClient):
         gap = np.maximum(np.maximum(lo - pos, pos - hi), 0.0)
         return [self.box_ids[i] for i in np.flatnonzero(np.linalg.norm(gap, axis=1) <= reach)]
 
-    def _report(self, rows, refs, contact_steps, first_contact, min_pb, saturated_fraction, wind, wall_s) -> dict:
+    def _report(self, flown: FlightResult, contact_steps, first_contact, min_pb, saturated_fraction, wind,
+                wall_s) -> dict:
         veh, prm = self.plant, self.params
-        pos = rows[:, 1:4]
-        err = np.linalg.norm(pos - refs, axis=1)
-        quat = rows[:, 4:8]
-        # tilt: the angle between body z and world z, from the quaternion
-        bz = 1.0 - 2.0 * (quat[:, 0] ** 2 + quat[:, 1] ** 2)
-        tilt = np.degrees(np.arccos(np.clip(bz, -1.0, 1.0)))
+        rows, pos, err = flown.rows, flown.positions, flown.tracking_error
+        # tilt: the angle between body z and world z
+        tilt = np.degrees(np.arccos(np.clip(flown.rotations()[:, 2, 2], -1.0, 1.0)))
         exact = distance_to_boxes(pos, self.boxes) - veh.radius_m if len(self.boxes) else np.full(len(pos), np.inf)
         violations = int((~BoxChecker(self.map, veh.radius_m).segments_free(pos[:-1], pos[1:])).sum()) \
             if len(pos) > 1 else 0

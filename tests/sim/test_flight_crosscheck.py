@@ -10,7 +10,7 @@ from planners.problem import Problem
 from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.control import SE3Controller
-from sim.motion.flight import FlightParams, fly, reference_states
+from sim.motion.flight import FlightParams, fly, reference_jerk, reference_states
 from sim.run import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE
@@ -42,7 +42,8 @@ def test_pybullet_and_rotorpy_fly_the_room_alike():
 
     dt = 1.0 / params.control_hz
     times = np.arange(int(np.ceil((traj.duration + params.settle_s) / dt)) + 1) * dt
-    ref_p, ref_v, ref_a, ref_j = reference_states(traj, times)
+    ref_p, ref_v, ref_a = reference_states(traj, times)
+    ref_j = reference_jerk(traj, times)
     state = {"x": ref_p[0].copy(), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
              "wind": np.zeros(3), "rotor_speeds": np.full(4, CRAZYFLIE.hover_rotor_speed)}
     other = Multirotor(_rotorpy_params(CRAZYFLIE), initial_state=state, control_abstraction="cmd_motor_speeds",
