@@ -16,12 +16,12 @@ def main(argv=None) -> int:
     import maps
     from planners import registry
     from sim.bench.execution import execution_rows, execution_table
-    from sim.cli import Parser, bundled_maps, count, names_list
+    from sim.cli import Parser, bundled_maps, count, names_list, our_planners
     from sim.outputs import OutputError, check_file, write_atomic
 
     p = Parser(prog="bench_execution", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names())
-    p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
+    p.add_argument("--planners", type=our_planners, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
     p.add_argument("--seeds", type=count(1, 1000), default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--robot", choices=["point", "quadrotor"], default="point",
@@ -30,9 +30,6 @@ def main(argv=None) -> int:
                    help="instead: each map's A* path blended at these v_max (m/s), durations and compute times")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
-    for name in args.planners:
-        if name.replace("-", "_") not in registry.ours():
-            p.error(f"{name!r} is not one of our planners ({', '.join(registry.ours())})")
     try:
         if args.out:
             check_file(args.out, "table")
@@ -54,7 +51,7 @@ def main(argv=None) -> int:
         if args.out:
             write_atomic(args.out, table + "\n")
         return 0
-    rows = execution_rows(args.maps, [n.replace("-", "_") for n in args.planners], seeds=tuple(range(args.seeds)),
+    rows = execution_rows(args.maps, args.planners, seeds=tuple(range(args.seeds)),
                           progress=lambda msg: print(msg, file=sys.stderr, flush=True), robot=args.robot)
     table = execution_table(rows)
     print(table)

@@ -17,22 +17,18 @@ def main(argv=None) -> int:
     import maps
     from planners import registry
     from sim.bench.flight import flight_rows, flight_summary, flight_table
-    from sim.cli import Parser, bundled_maps, count, names_list
+    from sim.cli import Parser, bundled_maps, count, names_list, our_planners
     from sim.outputs import OutputError, check_dir, write_atomic
 
     p = Parser(prog="bench_flight", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names())
-    p.add_argument("--planners", type=names_list, default=["astar", "birrt"],
+    p.add_argument("--planners", type=our_planners, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
     p.add_argument("--seeds", type=count(1, 100), default=1, help="seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--modes", type=names_list, default=["blend"], help="comma list of blend, stop (default blend)")
     p.add_argument("--no-wind", action="store_true", help="calm air only (skip the wind-margin search)")
     p.add_argument("--out", help="directory for flight.md and flight.json")
     args = p.parse_args(argv)
-    planners = [n.replace("-", "_") for n in args.planners]
-    for name in planners:
-        if name not in registry.ours():
-            p.error(f"{name!r} is not one of our planners ({', '.join(registry.ours())})")
     try:
         if args.out:
             check_dir(args.out, "output directory (--out)")
@@ -42,7 +38,7 @@ def main(argv=None) -> int:
     for mode in args.modes:
         if mode not in ("blend", "stop"):
             p.error(f"--modes: {mode!r} is not blend or stop")
-    rows = flight_rows(args.maps, planners, seeds=tuple(range(args.seeds)), modes=tuple(args.modes),
+    rows = flight_rows(args.maps, args.planners, seeds=tuple(range(args.seeds)), modes=tuple(args.modes),
                        margin=not args.no_wind, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     table = flight_table(rows) + "\n\n" + flight_summary(rows)
     print(table)

@@ -88,6 +88,17 @@ def bundled_maps(text: str) -> list[str]:
     return items
 
 
+def our_planners(text: str) -> list[str]:
+    """A comma list of our planners (``planners.registry.ours``; hyphens as underscores)."""
+    from planners.registry import ours
+
+    items = [name.replace("-", "_") for name in names_list(text)]
+    for name in items:
+        if name not in ours():
+            raise argparse.ArgumentTypeError(f"{name!r} is not one of our planners ({', '.join(ours())})")
+    return items
+
+
 def planner_names(text: str) -> list[str]:
     """A comma list of planners the registry knows (or FILE.py:NAME specs that exist)."""
     from planners.registry import UnknownPlanner, entry
