@@ -182,7 +182,8 @@ def _seed_ok(seed) -> bool:
 
 
 def prepare(opts: RunOptions, progress=None):
-    """Validate everything up front; returns (map, problem, planner, limits, outputs) or raises BadInput."""
+    """Validate everything up front; returns (map, problem, planner, limits, outputs, flight setup
+    or None) or raises BadInput."""
     try:
         size = os.path.getsize(opts.map) if opts.map not in maps.names() and os.path.isfile(opts.map) else 0
         if progress is not None and size > 1_000_000:
@@ -243,7 +244,7 @@ def prepare(opts: RunOptions, progress=None):
         progress(f"indexing {len(world_map.blocks)} boxes ...")
     world_tree(world_map)
     problem.build_index()
-    return world_map, problem, planner, limits, outputs
+    return world_map, problem, planner, limits, outputs, setup
 
 
 def planner_options(opts: RunOptions) -> dict:
@@ -340,7 +341,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     ``progress(message)``, if given, hears what stage is running (and a heartbeat while planning).
     Every output is staged and moved into place together at the end (``sim.outputs.Staging``).
     """
-    world_map, problem, planner, limits, outputs = prepare(opts, progress)
+    world_map, problem, planner, limits, outputs, setup = prepare(opts, progress)
     heartbeat = progress
     progress = progress or (lambda msg: None)
     warnings = ignored_options(opts) + [w for w in [clearance_warning(problem)] if w]
@@ -381,7 +382,8 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
                 shutil.copyfile(log_tmp, staging.path("planner.log"))   # up to 64 MB: not read into memory
                 report["planner_log"] = str(outputs.out / "planner.log")
             if len(result.path) and result.status in (Status.SOLVED, Status.INVALID):
-                ok = _verify_execute_render(opts, world_map, problem, result, limits, report, staging, progress)
+                ok = _verify_execute_render(opts, world_map, problem, result, limits, setup, report, staging,
+                                            progress)
             return _finish_report(report, outputs, staging, ok)
     finally:
         if log_tmp is not None:
@@ -389,8 +391,8 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
                 os.unlink(log_tmp)
 
 
-def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits, report: dict,
-                           staging: Staging, progress) -> bool:
+def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits, setup: FlightSetup | None,
+                           report: dict, staging: Staging, progress) -> bool:
     from sim.world import World
 
     progress(f"building the PyBullet world ({len(world_map.blocks)} boxes; large maps load the boxes "
@@ -428,7 +430,8 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         if opts.write_report:
             write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
         try:
-            flight = fly_execution(opts, world_map, problem.clearance, rollout, report, staging, progress)
+            flight = fly_execution(setup, world_map, problem.clearance, rollout, report,
+                                   staging if opts.write_report else None, progress)
         except ExecutionRefused as exc:
             report["execution_refused"] = str(exc)
             return False
@@ -453,10 +456,11 @@ def flight_verdict(f: dict) -> str:
             f"box, max tracking error {f['max_tracking_error_m'] * 1000:.1f} mm, {tube}")
 
 
-def fly_execution(opts, world_map, clearance_m: float, rollout, report: dict, staging: Staging, progress):
-    """For ``--robot quadrotor``: fly the executed trajectory in PyBullet's physics, put
-    ``execution.flight`` in the report and write flight.csv; the FlightResult, or None."""
-    setup = flight_setup(opts)
+def fly_execution(setup: FlightSetup | None, world_map, clearance_m: float, rollout, report: dict,
+                  staging: Staging | None, progress):
+    """For ``--robot quadrotor`` (``setup`` from ``flight_setup``; None: the point robot, nothing
+    to do): fly the executed trajectory in PyBullet's physics, put ``execution.flight`` in the
+    report and write flight.csv into ``staging`` (None: no file); the FlightResult, or None."""
     if setup is None:
         return None
     from sim.motion.flight import FlightError, fly, write_flight_csv
@@ -471,7 +475,7 @@ def fly_execution(opts, world_map, clearance_m: float, rollout, report: dict, st
         report["verdict"] = f"NOT FLOWN: {exc}"
         raise ExecutionRefused(str(exc)) from None
     report["execution"]["flight"] = result.report
-    if getattr(opts, "write_report", True):
+    if staging is not None:
         write_flight_csv(staging.path("flight.csv"), result.rows)
     return result
 

@@ -170,8 +170,8 @@ def _prepare(opts: ValidateOptions):
         start, goal = path[0].copy(), path[-1].copy()
     if opts.clearance is not None and not (math.isfinite(opts.clearance) and opts.clearance >= 0):
         raise BadInput(f"--clearance must be a finite number >= 0 m, got {opts.clearance}")
-    opts = dataclasses.replace(opts, clearance=resolved_clearance(opts, flight_setup(opts) if opts.execute else None,
-                                                                  point_default=0.0))
+    setup = flight_setup(opts) if opts.execute else None
+    opts = dataclasses.replace(opts, clearance=resolved_clearance(opts, setup, point_default=0.0))
     for name, value in (("--clearance", opts.clearance), ("--goal-tolerance", opts.goal_tolerance)):
         if not (math.isfinite(value) and value >= 0):
             raise BadInput(f"{name} must be a finite number >= 0 m, got {value}")
@@ -205,14 +205,14 @@ def _prepare(opts: ValidateOptions):
         check_distinct(written, {"map file": opts.map, "path file": opts.path})
     except OutputError as exc:
         raise BadInput(str(exc)) from None
-    return opts, world_map, path, start, goal, limits, out, report
+    return opts, world_map, path, start, goal, limits, out, report, setup
 
 
 def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
     """``validate.py --path``: returns (report, exit status 0 valid or 1 invalid); raises BadInput."""
     from sim.world import World
 
-    opts, world_map, path, start, goal, limits, out, report_path = _prepare(opts)
+    opts, world_map, path, start, goal, limits, out, report_path, setup = _prepare(opts)
     progress = progress or (lambda msg: None)
     report = {"map": world_map.name, "path_file": str(opts.path), "start": start.tolist(), "goal": goal.tolist(),
               "params": {"clearance": opts.clearance, "goal_tolerance": opts.goal_tolerance,
@@ -243,7 +243,7 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
                 write_trajectory_csv(staging.path("trajectory.csv"), rollout.times, rollout.positions)
                 times, positions = rollout.times, rollout.positions
                 try:
-                    flight = fly_execution(opts, world_map, opts.clearance, rollout, report, staging, progress)
+                    flight = fly_execution(setup, world_map, opts.clearance, rollout, report, staging, progress)
                 except ExecutionRefused as exc:
                     report["execution_refused"] = str(exc)
                     report["verdict"] += f"; NOT FLOWN: {exc}"
