@@ -1,10 +1,33 @@
-"""Weighted A* on a 26-connected lattice with exact edge checks.
+"""Weighted A* on 26-connected lattices with exact edge checks, coarse to fine.
 
 Corrections to the ECE276B course report this project started from (its section III.B): a move by d in {-1,0,1}^3 costs its true length
-r*|d| (r, sqrt2 r, sqrt3 r), so the Euclidean heuristic is consistent and cost <= w * optimal;
+r*|d| (r, sqrt2 r, sqrt3 r), so the heuristic is consistent and cost <= w * optimal;
 every traversed edge r*k -> r*k' is itself checked against the closed (inflated) boxes; and
 start and goal join the lattice through checked segments, so the path begins exactly at the
 start and ends exactly at the goal.
+
+Coarse to fine (``AStarParams.coarse_factor``): the search runs first on a lattice
+``coarse_factor`` times coarser than ``resolution_m``, with a plane through the middle of every
+opening between facing boxes (or a box and the boundary) narrower than that spacing
+(``gap_lattice``), then, only if that lattice holds no route, on lattices twice as fine, down to
+the even lattice at ``resolution_m`` itself, which decides. So the planner reports ``no_path``
+exactly when the single-resolution search at ``resolution_m`` does (it is resolution-complete
+at ``resolution_m``), and finds a route in a few thousand expansions where that search needs
+hundreds of thousands. Why this rather than a multi-resolution lattice or HPA*: after
+smoothing (``planners.smoothing``) the lattice's spacing barely changes the length (the
+bundled maps' lengths at 0.4 m and 0.1 m agree within 0.1 %); what the fine lattice buys is
+that no opening it could pass is missed, and the fallback keeps exactly that, while the gap
+planes let the coarse lattice through the narrow openings of facing box faces. Why no fine
+pass in a corridor round the coarse route: the corridor holds routes of the coarse route's
+own homotopy class, which smoothing already shortens to the same length. The weight's bound
+is on the lattice that produced the path (``stats.extra["lattice_spacing_m"]``, uneven when
+``lattice_planes`` > 0): its cost is <= w times that lattice's optimum. What the coarse lattice
+can miss is an opening narrower than its spacing that is not between facing faces (a gap
+between box corners): a route through one is then found only when no coarser route exists.
+
+Heuristic: on an even lattice the lattice norm (the shortest 26-connected move sequence's
+length, ignoring boxes), far tighter than the Euclidean distance for the 26 directions; on an
+uneven one the Euclidean distance.
 
 Why numba: a grid search is a tight loop of heap operations and neighbour relaxations that
 numpy cannot vectorise. Compiling it keeps every array indexed by cell (no dicts of tuples),
@@ -26,7 +49,7 @@ import numpy as np
 from planners.collision import ROUNDING_GUARD_M, checker_arrays, segment_free_kernel, tree_hits
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number
+from planners.problem import Deadline, InvalidProblem, Problem, ResourceLimit, Result, Stats, Status, check_number
 from planners.smoothing import SmoothingParams
 
 log = logging.getLogger(__name__)
@@ -35,6 +58,9 @@ BYTES_PER_CELL = 28  # g 8, heap key 8, heap node 4, heap position 4, parent, bl
 MAX_WEIGHT = 1e6   # beyond this, f = g + w*h orders nodes by h alone: greedy search already
 START_PARENT = 26  # parent code of lattice nodes joined to the start (0-25 are the 26 move directions)
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
+SQRT2_1 = math.sqrt(2.0) - 1.0
+SQRT3_2 = math.sqrt(3.0) - math.sqrt(2.0)
+TIE_BREAK = 1e-9   # of h added to a key: among equal f, the node nearer the goal first
 
 # The compiled search takes its arrays in named bundles, so two cannot be swapped unnoticed.
 # numba compiles the field access away: the call costs the same as with flat arguments.
@@ -42,17 +68,25 @@ GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded 
 # per direction: node step, cell step, length (m; empty on an uneven lattice), (dx, dy, dz)
 Moves = namedtuple("Moves", "offset cell_offset step_len dirs")
 OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state")  # g in m; see _search for state
-GoalLinks = namedtuple("GoalLinks", "point flag nodes costs")  # goal (m), lattice nodes that see it, their costs (m)
+# goal (m), lattice nodes that see it, their costs (m), and how much the lattice norm may
+# overstate a goal link's length (m; see ``_slack``)
+GoalLinks = namedtuple("GoalLinks", "point flag nodes costs slack")
+
+
+MAX_COARSE_FACTOR = 64
 
 
 @dataclass(frozen=True)
 class AStarParams:
-    """``weight`` w >= 1 of f = g + w*h; ``resolution_m`` lattice spacing in metres;
-    ``max_grid_bytes`` refuse grids whose search arrays would exceed this;
-    ``expansions_per_slice`` how often (in expansions) the time limit is checked."""
+    """``weight`` w >= 1 of f = g + w*h; ``resolution_m`` the finest lattice's spacing in
+    metres (the one the planner is complete at); ``coarse_factor`` the first lattice's spacing
+    as a multiple of it (a power of two; each further lattice halves it; 1 = the even lattice
+    at ``resolution_m`` alone); ``max_grid_bytes`` refuse grids whose search arrays would
+    exceed this; ``expansions_per_slice`` how often (in expansions) the time limit is checked."""
 
     weight: float = 1.0
     resolution_m: float = 0.1
+    coarse_factor: int = 4
     max_grid_bytes: float = 4e9
     expansions_per_slice: int = 200_000
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
@@ -60,6 +94,9 @@ class AStarParams:
     def __post_init__(self) -> None:
         check_number(self.weight, "weight", minimum=1, maximum=MAX_WEIGHT)
         check_number(self.resolution_m, "resolution", "m", above=0)
+        check_number(self.coarse_factor, "coarse factor", minimum=1, maximum=MAX_COARSE_FACTOR, integer=True)
+        if self.coarse_factor & (self.coarse_factor - 1):
+            raise InvalidProblem(f"coarse factor must be a power of two, got {self.coarse_factor}")
         check_number(self.max_grid_bytes, "max grid bytes", above=0)
         check_number(self.expansions_per_slice, "expansions per slice", minimum=1, integer=True)
 
@@ -232,18 +269,66 @@ def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, m
     return out
 
 
-def _directions(shape):
-    sy, sx = shape[2], shape[1] * shape[2]
-    dirs = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-                     if (dx, dy, dz) != (0, 0, 0)], dtype=np.int64)
-    offset = dirs[:, 0] * sx + dirs[:, 1] * sy + dirs[:, 2]
-    low = np.minimum(dirs, 0)
-    cell_offset = low[:, 0] * sx + low[:, 1] * sy + low[:, 2]
-    return dirs, offset, cell_offset
+def gap_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Deadline | None = None,
+                orders: np.ndarray | None = None) -> tuple[Lattice | None, int]:
+    """The lattice at spacing ``r`` (m) with a plane through the middle of every opening
+    narrower than ``r`` (``narrow_gaps``), except on an axis with more such openings than
+    lattice planes (cluttered at this spacing, a forest: planes there would multiply the
+    lattice, not open a passage). Returns (the lattice, or None if ``deadline`` expires first;
+    the planes added: 0 = an even lattice). ``orders``: ``low_face_orders(boxes)``, if known."""
+    boundary = np.asarray(boundary, dtype=np.float64)
+    lines = np.floor((boundary[3:6] - boundary[:3]) / r + 1).astype(np.int64)
+    gaps = narrow_gaps(boundary, boxes, r, lines + 1, orders)
+    extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
+    planes = int(sum(len(g) for g in extra))
+    return build_lattice(boundary, boxes, r, deadline, extra if planes else None), planes
+
+
+# the 26 moves (dx, dy, dz), their lengths on a lattice of spacing 1, and the corner of the cell
+# each move crosses (relative to its start point)
+DIRS = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                 if (dx, dy, dz) != (0, 0, 0)], dtype=np.int64)
+UNIT_LENGTHS = np.linalg.norm(DIRS, axis=1)
+_CELL_CORNERS = np.minimum(DIRS, 0)
+
+
+def _offsets(shape) -> tuple[np.ndarray, np.ndarray]:
+    """Per move, the flat index step of a node and of the cell the move crosses."""
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    return DIRS @ strides, _CELL_CORNERS @ strides
 
 
 # ----------------------------------------------------------------------------------------
 # compiled search
+
+
+
+
+@numba.njit(cache=True, nogil=True)
+def lattice_norm(dx, dy, dz):
+    """The length (m) of the shortest 26-connected move sequence with displacement (dx, dy, dz) on
+    an even lattice, ignoring the lattice's spacing: a norm, at least the Euclidean one."""
+    a, b, c = abs(dx), abs(dy), abs(dz)
+    if a < b:
+        a, b = b, a
+    if b < c:
+        b, c = c, b
+        if a < b:
+            a, b = b, a
+    return a + SQRT2_1 * b + SQRT3_2 * c
+
+
+@numba.njit(cache=True, nogil=True)
+def _heuristic(dx, dy, dz, uniform, slack):
+    """A lower bound (m) on the cost to the goal from a node displaced (dx, dy, dz) from it.
+
+    Even lattice: the lattice norm less ``slack`` (what it may overstate the goal links by),
+    but never below the Euclidean distance; both bounds are consistent, so their maximum is.
+    Uneven lattice: the Euclidean distance."""
+    e = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if not uniform:
+        return e
+    return max(lattice_norm(dx, dy, dz) - slack, e)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -265,7 +350,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
     xs, ys, zs, ny, nz, blocked, dirty = grid
     offset, cell_offset, step_len, dirs = moves
     g, parent, heap_node, heap_key, heap_pos, state = open_set
-    goal, goal_flag, goal_nodes, goal_costs = goal_links
+    goal, goal_flag, goal_nodes, goal_costs, slack = goal_links
     size = state[0]
     expansions = state[1]
     checks = state[2]
@@ -315,9 +400,8 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             g[v] = ng
             parent[v] = d
             vi, vj, vk = v // sx, (v // nz) % ny, v % nz
-            dx, dy, dz = xs[vi] - gx, ys[vj] - gy, zs[vk] - gz
-            h = math.sqrt(dx * dx + dy * dy + dz * dz)
-            size = heap_push(heap_node, heap_key, heap_pos, size, v, ng + weight * h)
+            h = _heuristic(xs[vi] - gx, ys[vj] - gy, zs[vk] - gz, uniform, slack)
+            size = heap_push(heap_node, heap_key, heap_pos, size, v, ng + (weight + TIE_BREAK) * h)
     state[0] = size
     state[1] = expansions
     state[2] = checks
@@ -353,7 +437,12 @@ class AStar(Planner):
                 f"{need / 1e9:.3g} GB (limit {p.max_grid_bytes / 1e9:.1f} GB); use a coarser --resolution")
 
     def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
-        """The grid search alone: returns the raw (unsmoothed) path. ``rng`` is unused."""
+        """The grid search alone, coarse to fine: returns the raw (unsmoothed) path of the first
+        lattice that holds one (see the module docstring). ``rng`` is unused.
+
+        ``stats.extra``: ``level_spacings_m`` and ``level_expansions`` (one entry per lattice
+        searched, coarsest first), and for the lattice that gave the path ``lattice_spacing_m``
+        and ``lattice_planes`` (planes through narrow openings; 0 = an even lattice)."""
         p = self.params
         start, goal = problem.start, problem.goal
         stats = Stats()
@@ -362,10 +451,31 @@ class AStar(Planner):
             stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
         boundary, _ = checker_arrays(checker)
-        lat = build_lattice(boundary, checker.boxes, p.resolution_m, deadline)
-        if lat is None or deadline.expired():
-            return Result(Status.TIMEOUT, stats=stats)
-        return self.search_lattice(problem, checker, lat, deadline, stats, p.resolution_m)
+        orders = checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
+        spacings, expansions = [], []
+        stats.extra.update(level_spacings_m=spacings, level_expansions=expansions)
+        factor = int(p.coarse_factor)
+        while True:
+            r = p.resolution_m * factor
+            if factor > 1:
+                lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, orders)
+            else:   # the finest lattice is the even one at the resolution: it decides
+                lat, planes = build_lattice(boundary, checker.boxes, r, deadline), 0
+            if lat is None or deadline.expired():
+                return Result(Status.TIMEOUT, stats=stats)
+            level = Stats()
+            res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
+            spacings.append(r)
+            expansions.append(level.expansions)
+            stats.expansions += level.expansions
+            stats.nodes += level.nodes
+            stats.collision_checks += level.collision_checks
+            if res.status is not Status.NO_PATH or factor == 1:
+                break
+            log.info("astar: no route on the %.3g m lattice; trying %.3g m", r, r / 2)
+            factor //= 2
+        stats.extra.update(res.stats.extra, lattice_spacing_m=r, lattice_planes=planes)
+        return Result(res.status, res.path, stats=stats)
 
     def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
                        spacing_m: float | None) -> Result:
@@ -374,36 +484,36 @@ class AStar(Planner):
         straight-line shortcut, no size check: ``search`` does those)."""
         p = self.params
         start, goal = problem.start, problem.goal
-        _, tree = checker_arrays(checker)
+        boundary, tree = checker_arrays(checker)
+        xs, ys, zs = lat.axes
+        ny, nz = lat.shape[1], lat.shape[2]
         n = lat.blocked.shape[0]
         stats.nodes = int(n - lat.blocked.sum())
-        _dirs, offset, cell_offset = _directions(lat.shape)
-        step_len = np.linalg.norm(_dirs, axis=1) * spacing_m if spacing_m is not None else np.zeros(0)
+        offset, cell_offset = _offsets(lat.shape)
+        uniform = spacing_m is not None
+        step_len = UNIT_LENGTHS * spacing_m if uniform else np.zeros(0)
         g = np.empty(n + 1)                            # valid where heap_pos != 0
         parent = np.empty(n, dtype=np.int8)            # valid where heap_pos != 0
         heap_node = np.empty(n + 1, dtype=np.int32)
         heap_key = np.empty(n + 1, dtype=np.float64)
         heap_pos = np.zeros(n + 1, dtype=np.int32)
         state = np.array([0, 0, 0, -1], dtype=np.int64)
-        size = 0
-        start_nodes, start_costs = self._connect(lat, start, checker, stats)
-        goal_nodes, goal_costs = self._connect(lat, goal, checker, stats)
+        start_nodes, start_costs, tested_start = _links(start, xs, ys, zs, lat.blocked, ny, nz, boundary, tree)
+        goal_nodes, goal_costs, tested_goal = _links(goal, xs, ys, zs, lat.blocked, ny, nz, boundary, tree)
+        checker.checks += tested_start + tested_goal
+        stats.collision_checks += tested_start + tested_goal
         if not len(start_nodes) or not len(goal_nodes):
             which = "start" if not len(start_nodes) else "goal"
             log.info("astar: no lattice point visible from the %s", which)
             return Result(Status.NO_PATH, stats=stats)
-        h = np.linalg.norm(self._coords(lat, start_nodes) - goal, axis=1)
-        for node, cost, key in zip(start_nodes.tolist(), start_costs.tolist(), (start_costs + p.weight * h).tolist()):
-            g[node] = cost
-            parent[node] = START_PARENT
-            size = heap_push(heap_node, heap_key, heap_pos, size, node, key)
-        state[0] = size
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1
-        grid = GridArrays(*lat.axes, lat.shape[1], lat.shape[2], lat.blocked, lat.dirty)
-        moves = Moves(offset, cell_offset, step_len, _dirs)
+        slack = _slack(goal_nodes, xs, ys, zs, ny, nz, goal) if uniform else 0.0
+        grid = GridArrays(xs, ys, zs, ny, nz, lat.blocked, lat.dirty)
+        moves = Moves(offset, cell_offset, step_len, DIRS)
         open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
-        links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs)
+        links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
+        _seed(p.weight, uniform, grid, open_set, links, start_nodes, start_costs)
         outcome = _SEARCHING
         while outcome == _SEARCHING:
             if deadline.expired():
@@ -415,40 +525,85 @@ class AStar(Planner):
             return Result(Status.NO_PATH, stats=stats)
         if outcome == _SEARCHING:
             return Result(Status.TIMEOUT, stats=stats)
-        nodes = [int(state[3])]
-        while parent[nodes[-1]] != START_PARENT:
-            nodes.append(nodes[-1] - int(offset[parent[nodes[-1]]]))
-        nodes.reverse()
-        pts = self._coords(lat, np.array(nodes, dtype=np.int64))
+        pts = _node_coords(_trace(parent, offset, state[3]), xs, ys, zs, ny, nz)
         stats.extra["grid_cost"] = float(g[n])  # the search's g of the goal
         return Result(Status.SOLVED, np.vstack([start, pts, goal]), stats=stats)
 
-    @staticmethod
-    def _coords(lat: Lattice, nodes: np.ndarray) -> np.ndarray:
-        """(n, 3) coordinates (m) of flat lattice node indices."""
-        ny, nz = lat.shape[1], lat.shape[2]
-        return np.stack([lat.axes[0][nodes // (ny * nz)], lat.axes[1][(nodes // nz) % ny], lat.axes[2][nodes % nz]],
-                        axis=1)
 
-    def _connect(self, lat: Lattice, point: np.ndarray, checker, stats: Stats) -> tuple[np.ndarray, np.ndarray]:
-        """Free lattice points joined to ``point`` by checked segments: the 3x3x3 block around it
-        first, then blocks twice as wide (up to 65 points across) until some are visible."""
-        idx = np.array([min(max(int(np.searchsorted(ax, c)), 1), len(ax) - 2) for ax, c in zip(lat.axes, point)])
-        top = np.array(lat.shape) - 2
-        boundary, tree = checker_arrays(checker)
-        point = np.asarray(point, dtype=np.float64)
-        radius = 1
-        while True:
-            nodes, costs, tested = _visible_block(point, *lat.axes, lat.blocked, lat.shape[1], lat.shape[2],
-                                                  np.maximum(idx - radius, 1), np.minimum(idx + radius, top),
-                                                  boundary, tree)
-            checker.checks += tested
-            stats.collision_checks += tested
-            if len(nodes):
-                return nodes, costs
-            if radius >= 32 or radius >= max(lat.shape):
-                return np.zeros(0, dtype=np.int64), np.zeros(0)
-            radius *= 2
+@numba.njit(cache=True, nogil=True)
+def _node_coords(nodes, xs, ys, zs, ny, nz):
+    """(n, 3) coordinates (m) of flat lattice node indices."""
+    out = np.empty((nodes.shape[0], 3))
+    for q in range(nodes.shape[0]):
+        u = nodes[q]
+        out[q, 0], out[q, 1], out[q, 2] = xs[u // (ny * nz)], ys[(u // nz) % ny], zs[u % nz]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _trace(parent, offset, last):
+    """The lattice nodes from the one joined to the start to ``last``, following ``parent``."""
+    nodes = [last]
+    while parent[nodes[-1]] != START_PARENT:
+        nodes.append(nodes[-1] - offset[parent[nodes[-1]]])
+    out = np.empty(len(nodes), dtype=np.int64)
+    for q in range(len(nodes)):
+        out[q] = nodes[len(nodes) - 1 - q]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _slack(goal_nodes, xs, ys, zs, ny, nz, goal):
+    """How much the lattice norm of a goal link (from a node of ``goal_nodes`` to ``goal``) may
+    exceed its Euclidean length, the link's cost (m): subtracted from the lattice norm
+    heuristic, which then stays a lower bound through any link (the norm's triangle inequality)."""
+    pts = _node_coords(goal_nodes, xs, ys, zs, ny, nz)
+    worst = 0.0
+    for q in range(pts.shape[0]):
+        dx, dy, dz = pts[q, 0] - goal[0], pts[q, 1] - goal[1], pts[q, 2] - goal[2]
+        worst = max(worst, lattice_norm(dx, dy, dz) - math.sqrt(dx * dx + dy * dy + dz * dz))
+    return worst
+
+
+@numba.njit(cache=True, nogil=True)
+def _seed(weight, uniform, grid, open_set, goal_links, nodes, costs):
+    """Put the lattice nodes joined to the start on the heap, at their link costs (m)
+    (``uniform``: an even lattice, see ``_heuristic``)."""
+    xs, ys, zs, ny, nz, _blocked, _dirty = grid
+    g, parent, heap_node, heap_key, heap_pos, state = open_set
+    goal, slack = goal_links.point, goal_links.slack
+    pts = _node_coords(nodes, xs, ys, zs, ny, nz)
+    size = state[0]
+    for q in range(nodes.shape[0]):
+        h = _heuristic(pts[q, 0] - goal[0], pts[q, 1] - goal[1], pts[q, 2] - goal[2], uniform, slack)
+        g[nodes[q]] = costs[q]
+        parent[nodes[q]] = START_PARENT
+        size = heap_push(heap_node, heap_key, heap_pos, size, nodes[q], costs[q] + (weight + TIE_BREAK) * h)
+    state[0] = size
+
+
+@numba.njit(cache=True, nogil=True)
+def _links(point, xs, ys, zs, blocked, ny, nz, boundary, tree):
+    """Free lattice points joined to ``point`` by checked segments: the 3x3x3 block around it
+    first, then blocks twice as wide (up to 65 points across) until some are visible. Returns
+    (flat nodes, distances in m, segments tested)."""
+    axes = (xs, ys, zs)
+    idx = np.empty(3, dtype=np.int64)
+    top = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        ax = axes[a]
+        idx[a] = min(max(np.searchsorted(ax, point[a]), 1), ax.shape[0] - 2)
+        top[a] = ax.shape[0] - 2
+    widest = max(xs.shape[0], max(ys.shape[0], zs.shape[0]))
+    radius = 1
+    tested = 0
+    while True:
+        nodes, costs, t = _visible_block(point, xs, ys, zs, blocked, ny, nz, np.maximum(idx - radius, 1),
+                                         np.minimum(idx + radius, top), boundary, tree)
+        tested += t
+        if nodes.shape[0] or radius >= 32 or radius >= widest:
+            return nodes, costs, tested
+        radius *= 2
 
 
 @numba.njit(cache=True, nogil=True)

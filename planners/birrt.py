@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams, build_lattice, narrow_gaps
+from planners.astar import AStar, AStarParams, gap_lattice
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -559,7 +559,7 @@ class BiRRT(Planner):
 
         An opening narrower than the spacing may hold no lattice point, so a plane goes through
         the middle of every such gap between two facing boxes or a box and the boundary
-        (``planners.astar.narrow_gaps``, on the checker's boxes, pieces of one box merged),
+        (``planners.astar.gap_lattice``, on the checker's boxes, pieces of one box merged),
         except on an axis with more such gaps than planes, or too many box pairs that close
         (clutter), at any box count. Every edge is checked exactly, so the
         chain is as free as a tree edge. None when it is off, finds nothing or runs out of time."""
@@ -570,22 +570,15 @@ class BiRRT(Planner):
         cells = min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
-        # an axis with more narrow gaps than lattice planes is cluttered at this spacing (a
-        # forest): planes through them would multiply the lattice, not open a passage
-        lines = np.floor((boundary[3:] - boundary[:3]) / r + 1).astype(np.int64)
         orders = checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
-        gaps = narrow_gaps(boundary, checker.boxes, r, lines + 1, orders)
-        extra = [g if len(g) <= n else g[:0] for g, n in zip(gaps, lines)]
-        if not any(len(g) for g in extra):
-            extra = None
-        lat = build_lattice(boundary, checker.boxes, r, deadline, extra)
+        lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, orders)
         if lat is None:
             return None
         before = checker.checks
         lead_stats = Stats()
         # small slices: the time limit is checked every few milliseconds
         lattice_search = AStar(AStarParams(expansions_per_slice=20_000, smoothing=SmoothingParams(enabled=False)))
-        res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if extra is None else None)
+        res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if planes == 0 else None)
         # the compiled lattice search counts its checks in its stats only
         checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r

@@ -94,18 +94,45 @@ def small_problem(k):
 
 @pytest.mark.parametrize("k", range(5))
 def test_w1_matches_dijkstra_and_weight_bound(k):
+    """The single-resolution search (coarse factor 1) is optimal on its lattice at w = 1 and
+    within w of it otherwise."""
     m, start, goal, problem, checker = small_problem(k)
     r = 0.25
-    res1 = AStar(AStarParams(weight=1, resolution_m=r, smoothing=RAW)).solve(problem)
+    res1 = AStar(AStarParams(weight=1, resolution_m=r, coarse_factor=1, smoothing=RAW)).solve(problem)
     assert res1.ok
     lat = build_lattice(checker.boundary, checker.boxes, r)
     ref = dijkstra_cost(checker, lat, start, goal, r)
     assert res1.length == pytest.approx(ref, rel=1e-9)
     assert np.all(collision.segments_free(m, res1.path[:-1], res1.path[1:]))
     for w in (1.5, 2.0, 5.0):
-        rw = AStar(AStarParams(weight=w, resolution_m=r, smoothing=RAW)).solve(problem)
+        rw = AStar(AStarParams(weight=w, resolution_m=r, coarse_factor=1, smoothing=RAW)).solve(problem)
         assert rw.ok and rw.length <= w * res1.length + 1e-9
         assert np.all(collision.segments_free(m, rw.path[:-1], rw.path[1:]))
+
+
+@pytest.mark.parametrize("k", range(5))
+@pytest.mark.parametrize("w", (1.0, 2.0))
+def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
+    """The default search's path costs at most w times the optimum of the lattice that produced
+    it (the one its stats name), and its statistics name every lattice it searched."""
+    from planners.astar import gap_lattice
+
+    m, start, goal, problem, checker = small_problem(k)
+    r = 0.1
+    res = AStar(AStarParams(weight=w, resolution_m=r, coarse_factor=4, smoothing=RAW)).solve(problem)
+    assert res.ok and np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
+    extra = res.stats.extra
+    spacing = extra["lattice_spacing_m"]
+    assert extra["level_spacings_m"][0] == pytest.approx(0.4) and extra["level_spacings_m"][-1] == spacing
+    assert len(extra["level_expansions"]) == len(extra["level_spacings_m"])
+    assert sum(extra["level_expansions"]) == res.stats.expansions > 0
+    if extra["lattice_planes"]:
+        lat, planes = gap_lattice(checker.boundary, checker.boxes, spacing)
+        assert planes == extra["lattice_planes"]
+    else:
+        lat = build_lattice(checker.boundary, checker.boxes, spacing)
+    ref = dijkstra_cost(checker, lat, start, goal, spacing)
+    assert ref <= res.length <= w * ref * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("k", range(5))
@@ -150,13 +177,15 @@ def test_enclosed_goal_is_no_path():
     assert res.status is Status.NO_PATH and len(res.path) == 0 and not res.ok
 
 
-def test_timeout_is_reported_quickly():
+@pytest.mark.parametrize("coarse_factor,limit_s", [(1, 0.3), (4, 0.002)])
+def test_timeout_is_reported_quickly(coarse_factor, limit_s):
+    """The single-resolution search needs about 0.4 s on the maze, the default about 15 ms."""
     m = maps.load_map("maze")
     s, g = maps.scenario("maze")
-    problem = Problem(m, s, g, time_limit_s=0.3)
-    res = AStar(AStarParams(resolution_m=0.1, expansions_per_slice=2000)).solve(problem)
+    problem = Problem(m, s, g, time_limit_s=limit_s)
+    res = AStar(AStarParams(resolution_m=0.1, coarse_factor=coarse_factor, expansions_per_slice=2000)).solve(problem)
     assert res.status is Status.TIMEOUT and len(res.path) == 0
-    assert res.plan_time_s < 0.3 * 1.1 + 0.1
+    assert res.plan_time_s < limit_s * 1.1 + 0.1
 
 
 def test_oversized_grid_is_refused_before_allocation():

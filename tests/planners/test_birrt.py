@@ -200,9 +200,9 @@ def test_lead_lattice_gets_a_plane_through_an_opening_narrower_than_its_spacing(
 def test_without_a_lattice_route_independent_searches_run(monkeypatch):
     """The same hole with the gap planes off: the even lattice finds nothing, so the second
     opinions come from independent searches."""
-    import planners.birrt as birrt_module
+    import planners.astar as astar_module
 
-    monkeypatch.setattr(birrt_module, "narrow_gaps", lambda *args, **kw: [np.zeros(0)] * 3)
+    monkeypatch.setattr(astar_module, "narrow_gaps", lambda *args, **kw: [np.zeros(0)] * 3)
     m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
     problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
     r = BiRRT(BiRRTParams(lead_cells_per_iteration=0.0)).solve(problem, rng=np.random.default_rng(0))

@@ -54,8 +54,9 @@ def test_make_planner_refuses_unknown_options():
 
 
 def test_variants_and_owners():
-    assert registry.variants(["astar"]) == ["astar_raw"]
-    assert registry.variants(["astar", "birrt"]) == ["astar_raw", "birrt_raw", "birrt_one", "birrt_nolead"]
+    assert registry.variants(["astar"]) == ["astar_raw", "astar_uniform"]
+    assert registry.variants(["astar", "birrt"]) == ["astar_raw", "astar_uniform", "birrt_raw", "birrt_one",
+                                                     "birrt_nolead"]
     assert registry.owners("weight") == ["astar"]
     raw = registry.make_planner("birrt_raw")
     assert raw.name == "birrt_raw" and raw.params.roadmap_radius_m == 0 and not raw.params.smoothing.enabled
