@@ -115,13 +115,24 @@ class Lattice:
     dirty: np.ndarray     # uint8, flat: 1 = some box touches the cell [x_c, x_c+1] x ...
 
 
-def lattice_axis(lo: float, hi: float, r: float) -> np.ndarray:
-    """Padded coordinates: interior points spaced r, centred in [lo, hi], plus one outside each end."""
+@numba.njit(cache=True, nogil=True)
+def lattice_axis(lo, hi, r, extra):
+    """Padded coordinates (m): interior points spaced r, centred in [lo, hi], and the
+    coordinates ``extra`` (inside [lo, hi]) merged in, plus one point r outside each end of the
+    even ones."""
     n = int(math.floor((hi - lo) / r + 1e-9)) + 1
     x0 = lo + ((hi - lo) - (n - 1) * r) / 2.0
-    inner = x0 + r * np.arange(n)
-    inner = np.minimum(np.maximum(inner, lo), hi)
-    return np.concatenate([[inner[0] - r], inner, [inner[-1] + r]])
+    inner = np.empty(n + extra.shape[0])
+    for i in range(n):
+        inner[i] = min(max(x0 + r * i, lo), hi)
+    first, last = inner[0] - r, inner[n - 1] + r
+    inner[n:] = extra
+    if extra.shape[0]:
+        inner = np.unique(inner)
+    out = np.empty(inner.shape[0] + 2)
+    out[0], out[-1] = first, last
+    out[1:-1] = inner
+    return out
 
 
 def grid_cells(boundary: np.ndarray, r: float) -> float:
@@ -164,10 +175,9 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: D
 
     ``extra``: per axis, more coordinates (m) to put lattice planes at besides the even ones
     (the lattice is then uneven: search it with ``search_lattice(..., spacing_m=None)``)."""
-    axes = [lattice_axis(boundary[a], boundary[a + 3], r) for a in range(3)]
-    if extra is not None:
-        axes = [np.concatenate([[ax[0]], np.unique(np.concatenate([ax[1:-1], np.asarray(e, float)])), [ax[-1]]])
-                for ax, e in zip(axes, extra)]
+    none = np.zeros(0)
+    axes = [lattice_axis(float(boundary[a]), float(boundary[a + 3]), float(r),
+                         none if extra is None else np.asarray(extra[a], dtype=np.float64)) for a in range(3)]
     shape = tuple(len(ax) for ax in axes)
     blocked = np.zeros(shape, dtype=np.uint8)
     blocked[0, :, :] = blocked[-1, :, :] = 1
@@ -250,23 +260,39 @@ def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, m
     ``orders``: ``low_face_orders(boxes)``, when already known."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
     boundary = np.ascontiguousarray(boundary, dtype=np.float64)[:6]
-    most = np.broadcast_to(np.asarray(most, dtype=np.int64), (3,))
-    middle = np.zeros((3, GAP_BUFFER))
-    width = np.zeros((3, GAP_BUFFER))
+    most = np.ascontiguousarray(np.broadcast_to(np.asarray(most, dtype=np.int64), (3,)))
+    middle = np.empty((3, GAP_BUFFER))
+    width = np.empty((3, GAP_BUFFER))
     counts = np.zeros(3, dtype=np.int64)
     orders = low_face_orders(boxes) if orders is None else np.ascontiguousarray(orders, dtype=np.int64)
     _gap_middles(boundary, boxes, orders, 1e-9, float(narrower_than), middle, width, counts,
                  max(GAP_PAIRS_PER_BOX * len(boxes), GAP_PAIRS_FLOOR))
-    out = []
+    picked = np.empty((3, GAP_BUFFER))
+    picked_n = np.zeros(3, dtype=np.int64)
+    _pick_gaps(middle, width, counts, boundary, most, picked, picked_n)
+    return [picked[a, : picked_n[a]] for a in range(3)]
+
+
+@numba.njit(cache=True, nogil=True)
+def _pick_gaps(middle, width, counts, boundary, most, out, out_n):
+    """Per axis a, the distinct middles of the ``most[a]`` narrowest gaps (of ``_gap_middles``)
+    that lie inside the boundary, sorted: out[a, :out_n[a]]. A gap between boxes that reach
+    beyond the boundary may lie outside it: no plane there."""
     for a in range(3):
-        if counts[a] < 0:
-            out.append(np.zeros(0))
+        out_n[a] = 0
+        if counts[a] <= 0:
             continue
-        # a gap between boxes that reach beyond the boundary may lie outside it: no plane there
-        inside = np.flatnonzero((middle[a, : counts[a]] > boundary[a]) & (middle[a, : counts[a]] < boundary[a + 3]))
-        order = inside[np.argsort(width[a, inside], kind="stable")][: int(most[a])]
-        out.append(np.unique(middle[a, order]))
-    return out
+        inside = np.empty(counts[a], dtype=np.int64)
+        k = 0
+        for i in range(counts[a]):
+            if boundary[a] < middle[a, i] < boundary[a + 3]:
+                inside[k] = i
+                k += 1
+        inside = inside[:k]
+        order = inside[np.argsort(width[a, inside], kind="mergesort")][: most[a]]
+        chosen = np.unique(middle[a, order])
+        out[a, : chosen.shape[0]] = chosen
+        out_n[a] = chosen.shape[0]
 
 
 def gap_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Deadline | None = None,
@@ -332,14 +358,6 @@ def _heuristic(dx, dy, dz, uniform, slack):
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_free(u, v, xs, ys, zs, ny, nz, tree):
-    sx = ny * nz
-    ui, uj, uk = u // sx, (u // nz) % ny, u % nz
-    vi, vj, vk = v // sx, (v // nz) % ny, v % nz
-    return not tree_hits(tree, xs[ui], ys[uj], zs[uk], xs[vi], ys[vj], zs[vk])
-
-
-@numba.njit(cache=True, nogil=True)
 def _search(budget, weight, grid, moves, open_set, goal_links, tree):
     """Run up to ``budget`` expansions. ``open_set.state``: [heap size, expansions, checks, best
     goal node].
@@ -369,9 +387,8 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             break
         expansions += 1
         gu = g[u]
-        if not uniform:
-            ui, uj, uk = u // sx, (u // nz) % ny, u % nz
-            xu, yu, zu = xs[ui], ys[uj], zs[uk]
+        ui, uj, uk = u // sx, (u // nz) % ny, u % nz
+        xu, yu, zu = xs[ui], ys[uj], zs[uk]
         if goal_flag[u]:
             for q in range(goal_nodes.shape[0]):
                 if goal_nodes[q] == u:
@@ -384,23 +401,20 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             v = u + offset[d]
             if blocked[v] or heap_pos[v] == CLOSED:
                 continue
+            xv, yv, zv = xs[ui + dirs[d, 0]], ys[uj + dirs[d, 1]], zs[uk + dirs[d, 2]]
             if uniform:
                 ng = gu + step_len[d]
             else:   # an uneven lattice: the edge's own length
-                ex = xs[ui + dirs[d, 0]] - xu
-                ey = ys[uj + dirs[d, 1]] - yu
-                ez = zs[uk + dirs[d, 2]] - zu
-                ng = gu + math.sqrt(ex * ex + ey * ey + ez * ez)
+                ng = gu + math.sqrt((xv - xu) ** 2 + (yv - yu) ** 2 + (zv - zu) ** 2)
             if heap_pos[v] != 0 and ng >= g[v]:
                 continue
             if dirty[u + cell_offset[d]]:
                 checks += 1
-                if not _edge_free(u, v, xs, ys, zs, ny, nz, tree):
+                if tree_hits(tree, xu, yu, zu, xv, yv, zv):
                     continue
             g[v] = ng
             parent[v] = d
-            vi, vj, vk = v // sx, (v // nz) % ny, v % nz
-            h = _heuristic(xs[vi] - gx, ys[vj] - gy, zs[vk] - gz, uniform, slack)
+            h = _heuristic(xv - gx, yv - gy, zv - gz, uniform, slack)
             size = heap_push(heap_node, heap_key, heap_pos, size, v, ng + (weight + TIE_BREAK) * h)
     state[0] = size
     state[1] = expansions
