@@ -296,3 +296,30 @@ def test_narrow_gaps_match_brute_force():
             assert got[a] == pytest.approx(np.unique([m for _, m in ref]))
             narrowest = sorted(ref)[:2]
             assert len(capped[a]) <= 2 and set(np.round(capped[a], 9)) == set(np.round([m for _, m in narrowest], 9))
+
+
+def test_lattice_norm_is_the_free_lattice_distance():
+    """The heuristic on an even lattice: the length of the shortest 26-connected move sequence,
+    which is what Dijkstra finds on an empty lattice, and never below the Euclidean distance."""
+    from planners.astar import lattice_norm
+
+    n = 7
+    dist = {(0, 0, 0): 0.0}
+    heap = [(0.0, (0, 0, 0))]
+    moves = [d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)]
+    while heap:
+        d, p = heapq.heappop(heap)
+        if d > dist[p]:
+            continue
+        for m in moves:
+            q = tuple(a + b for a, b in zip(p, m))
+            if max(map(abs, q)) > n:
+                continue
+            nd = d + math.sqrt(sum(c * c for c in m))
+            if nd < dist.get(q, math.inf) - 1e-12:
+                dist[q] = nd
+                heapq.heappush(heap, (nd, q))
+    for q, d in dist.items():
+        r = 0.1
+        assert lattice_norm(q[0] * r, q[1] * r, q[2] * r) == pytest.approx(d * r, rel=1e-12, abs=1e-12)
+        assert lattice_norm(q[0] * r, q[1] * r, q[2] * r) >= math.hypot(*q) * r - 1e-12
