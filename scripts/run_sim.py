@@ -170,7 +170,10 @@ def summary(report: dict, status: int) -> str:
     st = report["stats"]
     if report.get("message"):
         lines.append(f"  planner said: {report['message']}")
-    lines.append(f"  search: {st.get('expansions', 0)} expansions, {st.get('nodes', 0)} nodes, "
+    levels = st.get("level_spacings_m") or []
+    where = (" (" + ", ".join(f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", [])))
+             + ")") if levels else ""
+    lines.append(f"  search: {st.get('expansions', 0)} expansions{where}, {st.get('nodes', 0)} nodes, "
                  f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
     v = report["verification"]
     count = v.get("segment_count", v["segments"])
