@@ -60,7 +60,9 @@ START_PARENT = 26  # parent code of lattice nodes joined to the start (0-25 are 
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
 SQRT2_1 = math.sqrt(2.0) - 1.0
 SQRT3_2 = math.sqrt(3.0) - math.sqrt(2.0)
-TIE_BREAK = 1e-9   # of h added to a key: among equal f, the node nearer the goal first
+# of h added to a key: among equal f, the node nearer the goal first (so the cost bound is
+# (w + 1e-9) x optimal)
+TIE_BREAK = 1e-9
 
 # The compiled search takes its arrays in named bundles, so two cannot be swapped unnoticed.
 # numba compiles the field access away: the call costs the same as with flat arguments.
