@@ -158,7 +158,10 @@ def test_extreme_limits_cost_about_what_stop_costs(tmp_path, limits):
 
 
 def test_a_higher_v_max_does_not_stop_every_corner():
-    """At 1e6 m/s every corner speed used to be a fraction >= 0.35 of v_max: none fitted, all stopped."""
+    """At 1e6 m/s every corner speed used to be a fraction >= 0.35 of v_max: none fitted, all
+    stopped. Now the corners still blend, and the motion is faster than at the default v_max and
+    no slower than at v_max 8 (where every corner of this path blends). The fastest plan may stop
+    at a corner where stopping pays: on the maze's path, from v_max 16 up, one of 11."""
     import maps
     from planners.problem import Problem
     from planners.registry import make_planner
@@ -171,7 +174,11 @@ def test_a_higher_v_max_does_not_stop_every_corner():
     checker = problem.checker()
     default = time_blended(path, Limits(), checker.tree, checker.boundary)
     fast = time_blended(path, Limits(v_max=1e6), checker.tree, checker.boundary)
-    assert fast.duration < default.duration and len(fast.blended) == len(default.blended)
+    eight = time_blended(path, Limits(v_max=8.0), checker.tree, checker.boundary)
+    corners = len(path) - 2
+    assert len(eight.blended) == corners
+    assert fast.duration < default.duration and fast.duration <= eight.duration + 1e-9
+    assert len(fast.blended) >= 0.8 * corners
 
 
 @pytest.mark.parametrize("name", ["room", "single_cube", "window"])
