@@ -330,8 +330,6 @@ def _offsets(shape) -> tuple[np.ndarray, np.ndarray]:
 # compiled search
 
 
-
-
 @numba.njit(cache=True, nogil=True)
 def lattice_norm(dx, dy, dz):
     """The length (m) of the shortest 26-connected move sequence with displacement (dx, dy, dz) on
@@ -529,7 +527,7 @@ class AStar(Planner):
         moves = Moves(offset, cell_offset, step_len, DIRS)
         open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
-        _seed(p.weight, uniform, grid, open_set, links, start_nodes, start_costs)
+        _seed(p.weight, grid, moves, open_set, links, start_nodes, start_costs)
         outcome = _SEARCHING
         while outcome == _SEARCHING:
             if deadline.expired():
@@ -582,10 +580,10 @@ def _slack(goal_nodes, xs, ys, zs, ny, nz, goal):
 
 
 @numba.njit(cache=True, nogil=True)
-def _seed(weight, uniform, grid, open_set, goal_links, nodes, costs):
-    """Put the lattice nodes joined to the start on the heap, at their link costs (m)
-    (``uniform``: an even lattice, see ``_heuristic``)."""
+def _seed(weight, grid, moves, open_set, goal_links, nodes, costs):
+    """Put the lattice nodes joined to the start on the heap, at their link costs (m)."""
     xs, ys, zs, ny, nz, _blocked, _dirty = grid
+    uniform = moves.step_len.shape[0] > 0   # as in _search
     g, parent, heap_node, heap_key, heap_pos, state = open_set
     goal, slack = goal_links.point, goal_links.slack
     pts = _node_coords(nodes, xs, ys, zs, ny, nz)

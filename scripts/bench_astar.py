@@ -20,20 +20,15 @@ def main(argv=None) -> int:
     import maps
     from planners.peers import available
     from sim.bench import levels
-    from sim.cli import Parser, count
+    from sim.cli import Parser, bundled_maps, count
     from sim.outputs import OutputError, check_file, write_atomic
 
     p = Parser(prog="bench_astar", description=__doc__.splitlines()[0])
-    p.add_argument("--maps", default=",".join(maps.names()))
+    p.add_argument("--maps", type=bundled_maps, default=maps.names())
     p.add_argument("--rounds", type=count(1, 1000), default=5, help="rounds (default 5)")
     p.add_argument("--baseline", help="another checkout of this project whose default A* runs beside ours")
     p.add_argument("--out", help="also write the table here")
     args = p.parse_args(argv)
-    names = args.maps.split(",")
-    unknown = [n for n in names if n not in maps.names()]
-    if unknown:
-        print(f"bench_astar: error: unknown map {unknown[0]!r} (bundled: {', '.join(maps.names())})", file=sys.stderr)
-        return 2
     baseline = None
     if args.baseline is not None:
         baseline = Path(args.baseline)
@@ -49,7 +44,7 @@ def main(argv=None) -> int:
         return 2
     planners = levels.PLANNERS if available().get("skimage") else tuple(q for q in levels.PLANNERS
                                                                       if q != "skimage_mcp")
-    rows = levels.compare(names, args.rounds, planners, baseline,
+    rows = levels.compare(args.maps, args.rounds, planners, baseline,
                           progress=lambda msg: print(f"bench_astar: {msg}", file=sys.stderr, flush=True))
     table = levels.markdown(rows)
     print(table)

@@ -75,10 +75,9 @@ def compare(names: list[str], rounds: int = 5, planners=PLANNERS, baseline: Path
         s, g = maps.scenario(name)
         problems[name] = Problem(maps.load_map(name), s, g)
         problems[name].build_index()
-    runs = {(n, p): [] for n in names for p in planners}
     base = Baseline(baseline) if baseline is not None else None
-    if base is not None:
-        runs.update({(n, "baseline"): [] for n in names})
+    columns = tuple(planners) + (("baseline",) if base is not None else ())
+    runs = {(n, p): [] for n in names for p in columns}
     try:
         for rnd in range(rounds):
             if progress:
@@ -95,8 +94,8 @@ def compare(names: list[str], rounds: int = 5, planners=PLANNERS, baseline: Path
             base.close()
     rows = []
     for name in names:
-        med = {p: float(np.median([t for t, *_ in runs[name, p]])) for p in planners + (("baseline",) if base else ())}
-        for p in planners + (("baseline",) if base else ()):
+        med = {p: float(np.median([t for t, *_ in runs[name, p]])) for p in columns}
+        for p in columns:
             t, length, status, extra = runs[name, p][-1]
             row = {"map": name, "planner": p, "status": status, "plan_s": med[p], "length_m": length,
                    "levels_m": extra.get("level_spacings_m", []), "expanded": extra.get("level_expansions", [])}
