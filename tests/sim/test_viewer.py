@@ -31,24 +31,29 @@ def _png(driver) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB")).astype(int)
 
 
-def test_viewer_opens_offline_draws_the_scene_and_the_slider_moves_the_robot(tmp_path):
+def _slide_to_the_end(driver, path):
+    """Open the viewer at ``path``, then move its time slider to the end: the screenshots and
+    time readouts (first, readout first, last, readout last)."""
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
 
+    open_viewer(driver, path)
+    time.sleep(1.0)
+    first = _png(driver)
+    readout0 = driver.find_element(By.ID, "readout").text
+    slider = driver.find_element(By.ID, "time")
+    slider.click()
+    slider.send_keys(Keys.END)
+    time.sleep(1.0)
+    return first, readout0, _png(driver), driver.find_element(By.ID, "readout").text
+
+
+def test_viewer_opens_offline_draws_the_scene_and_the_slider_moves_the_robot(tmp_path):
     path = _viewer(tmp_path)
     html = path.read_text()
     assert "<script src=" not in html and "<link " not in html   # everything inline
     with offline_chromium() as driver:
-        open_viewer(driver, path)
-        time.sleep(1.0)
-        first = _png(driver)
-        readout0 = driver.find_element(By.ID, "readout").text
-        slider = driver.find_element(By.ID, "time")
-        slider.click()
-        slider.send_keys(Keys.END)
-        time.sleep(1.0)
-        last = _png(driver)
-        readout1 = driver.find_element(By.ID, "readout").text
+        first, readout0, last, readout1 = _slide_to_the_end(driver, path)
         errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not errors, errors
     assert readout0.startswith("t = 0.00 s") and readout1.startswith("t = 4.00 s"), (readout0, readout1)
@@ -112,23 +117,12 @@ def test_a_dollar_in_a_plot_title_is_text(tmp_path):
 
 def test_a_flight_viewer_moves_the_vehicle_with_the_slider(tmp_path):
     """The flown quadrotor (arms and rotor discs at its attitude) is one trace restyled per sample."""
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.common.keys import Keys
-
     from cli import run_sim
 
     out = tmp_path / "o"
     assert run_sim("--map", "single_cube", "--robot", "quadrotor", "--video", "gif", "--out", out).returncode == 0
     with offline_chromium() as driver:
-        open_viewer(driver, out / "viewer.html")
-        time.sleep(1.0)
-        first = _png(driver)
-        slider = driver.find_element(By.ID, "time")
-        slider.click()
-        slider.send_keys(Keys.END)
-        time.sleep(1.0)
-        last = _png(driver)
-        readout = driver.find_element(By.ID, "readout").text
+        first, _, last, readout = _slide_to_the_end(driver, out / "viewer.html")
         vehicle = driver.execute_script(
             "var gd = document.getElementById('scene');"
             "var t = gd.data.filter(function (d) { return d.name === 'vehicle'; })[0];"
