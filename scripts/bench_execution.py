@@ -1,7 +1,7 @@
 """Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
 
     python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--robot point|quadrotor]
-                                      [--sweep-v-max V1,V2,...] [--out FILE.md]
+                                      [--sweep-v-max | --sweep-a-max | --sweep-j-max V1,V2,...] [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -15,8 +15,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 def main(argv=None) -> int:
     import maps
     from planners import registry
-    from sim.bench.execution import execution_rows, execution_table
-    from sim.cli import Parser, bundled_maps, count, names_list, our_planners
+    from sim.bench.execution import SWEPT_LIMITS, execution_rows, execution_table, limit_sweep
+    from sim.cli import Parser, bundled_maps, count, names_list, number, our_planners
+    from sim.motion.trajectory import Limits, TrajectoryError
     from sim.outputs import OutputError, check_file, write_atomic
 
     p = Parser(prog="bench_execution", description=__doc__.splitlines()[0])
@@ -26,8 +27,11 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=count(1, 1000), default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--robot", choices=["point", "quadrotor"], default="point",
                    help="quadrotor: the paths keep the Crazyflie's clearance and each blend is also flown")
-    p.add_argument("--sweep-v-max", type=names_list, default=None, metavar="V1,V2,...",
-                   help="instead: each map's A* path blended at these v_max (m/s), durations and compute times")
+    sweep = p.add_mutually_exclusive_group()
+    for name, unit in (("v_max", "m/s"), ("a_max", "m/s^2"), ("j_max", "m/s^3")):
+        sweep.add_argument(f"--sweep-{name.replace('_', '-')}", dest=f"sweep_{name}", type=names_list, default=None,
+                           metavar="V1,V2,...", help=f"instead: each map's A* path blended at these {name} ({unit}; "
+                           "in ascending order), the other limits at their defaults: durations and compute times")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
     try:
@@ -36,17 +40,22 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2
-    if args.sweep_v_max is not None:
-        from sim.bench.execution import v_max_sweep
-        from sim.cli import number
-
+    swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
+    if swept is not None:
+        flag = f"--sweep-{swept.replace('_', '-')}"
+        text = getattr(args, f"sweep_{swept}")
         try:
-            speeds = [number(v) for v in args.sweep_v_max]
+            values = sorted(number(v) for v in text)
         except argparse.ArgumentTypeError:
-            p.error(f"--sweep-v-max: expected numbers, got {','.join(args.sweep_v_max)}")
-        if any(not v > 0 for v in speeds):
-            p.error("--sweep-v-max: every speed must be > 0")
-        table = v_max_sweep(args.maps, speeds, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+            p.error(f"{flag}: expected numbers, got {','.join(text)}")
+        if any(not v > 0 for v in values):
+            p.error(f"{flag}: every value must be > 0")
+        try:
+            for v in values:
+                Limits(**{swept: v})
+        except TrajectoryError as exc:
+            p.error(f"{flag}: {exc}")
+        table = limit_sweep(args.maps, swept, values, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
         print(table)
         if args.out:
             write_atomic(args.out, table + "\n")

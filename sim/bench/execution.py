@@ -146,16 +146,20 @@ def execution_table(rows: list[dict]) -> str:
     return markdown_table(header, body)
 
 
-def v_max_sweep(map_names: list[str], speeds: list[float], limits: Limits = Limits(), progress=None) -> str:
-    """Markdown: each map's A* path blended at each v_max (other limits as ``limits``): the
-    duration (s) and the blend's compute time; a duration above the one to its left (a higher
-    v_max giving a slower motion) is marked."""
+SWEPT_LIMITS = ("v_max", "a_max", "j_max")
+
+
+def limit_sweep(map_names: list[str], limit: str, values: list[float], limits: Limits = Limits(),
+                progress=None) -> str:
+    """Markdown: each map's A* path blended with ``limit`` (one of ``SWEPT_LIMITS``) at each of
+    ``values`` (the other limits as ``limits``): the duration (s) and the blend's compute time;
+    a duration above the one to its left (a higher limit giving a slower motion) is marked."""
     import dataclasses
     import time
 
     from sim.run import corners_only
 
-    header = ["map"] + [f"v_max {v:g}" for v in speeds]
+    header = ["map"] + [f"{limit} {v:g}" for v in values]
     body = []
     for name in map_names:
         m = maps.load_map(name)
@@ -163,11 +167,11 @@ def v_max_sweep(map_names: list[str], speeds: list[float], limits: Limits = Limi
         checker = problem.checker()
         path, _ = corners_only(registry.make_planner("astar").solve(problem).path, checker, m)
         cells, best = [name], float("inf")
-        for v in speeds:
+        for v in values:
             if progress:
-                progress(f"{name}: v_max {v:g}")
+                progress(f"{name}: {limit} {v:g}")
             t0 = time.perf_counter()
-            d = time_blended(path, dataclasses.replace(limits, v_max=v), checker.tree, checker.boundary).duration
+            d = time_blended(path, dataclasses.replace(limits, **{limit: v}), checker.tree, checker.boundary).duration
             slower = " **slower**" if d > best * (1 + 1e-12) else ""
             best = min(best, d)
             cells.append(f"{d:.2f} s ({time.perf_counter() - t0:.2f} s){slower}")
