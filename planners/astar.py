@@ -476,6 +476,7 @@ class AStar(Planner):
             else:   # the finest lattice is the even one at the resolution: it decides
                 lat, planes = build_lattice(boundary, checker.boxes, r, deadline), 0
             if lat is None or deadline.expired():
+                stats.extra["message"] = f"the {problem.time_limit_s:g} s time limit ran out building the {r:g} m lattice"
                 return Result(Status.TIMEOUT, stats=stats)
             level = Stats()
             res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
@@ -488,7 +489,16 @@ class AStar(Planner):
                 break
             log.info("astar: no route on the %.3g m lattice; trying %.3g m", r, r / 2)
             factor //= 2
+        blocked_end = res.stats.extra.pop("blocked_end", None)
         stats.extra.update(res.stats.extra, lattice_spacing_m=r, lattice_planes=planes)
+        if res.status is Status.NO_PATH:
+            why = blocked_end or (f"searched all {level.expansions} lattice points reachable from the start without "
+                                  "reaching the goal")
+            stats.extra["message"] = (f"{why} ({r:g} m lattice, the finest; {problem.clearance:g} m clearance): no path "
+                                      "at this resolution; a finer one may pass a narrower opening")
+        elif res.status is Status.TIMEOUT:
+            stats.extra["message"] = (f"the {problem.time_limit_s:g} s time limit ran out searching the {r:g} m "
+                                      f"lattice after {stats.expansions} expansions")
         return Result(res.status, res.path, stats=stats)
 
     def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
@@ -519,6 +529,7 @@ class AStar(Planner):
         if not len(start_nodes) or not len(goal_nodes):
             which = "start" if not len(start_nodes) else "goal"
             log.info("astar: no lattice point visible from the %s", which)
+            stats.extra["blocked_end"] = f"no lattice point is visible from the {which}"
             return Result(Status.NO_PATH, stats=stats)
         goal_flag = np.zeros(n, dtype=np.uint8)
         goal_flag[goal_nodes] = 1

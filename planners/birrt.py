@@ -482,6 +482,10 @@ class BiRRT(Planner):
         checker.checks += int(sum(t.state[4] for t in forest))
         stats.collision_checks = checker.checks - checks0
         if path is None:
+            budget = (f"the {problem.time_limit_s:g} s time limit" if deadline.expired()
+                      else f"the budget of {p.max_iterations} iterations")
+            stats.extra["message"] = (f"the trees did not connect within {budget} ({stats.expansions} iterations, "
+                                      f"{stats.nodes} nodes): there may be no path, or a narrow one")
             return Result(Status.TIMEOUT, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
         return Result(Status.SOLVED, path, stats=stats)

@@ -168,7 +168,7 @@ def summary(report: dict, status: int) -> str:
              + (f", length {report['length']:.3f} m" if report["status"] == "solved" else "")
              + f", planned in {seconds(report['plan_time_s'])}"]
     st = report["stats"]
-    if report.get("message"):
+    if report.get("message") and report.get("planner_file"):
         lines.append(f"  planner said: {report['message']}")
     levels = st.get("level_spacings_m") or []
     where = (" (" + ", ".join(f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", [])))

@@ -370,7 +370,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
         stats.pop("judgement", None)
         report.update({"status": result.status.value, "path": result.path.tolist(), "length": result.length,
                        "plan_time_s": result.plan_time_s, "stats": stats})
-        if external and stats.get("message"):
+        if stats.get("message"):   # why a planner gave up, or what a plugged-in one said
             report["message"] = stats["message"]
         ok = result.ok
         report["verification"] = {"segments": 0, "ray_hits": 0, "exact_ok": False}

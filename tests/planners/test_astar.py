@@ -175,6 +175,20 @@ def test_enclosed_goal_is_no_path():
     problem = Problem(m, [0.5, 0.5, 0.5], [2.5, 2.5, 0.5])
     res = AStar(AStarParams(resolution_m=0.1)).solve(problem)
     assert res.status is Status.NO_PATH and len(res.path) == 0 and not res.ok
+    assert res.stats.extra["message"].startswith(
+        f"searched all {res.stats.extra['level_expansions'][-1]} lattice points reachable from the start without "
+        "reaching the goal (0.1 m lattice, the finest; 0.01 m clearance)")
+    assert "blocked_end" not in res.stats.extra
+
+
+def test_an_end_that_sees_no_lattice_point_is_named():
+    """A start in a pocket narrower than the lattice: no node is visible from it on any level."""
+    pocket = [[0.95, 0, 0, 1.0, 2, 1], [1.05, 0, 0, 1.1, 2, 1], [0.95, 0, 0, 1.1, 2, 0.4], [0.95, 0, 0.6, 1.1, 2, 1],
+              [0.95, 0, 0, 1.1, 0.9, 1], [0.95, 1.1, 0, 1.1, 2, 1]]
+    m = maps.Map(boundary=[0, 0, 0, 2, 2, 1], blocks=pocket)
+    res = AStar(AStarParams(resolution_m=0.1)).solve(Problem(m, [1.025, 1.0, 0.5], [1.5, 1.5, 0.5]))
+    assert res.status is Status.NO_PATH
+    assert res.stats.extra["message"].startswith("no lattice point is visible from the start (0.1 m lattice")
 
 
 @pytest.mark.parametrize("coarse_factor,limit_s", [(1, 0.3), (4, 0.002)])

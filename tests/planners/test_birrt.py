@@ -49,6 +49,7 @@ def test_enclosed_goal_times_out_within_limit():
                         rng=np.random.default_rng(0))
     assert res.status is Status.TIMEOUT
     assert res.plan_time_s < 1.1
+    assert res.stats.extra["message"].startswith("the trees did not connect within the 1 s time limit")
 
 
 def test_injected_checker_is_the_one_used():
@@ -61,6 +62,7 @@ def test_injected_checker_is_the_one_used():
                                                           rng=np.random.default_rng(0))
     assert res.status is Status.TIMEOUT and len(res.path) == 0
     assert res.stats.collision_checks > 0
+    assert "within the budget of 20000 iterations" in res.stats.extra["message"]
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -94,6 +94,8 @@ def test_no_path_exits_1_with_report(tmp_path):
     assert r.returncode == 1
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     assert rep["status"] == "no_path" and rep["path"] == []
+    assert rep["message"].startswith("searched all ") and "no path at this resolution" in rep["message"]
+    assert "verdict: NO_PATH: searched all " in r.stdout
 
 
 @pytest.mark.parametrize("args,needle", [
