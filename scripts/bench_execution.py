@@ -1,7 +1,8 @@
 """Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
 
     python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--robot point|quadrotor]
-                                      [--sweep-v-max | --sweep-a-max | --sweep-j-max V1,V2,...] [--out FILE.md]
+                                      [--sweep-v-max | --sweep-a-max | --sweep-j-max V1,V2,... | --plane-counts]
+                                      [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -32,6 +33,9 @@ def main(argv=None) -> int:
         sweep.add_argument(f"--sweep-{name.replace('_', '-')}", dest=f"sweep_{name}", type=names_list, default=None,
                            metavar="V1,V2,...", help=f"instead: each map's A* path blended at these {name} ({unit}; "
                            "in ascending order), the other limits at their defaults: durations and compute times")
+    sweep.add_argument("--plane-counts", action="store_true",
+                       help="instead: how many plan families a search monotone in all three limits could not "
+                       "prune, per map (docs/RESULTS.md, 'Raising a_max or j_max')")
     p.add_argument("--out", help="also write the table to this Markdown file")
     args = p.parse_args(argv)
     try:
@@ -40,6 +44,14 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2
+    if args.plane_counts:
+        from sim.bench.execution import plane_bound_counts
+
+        table = plane_bound_counts(args.maps)
+        print(table)
+        if args.out:
+            write_atomic(args.out, table + "\n")
+        return 0
     swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
     if swept is not None:
         flag = f"--sweep-{swept.replace('_', '-')}"

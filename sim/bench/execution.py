@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from planners import registry
 from planners.problem import Problem
 from sim.bench.tables import markdown_table
 from sim.motion.blend import time_blended
-from sim.motion.trajectory import Limits, lower_bound_s
+from sim.motion.trajectory import Limits, TrajectoryError, lower_bound_s
 
 log = logging.getLogger(__name__)
 
@@ -177,3 +178,38 @@ def limit_sweep(map_names: list[str], limit: str, values: list[float], limits: L
             cells.append(f"{d:.2f} s ({time.perf_counter() - t0:.2f} s){slower}")
         body.append(cells)
     return markdown_table(header, body)
+
+
+def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octave: int = 2,
+                       octaves: int = 40) -> str:
+    """Markdown: why the v_max ladder's pruning does not extend to a_max and j_max. Per map, the
+    A* path's blend at ``limits`` (duration, ladder searches) and how many points of the plane
+    of plan families (the lengths v^2/a and a^3/j^2, ``per_octave`` per octave over +-``octaves``)
+    played under ``limits`` have a rest-to-rest straight start-goal time (ruckig, all three
+    limits) below that duration: the plans an exact monotone search in all limits could not skip."""
+    from sim.motion.trajectory import ruckig_move
+    from sim.run import corners_only
+
+    body = []
+    for name in map_names:
+        m = maps.load_map(name)
+        start, goal = maps.scenario(name)
+        problem = Problem(m, start, goal)
+        checker = problem.checker()
+        path, _ = corners_only(registry.make_planner("astar").solve(problem).path, checker, m)
+        blend = time_blended(path, limits, checker.tree, checker.boundary)
+        dist = float(np.linalg.norm(np.subtract(goal, start)))
+        count = 0
+        for i, k in itertools.product(range(-octaves * per_octave, octaves * per_octave), repeat=2):
+            l1, l2 = 2.0 ** (i / per_octave), 2.0 ** (k / per_octave)     # v^2/a and a^3/j^2, m
+            a = l2 ** (1 / 3)
+            v, j = math.sqrt(l1 * a), 1.0
+            p = min(limits.v_max / v, math.sqrt(limits.a_max / a), (limits.j_max / j) ** (1 / 3))
+            try:
+                played = Limits(p * v, p * p * a, p ** 3 * j)
+            except TrajectoryError:   # outside the supported range: not a plan the blend could use
+                continue
+            if dist > 0 and ruckig_move([0.0], [dist], played).duration < blend.duration:
+                count += 1
+        body.append([name, f"{dist:.2f}", f"{blend.duration:.2f}", str(blend.searches), str(count)])
+    return markdown_table(["map", "start-goal m", "blend s", "ladder searches", "plane points not pruned"], body)

@@ -109,6 +109,7 @@ class BlendedTrajectory:
     vertices: np.ndarray | None = None   # the polyline actually followed (moved vertices)
     compute_s: float = 0.0
     pace: float = 1.0                 # the pieces play at this fraction (<= 1) of their planned speed
+    searches: int = 0                 # speeds of the ladder searched (``speed_ladder``)
 
     @property
     def t0(self) -> np.ndarray:
@@ -198,13 +199,14 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
         raise TrajectoryError("a blended motion needs at least two distinct points")
     boundary = np.asarray(boundary, dtype=float)
     rest = time_polyline(pts, limits).duration
-    chain, pace = None, 1.0
+    chain, pace, searches = None, 1.0, 0
     straight = float(np.linalg.norm(pts[-1] - pts[0]))
     for v in speed_ladder(limits, _reach_speed(pts, limits, params)):
         p = 1.0 if v <= limits.v_max else limits.v_max / v
         if chain is not None and lower_bound_s(straight, replace(limits, v_max=v)) / p >= chain.duration / pace:
             break          # no motion at this or any lower speed can beat the best found (exact pruning)
         found = _search(pts, replace(limits, v_max=v), tree, boundary, params, force_stop)
+        searches += 1
         if chain is None or found.duration / p < chain.duration / pace:
             chain, pace = found, p
     everywhere = frozenset(range(1, len(pts) - 1))
@@ -212,7 +214,7 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
         log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
         chain, pace = _search(pts, limits, tree, boundary, params, everywhere), 1.0
     out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
-    out.pace = pace
+    out.pace, out.searches = pace, searches
     out.compute_s = time.perf_counter() - t_begin
     return out
 
