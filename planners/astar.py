@@ -312,6 +312,12 @@ def gap_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline: Dea
     return build_lattice(boundary, boxes, r, deadline, extra if planes else None), planes
 
 
+def face_orders_of(checker) -> np.ndarray | None:
+    """The checker's cached ``low_face_orders`` for ``gap_lattice``, or None for a checker
+    without that cache (a test's own; ``gap_lattice`` then computes them)."""
+    return checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
+
+
 # the 26 moves (dx, dy, dz), their lengths on a lattice of spacing 1, and the corner of the cell
 # each move crosses (relative to its start point)
 DIRS = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
@@ -465,7 +471,7 @@ class AStar(Planner):
             stats.collision_checks = 1
             return Result(Status.SOLVED, np.array([start, goal]), stats=stats)
         boundary, _ = checker_arrays(checker)
-        orders = checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
+        orders = face_orders_of(checker)
         spacings, expansions = [], []
         stats.extra.update(level_spacings_m=spacings, level_expansions=expansions)
         factor = int(p.coarse_factor)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams, gap_lattice
+from planners.astar import AStar, AStarParams, face_orders_of, gap_lattice
 from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
@@ -574,8 +574,7 @@ class BiRRT(Planner):
         cells = min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
-        orders = checker.low_face_orders() if hasattr(checker, "low_face_orders") else None
-        lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, orders)
+        lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, face_orders_of(checker))
         if lat is None:
             return None
         before = checker.checks
