@@ -189,7 +189,8 @@ def summary(report: dict, status: int) -> str:
             n = e["blended_corners"]
             lines.append(f"  blend: {n} corner{'' if n == 1 else 's'} passed without stopping in {e['corridor_boxes']} "
                          f"certified boxes, {e['fallback_corners']} fell back to a stop; corridor violation "
-                         f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}")
+                         f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}"
+                         + (f" ({e['blend_note']})" if e.get("blend_note") else ""))
     f = (e or {}).get("flight")
     if f:
         lines.append(f"  flight ({f['vehicle']}, radius {f['radius_m']:g} m, {f['physics_hz']:g} Hz physics, "

@@ -151,6 +151,8 @@ def summary(report: dict) -> str:
         contact = f", first contact at {e['first_contact_s']:.2f} s" if e.get("first_contact_s") is not None else ""
         lines.append(f"  execution ({e['mode']}): {e['duration_s']:.2f} s, {e['samples']} samples, "
                      f"{e['collisions']} blocked steps{contact}, min clearance {e['min_clearance']:.4g} m")
+        if e.get("blend_note"):
+            lines.append(f"  blend: {e['blend_note']}")
     if report["frames"]:
         lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), plot.png, viewer.html")
     lines.append(f"  report: {report['report_path']}")

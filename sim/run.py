@@ -517,6 +517,8 @@ def _time_and_execute(opts, world, checker, path: np.ndarray, limits: Limits):
             "corridor_boxes": len(getattr(trajectory, "corridor", [])),
             "blended_corners": len(getattr(trajectory, "blended", [])),
             "fallback_corners": len(force_stop),
+            "blend_searches": int(getattr(trajectory, "searches", 0)),
+            "blend_note": getattr(trajectory, "note", ""),
             "collinear_vertices_dropped": dropped,
             "timing_s": time.perf_counter() - t0}
     if hasattr(trajectory, "corridor_violation"):

@@ -28,9 +28,11 @@ programme over the corner speeds alone (a grid, then half a step either side of 
 places every fillet between its actual neighbours, certifies it and times the straights with
 ruckig. The estimate is redone once with the chosen
 neighbours and the better result kept. The whole search runs at each speed of a fixed grid (2^(k/2) m/s: the one at or above v_max,
-played slower, and those below it, until a straight start-goal move at that speed could not
-beat the best found) and keeps the fastest; as the grid does not move with v_max, raising
-v_max never slows the motion. A stop at the original vertex is always an option, and
+played slower, and those below it, until no motion at that speed could beat the best found:
+every one passes within a known distance of each vertex, so it is at least as long as the
+gaps between those balls; and never below ``ladder_floor``) and keeps the fastest; as the grid
+and its floor do not move with v_max, raising v_max never slows the motion. A polyline of
+more than ``BlendParams.max_corners`` corners is not searched (the robot stops at each). A stop at the original vertex is always an option, and
 the result is checked against stopping everywhere, so it is never slower than rest-to-rest.
 Only community ruckig's offline ``calculate`` is used (never ``intermediate_positions``,
 which needs the cloud).
@@ -48,8 +50,8 @@ from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
 from sim.motion.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
                         placed, turn_angle)
-from sim.motion.trajectory import (Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move, sample_times,
-                            time_polyline)
+from sim.motion.trajectory import (LIMIT_RANGE, Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move,
+                            sample_times, time_polyline)
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +64,9 @@ class BlendParams:
     ``exact_speed_fractions``: corner speeds tried on the chosen polyline; a vertex moves by
     its fillet's depth plus ``gap_m`` plus each of ``extra_offsets_m`` (m), at most
     ``max_offset_m``; ``rounds``: estimate passes (see the module docstring); ``corridor``:
-    how far the reported corridor boxes grow round the certificates."""
+    how far the reported corridor boxes grow round the certificates; ``max_corners``: a
+    polyline with more corners than this is not searched, the robot stops at every one (the
+    search costs about 30 ms per corner and speed of the ladder; stopping, next to nothing)."""
 
     speed_fractions: tuple = (1.0, 0.8, 0.65, 0.5, 0.35)
     exact_speed_fractions: tuple = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)
@@ -71,6 +75,7 @@ class BlendParams:
     max_offset_m: float = 2.0
     rounds: int = 2
     corridor: CorridorParams = field(default_factory=CorridorParams)
+    max_corners: int = 64
 
 
 @dataclass
@@ -110,6 +115,7 @@ class BlendedTrajectory:
     compute_s: float = 0.0
     pace: float = 1.0                 # the pieces play at this fraction (<= 1) of their planned speed
     searches: int = 0                 # speeds of the ladder searched (``speed_ladder``)
+    note: str = ""                    # why no corner was searched, when none was
 
     @property
     def t0(self) -> np.ndarray:
@@ -199,43 +205,67 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
         raise TrajectoryError("a blended motion needs at least two distinct points")
     boundary = np.asarray(boundary, dtype=float)
     rest = time_polyline(pts, limits).duration
-    chain, pace, searches = None, 1.0, 0
-    straight = float(np.linalg.norm(pts[-1] - pts[0]))
-    for v in speed_ladder(limits, _reach_speed(pts, limits, params)):
+    everywhere = frozenset(range(1, len(pts) - 1))
+    chain, pace, searches, note = None, 1.0, 0, ""
+    reach = _reach_speed(pts, limits, params)
+    if len(everywhere) > params.max_corners:   # decided by the polyline alone: the same at any limits
+        note = f"{len(everywhere)} corners is more than the {params.max_corners} the blend searches; it stops at each"
+    elif limits.v_max < ladder_floor(reach):
+        note = (f"v_max {limits.v_max:g} m/s is below the blend's floor for this path, {ladder_floor(reach):.3g} m/s, "
+                "where a stop costs next to nothing; it stops at every corner")
+    if note:
+        log.info("blend: %s", note)
+        force_stop = everywhere
+    if everywhere <= force_stop:   # nothing to blend: rest-to-rest at the limits themselves is the fastest
+        chain, pace = _stops(pts, limits), 1.0
+    for v in ([] if chain is not None else speed_ladder(limits, reach)):
         p = 1.0 if v <= limits.v_max else limits.v_max / v
-        if chain is not None and lower_bound_s(straight, replace(limits, v_max=v)) / p >= chain.duration / pace:
+        at_v = replace(limits, v_max=v)
+        if chain is not None and lower_bound_s(_visit_length(pts, _vertex_reach(pts, at_v, params, force_stop)),
+                                               at_v) / p >= chain.duration / pace:
             break          # no motion at this or any lower speed can beat the best found (exact pruning)
-        found = _search(pts, replace(limits, v_max=v), tree, boundary, params, force_stop)
+        found = _search(pts, at_v, tree, boundary, params, force_stop)
         searches += 1
         if chain is None or found.duration / p < chain.duration / pace:
             chain, pace = found, p
-    everywhere = frozenset(range(1, len(pts) - 1))
     if chain.duration / pace > rest * (1 + 1e-12) and not everywhere <= force_stop:
         log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
-        chain, pace = _search(pts, limits, tree, boundary, params, everywhere), 1.0
+        chain, pace = _stops(pts, limits), 1.0
     out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
-    out.pace, out.searches = pace, searches
+    out.pace, out.searches, out.note = pace, searches, note
     out.compute_s = time.perf_counter() - t_begin
     return out
 
 
 LADDER_PER_OCTAVE = 2        # the speed grid: the blend plans at v_max = 2**(k / LADDER_PER_OCTAVE) m/s
+LADDER_OCTAVES = 8           # ... down to reach / 2**LADDER_OCTAVES at the lowest (``ladder_floor``)
+
+
+def ladder_floor(reach: float) -> float:
+    """The slowest speed (m/s) the blend plans at: ``LADDER_OCTAVES`` octaves below ``reach``
+    (a speed no blended motion through the path can exceed; the path and a, j set it, not
+    v_max), and never below what Limits take. Below it a stop costs next to nothing against
+    the cruise, and a v_max under it stops at every corner: the floor does not move with
+    v_max, so raising v_max still never slows the motion."""
+    return max(LIMIT_RANGE[0], reach * 2.0 ** -LADDER_OCTAVES)
 
 
 def speed_ladder(limits: Limits, reach: float) -> list[float]:
     """The v_max values (m/s, descending) the blend plans at: the grid speed at or just above
     ``min(v_max, reach)`` (``reach`` itself when that is lower: no motion on the path goes
-    faster), then every grid speed below it. A plan above v_max is played slower (all speeds
+    faster), then every grid speed below it down to ``ladder_floor(reach)``. A plan above v_max is played slower (all speeds
     by v_max / its speed, accelerations by the square, jerks by the cube), so each is feasible.
     The grid does not move with v_max, which makes raising v_max never slow the motion: every
     plan a lower v_max could pick is offered again, at the same or a faster pace."""
     def grid(k: int) -> float:
         return 2.0 ** (k / LADDER_PER_OCTAVE)
 
-    cap = min(limits.v_max, reach)
+    floor = ladder_floor(reach)
+    cap = max(min(limits.v_max, reach), floor)
     top = math.ceil(math.log2(cap) * LADDER_PER_OCTAVE - 1e-9)
-    first = min(grid(top), reach)
-    return [first] + [grid(k) for k in range(top - 1, top - 64 * LADDER_PER_OCTAVE, -1) if grid(k) < first * (1 - 1e-9)]
+    first = max(min(grid(top), reach), floor)
+    bottom = math.ceil(math.log2(floor) * LADDER_PER_OCTAVE - 1e-9)
+    return [first] + [grid(k) for k in range(top - 1, bottom - 1, -1) if grid(k) < first * (1 - 1e-9)]
 
 
 def _reach_speed(pts: np.ndarray, limits: Limits, params: BlendParams) -> float:
@@ -250,6 +280,33 @@ def _reach_speed(pts: np.ndarray, limits: Limits, params: BlendParams) -> float:
         mid = (lo + hi) / 2
         lo, hi = (mid, hi) if float(mid * _speed_change(np.array(mid), limits)) < length else (lo, mid)
     return hi
+
+
+def _vertex_reach(pts: np.ndarray, limits: Limits, params: BlendParams, force_stop) -> np.ndarray:
+    """How close (m) every blended motion through ``pts`` at speeds up to ``limits.v_max``
+    passes to each vertex: 0 at the ends and the forced stops; elsewhere the largest vertex
+    move the search makes (a fillet's depth at that speed plus ``gap_m`` and the largest extra,
+    at most ``max_offset_m``) plus the largest fillet tangent (the motion passes the fillet's
+    ends, that far from the moved vertex). Fillets grow with their speed and turn, so the
+    fillet at v_max and the sharpest turn blended bounds both."""
+    biggest = Fillet.make(MAX_TURN_RAD, limits.v_max, limits)
+    move = min(params.max_offset_m, biggest.depth_m + params.gap_m + max(params.extra_offsets_m, default=0.0))
+    out = np.full(len(pts), move + biggest.tangent_m)
+    out[[0, -1]] = 0.0
+    out[list(force_stop)] = 0.0
+    return out
+
+
+def _visit_length(pts: np.ndarray, radii: np.ndarray) -> float:
+    """A lower bound (m) on the length of any curve from ``pts[0]`` to ``pts[-1]`` that passes
+    within ``radii[k]`` of every ``pts[k]`` in order: the best, over chains of vertices from the
+    first to the last, of the gaps between their balls (a dynamic programme, O(K^2))."""
+    best = np.full(len(pts), -np.inf)
+    best[0] = 0.0
+    for k in range(1, len(pts)):
+        gap = np.linalg.norm(pts[:k] - pts[k], axis=1) - radii[:k] - radii[k]
+        best[k] = float(np.max(best[:k] + np.maximum(gap, 0.0)))
+    return float(best[-1])
 
 
 @dataclass
@@ -294,6 +351,13 @@ def _search(pts, limits, tree, boundary, params: BlendParams, force_stop) -> _Ch
             opts = [[_reestimated(o, w[k - 1], w[k + 1], limits) for o in opts[k]] if 0 < k < K - 1 else opts[k]
                     for k in range(K)]
     return best
+
+
+def _stops(pts: np.ndarray, limits: Limits) -> _Chain:
+    """The chain that stops at every vertex, unmoved: each straight a rest-to-rest ruckig move
+    (what the search gives when every vertex is a forced stop, without searching)."""
+    lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    return _Chain([_Option(0.0, p) for p in pts], [_line(float(n), 0.0, 0.0, limits) for n in lengths])
 
 
 def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> list[_Option]:
