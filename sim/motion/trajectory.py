@@ -188,17 +188,51 @@ def lower_bound_s(length_m: float, limits: Limits) -> float:
     return 2.0 * math.sqrt(length_m / limits.a_max)
 
 
+def _segment_distances(samples: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) of each sample (T, 3) to the segment a-b."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.zeros(len(samples)) if denom == 0 else np.clip((samples - a) @ ab / denom, 0, 1)
+    return np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
+
+
 def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance (m) of each sample (T, 3) to the nearest point of the polyline (K, 3)."""
+    """Distance (m) of each sample (T, 3) to the nearest point of the polyline (K, 3), exact.
+
+    Long polylines are cut into pieces of at most a few times the mean segment length and
+    indexed by their midpoints (``scipy.spatial.cKDTree``): the nearest midpoint bounds the
+    distance from above, and only pieces whose midpoint lies within that bound plus half a
+    piece can be nearer, so the cost follows the samples, not samples x segments."""
     samples = np.asarray(samples, dtype=float).reshape(-1, 3)
     poly = np.asarray(polyline, dtype=float).reshape(-1, 3)
     if len(poly) == 1:
         return np.linalg.norm(samples - poly[0], axis=1)
-    best = np.full(len(samples), np.inf)
-    for a, b in zip(poly[:-1], poly[1:]):
-        ab = b - a
-        denom = float(ab @ ab)
-        t = np.zeros(len(samples)) if denom == 0 else np.clip((samples - a) @ ab / denom, 0, 1)
-        d = np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
-        best = np.minimum(best, d)
-    return best
+    if len(poly) <= 64:
+        best = np.full(len(samples), np.inf)
+        for a, b in zip(poly[:-1], poly[1:]):
+            best = np.minimum(best, _segment_distances(samples, a, b))
+        return best
+    from scipy.spatial import cKDTree
+
+    seg = np.diff(poly, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    piece = max(2.0 * float(lengths.mean()), 1e-12)
+    cuts = np.maximum(np.ceil(lengths / piece).astype(np.int64), 1)
+    owner = np.repeat(np.arange(len(seg)), cuts)
+    first = np.cumsum(cuts) - cuts
+    frac = np.arange(len(owner)) - first[owner]
+    a = poly[owner] + seg[owner] * (frac / cuts[owner])[:, None]
+    b = poly[owner] + seg[owner] * ((frac + 1) / cuts[owner])[:, None]
+    mids = (a + b) / 2
+    half = float(np.max(np.linalg.norm(b - a, axis=1))) / 2
+    tree = cKDTree(mids)
+    upper, _ = tree.query(samples)
+    out = np.empty(len(samples))
+    for i, near in enumerate(tree.query_ball_point(samples, upper + half * (1 + 1e-9) + 1e-12)):
+        idx = np.asarray(near, dtype=np.int64)
+        pa, pb = a[idx], b[idx]
+        ab = pb - pa
+        denom = np.einsum("ij,ij->i", ab, ab)
+        t = np.clip(np.einsum("ij,ij->i", samples[i] - pa, ab) / np.where(denom > 0, denom, 1.0), 0.0, 1.0)
+        out[i] = float(np.min(np.linalg.norm(samples[i] - (pa + t[:, None] * ab), axis=1)))
+    return out

@@ -175,10 +175,11 @@ class OSMesaRenderer:
             return
         GL.glColor3d(*rgb)
         GL.glLineWidth(width)
-        GL.glBegin(GL.GL_LINE_STRIP)
-        for p in pts:
-            GL.glVertex3d(*p)
-        GL.glEnd()
+        vertices = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+        GL.glEnableClientState(GL.GL_VERTEX_ARRAY)   # one call for the strip: a 20,000-point path
+        GL.glVertexPointer(3, GL.GL_DOUBLE, 0, vertices)   # took 0.4 s a frame vertex by vertex
+        GL.glDrawArrays(GL.GL_LINE_STRIP, 0, len(vertices))
+        GL.glDisableClientState(GL.GL_VERTEX_ARRAY)
 
     def frame(self, robot, trail=None, shapes=None) -> np.ndarray:
         """The scene with the robot at ``robot``, the ``trail`` behind it and ``shapes``

@@ -249,3 +249,20 @@ def test_a_single_point_path(tmp_path):
     s = np.array([1.0, 5.0, 1.5])
     report, code = judge(tmp_path, "room", s[None], start=s, goal=s)
     assert code == 0 and len(report["segments"]) == 1 and report["length"] == 0.0
+
+
+def test_a_densely_sampled_path_is_executed_stopping_at_each_corner(tmp_path):
+    """20,000 points 1 mm apart in a zigzag: validated, executed and rendered in seconds, not
+    the hours the blend search would take over 19,998 corners (and the quadratic deviation
+    check's 6 minutes); the report says the blend was not searched, and why."""
+    pts = np.array([1.0, 5.0, 1.5]) + np.linspace(0, 1, 20000)[:, None] * np.array([0.5, 0.5, 0.0])
+    pts[1:-1:2, 2] += 1e-3
+    f = save(tmp_path / "zigzag", pts, "txt")
+    r = run(VALIDATE, "--map", "room", "--path", str(f), "--start", "1", "5", "1.5", "--goal", "1.5", "5.5", "1.5",
+            "--out", str(tmp_path / "o"), timeout=300)
+    assert r.returncode == 0, r.stderr
+    e = json.loads((tmp_path / "o" / "report.json").read_text())["execution"]
+    assert e["blend_searches"] == 0 and e["blended_corners"] == 0 and e["collisions"] == 0
+    assert e["blend_note"].startswith("19998 corners is more than the 64 the blend searches")
+    assert "blend: 19998 corners is more than the 64" in r.stdout
+    assert e["max_deviation"] < 1e-9      # stopping at every corner follows the polyline exactly
