@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from maps.format import DEFAULT_COLOR
+from planners.pathfile import too_many_points
 from planners.problem import InvalidProblem, Problem, Result, Stats, Status
 
 CHILD = Path(__file__).with_name("plugin_child.py")
@@ -294,6 +295,9 @@ class ExternalPlanner:
         if out.status != "solved":
             return Result(Status(out.status), plan_time_s=plan_time, stats=stats)
         path = np.asarray(out.data["path"], dtype=np.float64)
+        if (why := too_many_points(len(path))) is not None:
+            extra["message"] = f"plan() returned {why}"
+            return Result(Status.ERROR, plan_time_s=plan_time, stats=stats)
         if not np.all(np.isfinite(path)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(path), axis=1))[0])
             extra["message"] = f"plan() returned a path whose point {bad} is not finite: {path[bad].tolist()}"

@@ -18,6 +18,15 @@ from pathlib import Path
 import numpy as np
 
 MAX_PATH_BYTES = 256 * 1024 * 1024
+MAX_PATH_POINTS = 100_000     # validating, executing and reporting cost about 0.1 ms and 6 KB a point
+
+
+def too_many_points(count: int) -> str | None:
+    """Why a path of ``count`` points is refused, or None."""
+    if count <= MAX_PATH_POINTS:
+        return None
+    return (f"{count} points is more than the {MAX_PATH_POINTS} a path may have (its vertices need not be its "
+            "samples: a straight stretch needs only its two ends)")
 
 
 class PathFileError(ValueError):
@@ -57,6 +66,8 @@ def load_path(path: str | os.PathLike) -> np.ndarray:
             points = _rows(p, text, "," if suffix == ".csv" or ("," in text and suffix != ".txt") else None)
     if points.shape[0] < 1:
         raise PathFileError(f"{p}: no points: a path needs at least one")
+    if (why := too_many_points(points.shape[0])) is not None:
+        raise PathFileError(f"{p}: {why}")
     return points
 
 

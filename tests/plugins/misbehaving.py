@@ -133,3 +133,14 @@ class Segfaults:
     def plan(self, start, goal):
         import ctypes
         return ctypes.string_at(0)
+
+
+class ReturnsTooManyPoints:
+    """A path of 150,000 points, each one on the straight line: more than a path may have."""
+
+    def __init__(self, boundary, blocks):
+        pass
+
+    def plan(self, start, goal):
+        t = np.linspace(0.0, 1.0, 150_000)[:, None]
+        return np.asarray(start) + t * (np.asarray(goal) - np.asarray(start))

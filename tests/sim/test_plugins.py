@@ -96,6 +96,7 @@ def test_a_megabyte_of_output_goes_to_the_log(tmp_path):
     ("misbehaving:ReturnsNothing", "no_path", "returned None"),
     ("misbehaving:ReturnsGarbage", "error", "plan() returned str, not an array of numbers"),
     ("misbehaving:ReturnsNaN", "error", "point 1 is not finite"),
+    ("misbehaving:ReturnsTooManyPoints", "error", "150000 points is more than the 100000 a path may have"),
 ])
 def test_other_failures_are_statuses(tmp_path, name, status, needle):
     r, report, _, out = sim(tmp_path, plugin(name))

@@ -211,6 +211,7 @@ def test_cli_valid_executes_and_renders_invalid_draws_red(tmp_path):
 @pytest.mark.parametrize("args, needle", [
     (["--map", "room", "--path", "{nan}"], "not a finite number"),
     (["--map", "room", "--path", "{missing}"], "no such file"),
+    (["--map", "room", "--path", "{huge}"], "100001 points is more than the 100000 a path may have"),
     (["--map", "nowhere", "--path", "{nan}"], "nowhere"),
     (["--map", "room"], "give either"),
     (["--path", "{nan}"], "--path needs --map"),
@@ -226,8 +227,9 @@ def test_cli_valid_executes_and_renders_invalid_draws_red(tmp_path):
 def test_bad_input_is_one_line_exit_2(tmp_path, args, needle):
     (tmp_path / "nan.txt").write_text("1 5 1.5\n1 nan 2\n")
     np.save(tmp_path / "good.npy", np.array([[1.0, 5.0, 1.5], [1.0, 5.0, 1.6]]))
+    np.save(tmp_path / "huge.npy", np.tile([1.0, 5.0, 1.5], (100_001, 1)))
     names = {"nan": tmp_path / "nan.txt", "missing": tmp_path / "none.csv", "good": tmp_path / "good.npy",
-             "plugin": ROOT / "tests" / "plugins" / "straight.py"}
+             "huge": tmp_path / "huge.npy", "plugin": ROOT / "tests" / "plugins" / "straight.py"}
     r = run(VALIDATE, *[a.format(**names) for a in args], "--out", tmp_path / "o", cwd=tmp_path)
     assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
