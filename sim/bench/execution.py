@@ -185,8 +185,11 @@ def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octa
     """Markdown: why the v_max ladder's pruning does not extend to a_max and j_max. Per map, the
     A* path's blend at ``limits`` (duration, ladder searches) and how many points of the plane
     of plan families (the lengths v^2/a and a^3/j^2, ``per_octave`` per octave over +-``octaves``)
-    played under ``limits`` have a rest-to-rest straight start-goal time (ruckig, all three
-    limits) below that duration: the plans an exact monotone search in all limits could not skip."""
+    played under ``limits`` have both bounds the ladder prunes by below that duration (the
+    rest-to-rest time, ruckig under all three limits, over the straight start-goal line and
+    over the gaps between the balls every motion passes): the plans an exact monotone search in
+    all limits could not skip."""
+    from sim.motion.blend import BlendParams, _vertex_reach, _visit_length
     from sim.motion.trajectory import ruckig_move
     from sim.run import corners_only
 
@@ -210,6 +213,7 @@ def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octa
             except TrajectoryError:   # outside the supported range: not a plan the blend could use
                 continue
             if dist > 0 and ruckig_move([0.0], [dist], played).duration < blend.duration:
-                count += 1
+                gaps = _visit_length(blend.points, _vertex_reach(blend.points, played, BlendParams(), frozenset()))
+                count += lower_bound_s(gaps, played) < blend.duration
         body.append([name, f"{dist:.2f}", f"{blend.duration:.2f}", str(blend.searches), str(count)])
     return markdown_table(["map", "start-goal m", "blend s", "ladder searches", "plane points not pruned"], body)
