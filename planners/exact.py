@@ -227,20 +227,24 @@ def analyse_path(world_map, path: np.ndarray, clearance: float = 0.0) -> list[Se
     tree = world_tree(world_map)
     out = []
     near0 = distance_to_boxes(path, tree) if len(blocks) else np.full(len(path), np.inf)
+    ends = np.abs(path).max(axis=1)
+    sizes = np.maximum(np.maximum(ends[:-1], ends[1:]), max(1.0, abs(float(clearance))))  # margin(a, b, clearance)
+    box_size = np.abs(blocks).max(axis=1) if len(blocks) else np.zeros(0)
     for i in range(len(path) - 1):
         a, b = path[i], path[i + 1]
         if not len(blocks):
             out.append(SegmentVerdict(i, True, float("inf")))
             continue
-        reach = max(float(min(near0[i], near0[i + 1])), clearance) * (1 + 1e-9) + margin(a, b, clearance)
+        reach = max(float(min(near0[i], near0[i + 1])), clearance) * (1 + 1e-9) + MARGIN_REL * float(sizes[i])
         lo, hi = np.minimum(a, b) - reach, np.maximum(a, b) + reach
         idx = boxes_near(tree, lo, hi)
         cand = blocks[idx]
         dist = segment_box_distance(a, b, cand)
         nearest = float(dist.min()) if len(dist) else float("inf")
+        size = max(float(sizes[i]), float(box_size[idx].max())) if len(idx) else float(sizes[i])  # margin(a, b, cand, c)
         # far from every box (the clearance inflates a box in each axis: its corners are sqrt(3)
         # c away), by more than the float error of the distance: free, nothing to decide
-        if nearest > clearance * SQRT3 + 4 * margin(a, b, cand, clearance):
+        if nearest > clearance * SQRT3 + 4 * MARGIN_REL * size:
             out.append(SegmentVerdict(i, True, nearest))
             continue
         hit, entry = hits(a, b, cand, clearance)
