@@ -204,33 +204,34 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     if len(pts) < 2:
         raise TrajectoryError("a blended motion needs at least two distinct points")
     boundary = np.asarray(boundary, dtype=float)
-    rest = time_polyline(pts, limits).duration
+    stopping = time_polyline(pts, limits)
+    rest = stopping.duration
     everywhere = frozenset(range(1, len(pts) - 1))
     chain, pace, searches, note = None, 1.0, 0, ""
     reach = _reach_speed(pts, limits, params)
+    floor = ladder_floor(reach)
     if len(everywhere) > params.max_corners:   # decided by the polyline alone: the same at any limits
         note = f"{len(everywhere)} corners is more than the {params.max_corners} the blend searches; it stops at each"
-    elif limits.v_max < ladder_floor(reach):
-        note = (f"v_max {limits.v_max:g} m/s is below the blend's floor for this path, {ladder_floor(reach):.3g} m/s, "
+    elif limits.v_max < floor:
+        note = (f"v_max {limits.v_max:g} m/s is below the blend's floor for this path, {floor:.3g} m/s, "
                 "where a stop costs next to nothing; it stops at every corner")
     if note:
         log.info("blend: %s", note)
-        force_stop = everywhere
-    if everywhere <= force_stop:   # nothing to blend: rest-to-rest at the limits themselves is the fastest
-        chain, pace = _stops(pts, limits), 1.0
-    for v in ([] if chain is not None else speed_ladder(limits, reach)):
-        p = 1.0 if v <= limits.v_max else limits.v_max / v
-        at_v = replace(limits, v_max=v)
-        if chain is not None and lower_bound_s(_visit_length(pts, _vertex_reach(pts, at_v, params, force_stop)),
-                                               at_v) / p >= chain.duration / pace:
-            break          # no motion at this or any lower speed can beat the best found (exact pruning)
-        found = _search(pts, at_v, tree, boundary, params, force_stop)
-        searches += 1
-        if chain is None or found.duration / p < chain.duration / pace:
-            chain, pace = found, p
-    if chain.duration / pace > rest * (1 + 1e-12) and not everywhere <= force_stop:
-        log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
-        chain, pace = _stops(pts, limits), 1.0
+    elif not everywhere <= force_stop:
+        for v in speed_ladder(limits, reach):
+            p = 1.0 if v <= limits.v_max else limits.v_max / v
+            at_v = replace(limits, v_max=v)
+            if chain is not None and lower_bound_s(_visit_length(pts, _vertex_reach(pts, at_v, params, force_stop)),
+                                                   at_v) / p >= chain.duration / pace:
+                break          # no motion at this or any lower speed can beat the best found (exact pruning)
+            found = _search(pts, at_v, tree, boundary, params, force_stop)
+            searches += 1
+            if chain is None or found.duration / p < chain.duration / pace:
+                chain, pace = found, p
+    if chain is None or chain.duration / pace > rest * (1 + 1e-12):
+        if chain is not None:
+            log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
+        chain, pace = _stops(stopping), 1.0    # rest-to-rest at the limits themselves
     out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
     out.pace, out.searches, out.note = pace, searches, note
     out.compute_s = time.perf_counter() - t_begin
@@ -353,11 +354,14 @@ def _search(pts, limits, tree, boundary, params: BlendParams, force_stop) -> _Ch
     return best
 
 
-def _stops(pts: np.ndarray, limits: Limits) -> _Chain:
-    """The chain that stops at every vertex, unmoved: each straight a rest-to-rest ruckig move
-    (what the search gives when every vertex is a forced stop, without searching)."""
-    lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    return _Chain([_Option(0.0, p) for p in pts], [_line(float(n), 0.0, 0.0, limits) for n in lengths])
+def _stops(stopping) -> _Chain:
+    """The chain that stops at every vertex of ``stopping`` (``time_polyline`` of distinct
+    points), unmoved, with its rest-to-rest moves: what the search gives when every vertex is
+    a forced stop, without searching. A segment too short for a float norm has no move there."""
+    pts = stopping.points
+    moves = iter([traj for *_, traj in stopping.segments])
+    return _Chain([_Option(0.0, p) for p in pts],
+                  [next(moves) if float(np.linalg.norm(b - a)) > 0.0 else None for a, b in zip(pts[:-1], pts[1:])])
 
 
 def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> list[_Option]:
