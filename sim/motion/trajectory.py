@@ -188,12 +188,13 @@ def lower_bound_s(length_m: float, limits: Limits) -> float:
     return 2.0 * math.sqrt(length_m / limits.a_max)
 
 
-def _segment_distances(samples: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (m) of each sample (T, 3) to the segment a-b."""
+def _segment_distances(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) of points ``p`` to segments a-b, broadcast over the leading axes: samples
+    (T, 3) to one segment, or one sample (3,) to segments (M, 3)."""
     ab = b - a
-    denom = float(ab @ ab)
-    t = np.zeros(len(samples)) if denom == 0 else np.clip((samples - a) @ ab / denom, 0, 1)
-    return np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
+    denom = np.einsum("...i,...i->...", ab, ab)
+    t = np.clip(np.einsum("...i,...i->...", p - a, ab) / np.where(denom > 0, denom, 1.0), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
 def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
@@ -230,9 +231,5 @@ def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     out = np.empty(len(samples))
     for i, near in enumerate(tree.query_ball_point(samples, upper + half * (1 + 1e-9) + 1e-12)):
         idx = np.asarray(near, dtype=np.int64)
-        pa, pb = a[idx], b[idx]
-        ab = pb - pa
-        denom = np.einsum("ij,ij->i", ab, ab)
-        t = np.clip(np.einsum("ij,ij->i", samples[i] - pa, ab) / np.where(denom > 0, denom, 1.0), 0.0, 1.0)
-        out[i] = float(np.min(np.linalg.norm(samples[i] - (pa + t[:, None] * ab), axis=1)))
+        out[i] = float(np.min(_segment_distances(samples[i], a[idx], b[idx])))
     return out
