@@ -44,16 +44,16 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2
+    def progress(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
+    status = 0
     if args.plane_counts:
         from sim.bench.execution import plane_bound_counts
 
         table = plane_bound_counts(args.maps)
-        print(table)
-        if args.out:
-            write_atomic(args.out, table + "\n")
-        return 0
-    swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
-    if swept is not None:
+    elif swept is not None:
         flag = f"--sweep-{swept.replace('_', '-')}"
         text = getattr(args, f"sweep_{swept}")
         try:
@@ -67,18 +67,16 @@ def main(argv=None) -> int:
                 Limits(**{swept: v})
         except TrajectoryError as exc:
             p.error(f"{flag}: {exc}")
-        table = limit_sweep(args.maps, swept, values, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
-        print(table)
-        if args.out:
-            write_atomic(args.out, table + "\n")
-        return 0
-    rows = execution_rows(args.maps, args.planners, seeds=tuple(range(args.seeds)),
-                          progress=lambda msg: print(msg, file=sys.stderr, flush=True), robot=args.robot)
-    table = execution_table(rows)
+        table = limit_sweep(args.maps, swept, values, progress=progress)
+    else:
+        rows = execution_rows(args.maps, args.planners, seeds=tuple(range(args.seeds)), progress=progress,
+                              robot=args.robot)
+        table = execution_table(rows)
+        status = 0 if all(r["free"] for r in rows) else 1
     print(table)
     if args.out:
         write_atomic(args.out, table + "\n")
-    return 0 if all(r["free"] for r in rows) else 1
+    return status
 
 
 if __name__ == "__main__":
