@@ -150,6 +150,16 @@ def execution_table(rows: list[dict]) -> str:
 SWEPT_LIMITS = ("v_max", "a_max", "j_max")
 
 
+def _astar_corners(name: str):
+    """(A*'s path on bundled map ``name`` without its collinear vertices, the problem's checker)."""
+    from sim.run import corners_only
+
+    m = maps.load_map(name)
+    problem = Problem(m, *maps.scenario(name))
+    checker = problem.checker()
+    return corners_only(registry.make_planner("astar").solve(problem).path, checker, m)[0], checker
+
+
 def limit_sweep(map_names: list[str], limit: str, values: list[float], limits: Limits = Limits(),
                 progress=None) -> str:
     """Markdown: each map's A* path blended with ``limit`` (one of ``SWEPT_LIMITS``) at each of
@@ -158,15 +168,10 @@ def limit_sweep(map_names: list[str], limit: str, values: list[float], limits: L
     import dataclasses
     import time
 
-    from sim.run import corners_only
-
     header = ["map"] + [f"{limit} {v:g}" for v in values]
     body = []
     for name in map_names:
-        m = maps.load_map(name)
-        problem = Problem(m, *maps.scenario(name))
-        checker = problem.checker()
-        path, _ = corners_only(registry.make_planner("astar").solve(problem).path, checker, m)
+        path, checker = _astar_corners(name)
         cells, best = [name], float("inf")
         for v in values:
             if progress:
@@ -191,17 +196,12 @@ def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octa
     all limits could not skip."""
     from sim.motion.blend import BlendParams, _vertex_reach, _visit_length
     from sim.motion.trajectory import ruckig_move
-    from sim.run import corners_only
 
     body = []
     for name in map_names:
-        m = maps.load_map(name)
-        start, goal = maps.scenario(name)
-        problem = Problem(m, start, goal)
-        checker = problem.checker()
-        path, _ = corners_only(registry.make_planner("astar").solve(problem).path, checker, m)
+        path, checker = _astar_corners(name)
         blend = time_blended(path, limits, checker.tree, checker.boundary)
-        dist = float(np.linalg.norm(np.subtract(goal, start)))
+        dist = float(np.linalg.norm(path[-1] - path[0]))
         count = 0
         for i, k in itertools.product(range(-octaves * per_octave, octaves * per_octave), repeat=2):
             l1, l2 = 2.0 ** (i / per_octave), 2.0 ** (k / per_octave)     # v^2/a and a^3/j^2, m
