@@ -14,14 +14,17 @@ three examples each, re-run once more in a fresh child to make sure they are rea
 """
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
-from planners.exact import hits
-from planners.external import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, run_child
+from planners.exact import depth, exact_interval, hits, segment_box_distance
+from planners.foreign import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, run_child
+from planners.foreign.answer import text_field
 
 GUARD_M = 1e-9                 # planners.collision's documented over-blocking band
 SIGNATURES = ("segment-box", "segment-boxes")
@@ -214,25 +217,106 @@ def make_cases(n: int = 2000, seed: int = 0, signature: str = "segment-box") -> 
     return cases
 
 
-def _request(cases: Cases, signature: str, seed: int, index=None) -> dict:
-    idx = np.arange(len(cases.p0)) if index is None else np.asarray(index)
+def interleaved(categories: list) -> np.ndarray:
+    """Case indices taking the categories in turn, so that a checker stopped early has still
+    been asked something of every category."""
+    by_cat: dict = {}
+    for i, c in enumerate(categories):
+        by_cat.setdefault(c, []).append(i)
+    queues = list(by_cat.values())
+    order = [q[k] for k in range(max(map(len, queues), default=0)) for q in queues if k < len(q)]
+    return np.asarray(order, dtype=np.int64)
+
+
+def _request(cases: Cases, signature: str, seed: int, idx: np.ndarray) -> dict:
     rows = [cases.case_boxes(i) for i in idx]
     first = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
     return {"mode": np.asarray("checker"), "signature": np.asarray(signature), "seed": np.asarray(seed),
             "p0": cases.p0[idx], "p1": cases.p1[idx], "boxes": np.vstack(rows), "first": first}
 
 
-def _run(spec, cases, signature, seed, time_limit_s, memory_limit, log_path, index=None):
-    out = run_child(spec, _request(cases, signature, seed, index), time_limit_s, memory_limit, log_path)
+ANSWERS = (-2, -1, 0, 1)   # no truth value, raised, false, true (see planners/foreign/child.py)
+UNASKED = -3               # a case the checker was stopped before
+
+
+def _valid_answers(a, n: int) -> bool:
+    return a is not None and a.dtype == np.int8 and a.ndim == 1 and len(a) <= n and bool(np.isin(a, ANSWERS).all())
+
+
+@dataclass(frozen=True)
+class Answers:
+    """A checker's answer to each case asked (``UNASKED`` where it was stopped first), what it
+    said when it raised, why it stopped early (or ""), and its parameter names."""
+
+    values: np.ndarray
+    errors: str
+    stopped: str
+    parameters: tuple
+
+
+def _run(spec, cases, signature, seed, time_limit_s, memory_limit, log_path, index=None) -> Answers:
+    """Ask the checker every case (or those of ``index``), in interleaved order."""
+    idx = interleaved(cases.category) if index is None else np.asarray(index, dtype=np.int64)
+    n = len(idx)
+    out = run_child(spec, _request(cases, signature, seed, idx), time_limit_s, memory_limit, log_path,
+                    partial_limit=n)
     if out.status == "interface":
         raise SpecError(out.message)
-    if out.status != "solved":
+    got, stopped = None, ""
+    if out.status == "solved":
+        got = out.arrays.get("answers")
+        if not _valid_answers(got, n) or len(got) != n:
+            raise AuditError(f"{spec}: its answer is malformed (not one int8 answer a case)")
+    elif out.partial is not None and len(out.partial) and _valid_answers(out.partial, n):
+        got, stopped = out.partial, f"{out.status}: {out.message}"
+    else:
         raise AuditError(f"{spec}: {out.status}: {out.message}")
-    return np.asarray(out.data["answers"]), str(out.data.get("message", ""))
+    values = np.full(len(cases.p0) if index is None else n, UNASKED, dtype=np.int8)
+    where = idx if index is None else np.arange(n)
+    values[where[:len(got)]] = got
+    params = out.fields.get("parameters") if isinstance(out.fields.get("parameters"), list) else []
+    return Answers(values, text_field(out.fields, "message"), stopped,
+                   tuple(str(p)[:40] for p in params[:3] if isinstance(p, str)))
 
 
 class AuditError(RuntimeError):
     """The checker could not be audited (it died, hung, or raised on every case): bad input."""
+
+
+def signature_hint(func: str, signature: str, parameters: tuple) -> str:
+    """A hint that ``--signature segment-boxes`` is meant, or ""."""
+    if signature != "segment-box" or len(parameters) < 3:
+        return ""
+    third = parameters[2].lower()
+    if third.endswith("s") and any(w in third for w in ("block", "box", "obstacle", "rect", "aabb", "cube")):
+        return (f"{func}'s third parameter is named {parameters[2]!r}: if it takes all the blocks as an (N, 9) array, "
+                "pass --signature segment-boxes")
+    return ""
+
+
+def describe_case(p0, p1, boxes: np.ndarray, truth: bool) -> str:
+    """Where a case's segment meets its first box (which face, edge or corner, at which point and
+    parameter, how deep), or how far it passes from the boxes."""
+    boxes6 = np.asarray(boxes, dtype=np.float64).reshape(-1, 9)[:, :6]
+    a, b = np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)
+    if not truth:
+        gap = float(segment_box_distance(a, b, boxes6).min()) if len(boxes6) else math.inf
+        return f"the segment is free: it passes {gap:.3g} m from the nearest box"
+    hit, entry = hits(a, b, boxes6)
+    k = int(np.flatnonzero(hit)[np.argmin(entry[hit])])
+    lo, hi = boxes6[k, :3], boxes6[k, 3:]
+    t_in, t_out = exact_interval(a, b, lo, hi)
+    at = [Fraction(float(a[i])) + t_in * (Fraction(float(b[i])) - Fraction(float(a[i]))) for i in range(3)]
+    faces = [f"{'-' if v == Fraction(float(lo[i])) else '+'}{'xyz'[i]}" for i, v in enumerate(at)
+             if v == Fraction(float(lo[i])) or v == Fraction(float(hi[i]))]
+    where = {0: "starts inside", 1: f"meets its {faces[0]} face" if faces else "",
+             2: f"meets its edge between the {' and '.join(faces)} faces",
+             3: f"meets its corner ({', '.join(faces)})"}[min(len(faces), 3)]
+    box = "the box" if len(boxes6) == 1 else f"box {k} of the {len(boxes6)}"
+    point = "(" + ", ".join(f"{float(v):.17g}" for v in at) + ")"
+    span = f" and stays in it to t = {float(t_out):.6g}, {depth(a, b, boxes6[k], float(t_in)):.3g} m deep" \
+        if t_out > t_in else ", touching it at that one point"
+    return f"the segment {where} {box} at {point}, t = {float(t_in):.6g}{span}"
 
 
 def call_text(func: str, p0, p1, boxes, signature: str) -> str:
@@ -247,7 +331,10 @@ def call_text(func: str, p0, p1, boxes, signature: str) -> str:
 def audit(spec: str, signature: str = "segment-box", returns: str = "collides", n: int = 2000, seed: int = 0,
           time_limit_s: float = 120.0, memory_limit_bytes: int = DEFAULT_MEMORY_LIMIT_BYTES,
           log_path: str | None = None) -> dict:
-    """The report of ``check_checker.py`` (see docs/INTERFACE.md); raises SpecError or AuditError."""
+    """The report of ``check_checker.py`` (see docs/INTERFACE.md); raises SpecError or AuditError.
+
+    A checker stopped by its time or memory limit is reported on the cases it answered
+    (``report["incomplete"]`` says why it stopped); one that answered nothing is an AuditError."""
     if signature not in SIGNATURES:
         raise SpecError(f"--signature must be one of {', '.join(SIGNATURES)}, got {signature!r}")
     if returns not in ("collides", "free"):
@@ -257,52 +344,81 @@ def audit(spec: str, signature: str = "segment-box", returns: str = "collides", 
     if own_log:
         fd, log_path = tempfile.mkstemp(prefix="boxplan-checker-", suffix=".log")
         os.close(fd)
+    func = spec.rpartition(":")[2]
     try:
-        answers, errors = _run(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path)
-        if np.all(answers < 0):
-            raise AuditError(f"{spec} raised or returned no truth value on every one of the {len(answers)} cases"
-                             + (f" (first: {errors.split('; ')[0]})" if errors else ""))
-        said_collides = (answers == 1) if returns == "collides" else (answers == 0)
-        answered = answers >= 0
-        false_free = answered & cases.truth & ~said_collides
-        false_blocked = answered & ~cases.truth & said_collides
-        picks = {}
-        for kind, mask in (("false_free", false_free), ("false_blocked", false_blocked)):
-            for cat in CATEGORIES:
-                idx = [i for i in np.flatnonzero(mask) if cases.category[i] == cat]
-                idx.sort(key=lambda i: (len(cases.case_boxes(i)), float(np.linalg.norm(cases.p1[i] - cases.p0[i]))))
-                picks[(kind, cat)] = idx[:MAX_EXAMPLES]
-        chosen = sorted({i for v in picks.values() for i in v})
-        confirmed = set()
-        if chosen:   # a second, fresh run on the examples alone: each must be misjudged again
-            again, _ = _run(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path, chosen)
-            confirmed = {i for i, a in zip(chosen, again) if a == answers[i]}
+        got = _run(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path)
+        values = got.values
+        asked = values != UNASKED
+        if not asked.any():
+            raise AuditError(f"{spec}: {got.stopped} before answering any case")
+        if np.all(values[asked] < 0):
+            hint = signature_hint(func, signature, got.parameters)
+            raise AuditError(f"{spec} raised or returned no truth value on every one of the {int(asked.sum())} cases"
+                             + (f" (first: {got.errors.split('; ')[0]})" if got.errors else "")
+                             + (f"; {hint}" if hint else ""))
+        said_collides = (values == 1) if returns == "collides" else (values == 0)
+        answered = values >= 0
+        found = {"false_free": answered & cases.truth & ~said_collides,
+                 "false_blocked": answered & ~cases.truth & said_collides}
+        picks = _examples(cases, found)
+        confirmed = _confirm(spec, cases, signature, seed, time_limit_s, memory_limit_bytes, log_path, picks, values)
     finally:
         if own_log:
             os.unlink(log_path)
-    func = spec.rpartition(":")[2]
     report = {"function": spec, "signature": signature, "returns": returns, "seed": seed,
-              "cases": int(len(answers)), "false_free": int(false_free.sum()), "false_blocked": int(false_blocked.sum()),
-              "false_blocked_within_guard": int((false_blocked & cases.near).sum()),
-              "errors": int((answers < 0).sum()), "categories": {}}
+              "cases": int(asked.sum()), "cases_made": int(len(values)),
+              "false_free": int(found["false_free"].sum()), "false_blocked": int(found["false_blocked"].sum()),
+              "false_blocked_within_guard": int((found["false_blocked"] & cases.near).sum()),
+              "errors": int(((values < 0) & asked).sum()), "categories": {}}
+    if got.stopped:
+        report["incomplete"] = got.stopped
+    if hint := signature_hint(func, signature, got.parameters):
+        report["hint"] = hint
     for cat in CATEGORIES:
-        in_cat = np.array([c == cat for c in cases.category])
-        entry = {"cases": int(in_cat.sum()), "false_free": int((false_free & in_cat).sum()),
-                 "false_blocked": int((false_blocked & in_cat).sum()),
-                 "false_blocked_within_guard": int((false_blocked & in_cat & cases.near).sum()),
-                 "errors": int(((answers < 0) & in_cat).sum()), "examples": []}
-        for kind in ("false_free", "false_blocked"):
-            for i in picks[(kind, cat)]:
-                if i not in confirmed:
-                    continue
-                bx = cases.case_boxes(i)
-                ex = {"kind": kind, "p0": cases.p0[i].tolist(), "p1": cases.p1[i].tolist(),
-                      "returned": bool(answers[i]), "truth": "collides" if cases.truth[i] else "free",
-                      "call": call_text(func, cases.p0[i], cases.p1[i], bx, signature)}
-                ex["block" if signature == "segment-box" else "blocks"] = bx[0].tolist() if signature == "segment-box" \
-                    else bx.tolist()
-                entry["examples"].append(ex)
-        report["categories"][cat] = entry
-    if errors:
-        report["error_examples"] = errors
+        report["categories"][cat] = _category(cat, cases, found, asked, values, picks, confirmed, func, signature)
+    if got.errors:
+        report["error_examples"] = got.errors
     return report
+
+
+def _examples(cases: Cases, found: dict) -> dict:
+    """Up to MAX_EXAMPLES of each finding in each category, the simplest first."""
+    picks = {}
+    for kind, mask in found.items():
+        for cat in CATEGORIES:
+            idx = [i for i in np.flatnonzero(mask) if cases.category[i] == cat]
+            idx.sort(key=lambda i: (len(cases.case_boxes(i)), float(np.linalg.norm(cases.p1[i] - cases.p0[i]))))
+            picks[(kind, cat)] = idx[:MAX_EXAMPLES]
+    return picks
+
+
+def _confirm(spec, cases, signature, seed, time_limit_s, memory_limit, log_path, picks, values) -> set:
+    """The examples a second, fresh run on them alone misjudges again."""
+    chosen = sorted({i for v in picks.values() for i in v})
+    if not chosen:
+        return set()
+    again = _run(spec, cases, signature, seed, time_limit_s, memory_limit, log_path, chosen).values
+    return {i for i, a in zip(chosen, again) if a == values[i]}
+
+
+def _category(cat, cases, found, asked, values, picks, confirmed, func, signature) -> dict:
+    """One category's counts and confirmed examples."""
+    in_cat = np.array([c == cat for c in cases.category]) & asked
+    false_free, false_blocked = found["false_free"], found["false_blocked"]
+    entry = {"cases": int(in_cat.sum()), "false_free": int((false_free & in_cat).sum()),
+             "false_blocked": int((false_blocked & in_cat).sum()),
+             "false_blocked_within_guard": int((false_blocked & in_cat & cases.near).sum()),
+             "errors": int(((values < 0) & in_cat).sum()), "examples": []}
+    for kind in ("false_free", "false_blocked"):
+        for i in picks[(kind, cat)]:
+            if i not in confirmed:
+                continue
+            bx = cases.case_boxes(i)
+            ex = {"kind": kind, "p0": cases.p0[i].tolist(), "p1": cases.p1[i].tolist(),
+                  "returned": bool(values[i]), "truth": "collides" if cases.truth[i] else "free",
+                  "where": describe_case(cases.p0[i], cases.p1[i], bx, bool(cases.truth[i])),
+                  "call": call_text(func, cases.p0[i], cases.p1[i], bx, signature)}
+            ex["block" if signature == "segment-box" else "blocks"] = bx[0].tolist() if signature == "segment-box" \
+                else bx.tolist()
+            entry["examples"].append(ex)
+    return entry

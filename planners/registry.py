@@ -9,7 +9,8 @@ from dataclasses import dataclass, field, fields
 
 from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
-from planners.external import ExternalParams, ExternalPlanner, SpecError, check_spec, is_spec
+from planners.external import ExternalParams, ExternalPlanner
+from planners.foreign import SpecError, check_spec, is_spec
 from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP
 from planners.problem import InvalidProblem
 from planners.smoothing import SmoothingParams

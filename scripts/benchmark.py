@@ -133,7 +133,7 @@ def validate(args):
         problem = check_scheduler(args.scheduler)
         if problem:
             raise SystemExit(_bad(problem))
-        from planners.external import absolute_spec
+        from planners.foreign import absolute_spec
 
         args.planners = [absolute_spec(p) if entry(p).external else p for p in args.planners]
 

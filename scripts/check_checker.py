@@ -43,7 +43,7 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from planners.checker_audit import AuditError, audit
-    from planners.external import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, check_memory_limit, check_spec
+    from planners.foreign import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, check_memory_limit, check_spec
     from sim.outputs import OutputError, check_file, write_atomic
 
     returns = args.returns or ("free" if "free" in args.function.rpartition(":")[2].lower() else "collides")
@@ -62,12 +62,21 @@ def main(argv=None) -> int:
     print(text(report))
     if args.report:
         write_atomic(args.report, json.dumps(report, indent=1) + "\n")
-    return 1 if report["false_free"] else 0
+    if report["false_free"]:
+        return 1
+    if "incomplete" in report:
+        sys.stderr.write(f"check_checker: error: stopped after {report['cases']} of {report['cases_made']} cases "
+                         f"({report['incomplete']}), none of them false free so far: raise --time-limit for a "
+                         "verdict\n")
+        return 2
+    return 0
 
 
 def text(report: dict) -> str:
+    done = f" (stopped after {report['cases']} of {report['cases_made']}: {report['incomplete']})" \
+        if "incomplete" in report else ""
     lines = [f"{report['function']} ({report['signature']}, true means {report['returns']}), seed {report['seed']}: "
-             f"{report['cases']} cases, {report['false_free']} false free (dangerous), "
+             f"{report['cases']} cases{done}, {report['false_free']} false free (dangerous), "
              f"{report['false_blocked']} false blocked ({report['false_blocked_within_guard']} of them within 1e-9 m "
              f"of a box), {report['errors']} raised or returned no truth value", "",
              f"{'category':22} {'cases':>6} {'false free':>11} {'false blocked':>14}"]
@@ -76,9 +85,13 @@ def text(report: dict) -> str:
         lines.append(f"{cat:22} {c['cases']:>6} {c['false_free']:>11} {c['false_blocked']:>14}{mark}")
     for cat, c in report["categories"].items():
         for ex in c["examples"]:
-            lines.append(f"\n# {cat}: {ex['kind'].replace('_', ' ')}: it returned {ex['returned']}, the segment "
-                         f"{'touches or crosses the box' if ex['truth'] == 'collides' else 'is free'}\n{ex['call']}")
+            lines.append(f"\n# {cat}: {ex['kind'].replace('_', ' ')}: it returned {ex['returned']}; {ex['where']}"
+                         f"\n{ex['call']}")
+    if report.get("hint"):
+        lines.append(f"\nhint: {report['hint']}")
     verdict = "no false free" if not report["false_free"] else f"{report['false_free']} FALSE FREE"
+    if "incomplete" in report:
+        verdict += f" in the {report['cases']} cases answered before it was stopped"
     lines.append(f"\nverdict: {verdict}")
     return "\n".join(lines)
 
