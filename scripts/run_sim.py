@@ -164,6 +164,8 @@ def seconds(t: float) -> str:
 
 
 def summary(report: dict, status: int) -> str:
+    from sim.run import closest
+
     lines = [f"{report['map']} / {report['planner']}: {report['status']}"
              + (f", length {report['length']:.3f} m" if report["status"] == "solved" else "")
              + f", planned in {seconds(report['plan_time_s'])}"]
@@ -193,12 +195,13 @@ def summary(report: dict, status: int) -> str:
                          + (f" ({e['blend_note']})" if e.get("blend_note") else ""))
     f = (e or {}).get("flight")
     if f:
+        asked = f" (asked {f['control_hz_asked']:g}: a whole number of physics steps)" if "control_hz_asked" in f else ""
         lines.append(f"  flight ({f['vehicle']}, radius {f['radius_m']:g} m, {f['physics_hz']:g} Hz physics, "
-                     f"{f['control_hz']:g} Hz control): {f['duration_s']:.2f} s, tracking error max "
+                     f"{f['control_hz']:.4g} Hz control{asked}): {f['duration_s']:.2f} s, tracking error max "
                      f"{f['max_tracking_error_m'] * 1000:.2f} mm, RMS {f['rms_tracking_error_m'] * 1000:.2f} mm, max tilt "
                      f"{f['max_tilt_deg']:.1f} deg, {f['saturated_fraction'] * 100:.1f} % saturated, {f['contacts']} "
-                     f"contacts, {f['exact_violations']} exact violations, closest {f['min_distance_m'] * 1000:.1f} mm, "
-                     f"tube {'ok' if f['tube_ok'] else 'EXCEEDED'}")
+                     f"contacts, {f['exact_violations']} exact violations, {f.get('boundary_exits', 0)} steps outside "
+                     f"the boundary, {closest(f['min_distance_m'])}, tube {'ok' if f['tube_ok'] else 'EXCEEDED'}")
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         anims = ", ".join(report.get("animations", []))

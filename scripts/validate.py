@@ -177,7 +177,7 @@ def _suite(args, progress) -> int:
             raise BadInput(f"{name} must be > 0, got {v}")
     if args.clearance is not None and args.clearance < 0:
         raise BadInput(f"--clearance must be >= 0 m, got {args.clearance}")
-    from planners.external import check_memory_limit
+    from planners.foreign import check_memory_limit
 
     if args.memory_limit is not None:
         check_memory_limit(args.memory_limit)   # an InvalidProblem: one line, exit 2

@@ -4,8 +4,11 @@ Rules (the README's "Outputs" section says the same to users):
 
 - An output file is written only as a regular file. An existing path that is anything else
   (a device node, a FIFO, a socket, a directory) is refused before any work starts.
-- A symlink is followed: the file it points to is replaced (it must be a regular file or not
-  exist yet); the link itself is left as it is.
+- A symlink that stood at an output path when the run began is followed: the file it points
+  to is replaced (it must be a regular file or not exist yet); the link itself is left as it
+  is. Anything that took an output's place during the run (a link, a FIFO, a file planted by a
+  plugged-in planner) is replaced itself, never followed; a directory there stops the commit.
+- No input of the run (map, path file, ...) is ever removed or replaced.
 - New files get the usual ``0666 & ~umask`` mode; a replaced file keeps its mode.
 - A run's files are first written into a hidden staging directory and then moved into place
   together, with SIGINT/SIGTERM held back for those few renames, so an interrupted run leaves
@@ -14,6 +17,7 @@ Rules (the README's "Outputs" section says the same to users):
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import shutil
@@ -150,10 +154,14 @@ _UMASK_LOCK = threading.Lock()
 
 
 def _mode_for(target: Path) -> int:
+    """A replaced regular file's mode; a new file's (or one replacing anything else) from the umask."""
     try:
-        return stat.S_IMODE(os.stat(target).st_mode)
+        st = os.lstat(target)
+        if stat.S_ISREG(st.st_mode):
+            return stat.S_IMODE(st.st_mode)
     except OSError:
-        return 0o666 & ~_umask()
+        pass
+    return 0o666 & ~_umask()
 
 
 def _temp_beside(path: str | os.PathLike) -> tuple[Path, Path]:
@@ -225,27 +233,63 @@ def _remove_stale_staging(out: Path) -> None:
 
 
 # The files and folders a run may write into its output directory: a new run's set replaces the
-# old one's whole, so an output this run does not write is removed (never any other file).
+# old one's whole, so an output this run does not write is removed (never any other file, and
+# never one of the run's inputs).
 RUN_OUTPUTS = ("report.json", "trajectory.csv", "flight.csv", "plot.png", "viewer.html", "rollout.gif",
                "rollout.mp4", "planner.log")
 RUN_DIRS = ("frames",)
 
 
+class CommitError(OSError):
+    """An output that cannot be put in place: something took its place during the run."""
+
+
+def _entry(path: Path) -> tuple:
+    """What is at ``path`` now, without following a link: ("absent",), ("file", inode),
+    ("dir", inode), ("link", its text, where it leads) or ("other", kind)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return ("absent",)
+    except OSError:
+        return ("other", "unreadable")
+    if stat.S_ISLNK(st.st_mode):
+        try:
+            return ("link", os.readlink(path), os.path.realpath(path))
+        except OSError:
+            return ("other", "link")
+    if stat.S_ISREG(st.st_mode):
+        return ("file", st.st_dev, st.st_ino)
+    if stat.S_ISDIR(st.st_mode):
+        return ("dir", st.st_dev, st.st_ino)
+    return ("other", _kind(st.st_mode))
+
+
 class Staging:
     """A run's output set, written into a hidden directory and committed together.
 
-    ``path(name)`` gives where to write ``out_dir/name`` for now; ``external(final)`` the same
-    for a file outside ``out_dir`` (e.g. ``--report FILE``). ``commit()`` moves everything into
-    place (files of a subdirectory such as ``frames/`` replace that subdirectory's old ``*.png``
-    files; an earlier run's RUN_OUTPUTS this run did not write are removed) with signals held;
-    ``discard()`` (also on leaving the ``with`` block without a
+    Made before the run's work starts, it notes what stands at each output path then
+    (``inputs``: the run's input files, never removed; ``externals``: output files outside
+    ``out_dir``, e.g. ``--report FILE``). ``path(name)`` gives where to write ``out_dir/name``
+    for now; ``external(final)`` the same for a file outside ``out_dir``. ``commit()`` moves
+    everything into place (files of a subdirectory such as ``frames/`` replace that
+    subdirectory's old ``*.png`` files; an earlier run's RUN_OUTPUTS this run did not write are
+    removed) with signals held; ``discard()`` (also on leaving the ``with`` block without a
     commit) removes what was staged.
+
+    A link that stood at an output path when the run began is written through, as the user
+    set it up; anything that took an output's place during the run (a planted link, FIFO or
+    file) is replaced itself, never followed, and a directory there is a ``CommitError``.
     """
 
     _live: set["Staging"] = set()   # for a hard exit on a signal: see discard_all()
 
-    def __init__(self, out_dir: Path):
+    def __init__(self, out_dir: Path, inputs=(), externals=()):
         self.out = Path(out_dir)
+        self.out_real = os.path.realpath(self.out)
+        self.before = {name: _entry(self.out / name) for name in RUN_OUTPUTS + RUN_DIRS}
+        self.before.update({os.path.abspath(p): _entry(Path(p)) for p in externals if p is not None})
+        self.inputs = {os.path.realpath(p) for p in inputs if p is not None and os.path.isfile(p)}
         self.dir: Path | None = None
         self.externals: list[tuple[Path, Path]] = []
         self.dirs: list[str] = []
@@ -254,9 +298,15 @@ class Staging:
     def _ensure(self) -> Path:
         if self.dir is None:
             self.out.mkdir(parents=True, exist_ok=True)
+            self._same_directory()
             _remove_stale_staging(self.out)
-            self.dir = Path(tempfile.mkdtemp(dir=self.out, prefix=f"{_STAGING_PREFIX}{os.getpid()}-"))
+            self.dir = Path(tempfile.mkdtemp(dir=self.out_real, prefix=f"{_STAGING_PREFIX}{os.getpid()}-"))
         return self.dir
+
+    def _same_directory(self) -> None:
+        if os.path.realpath(self.out) != self.out_real:
+            raise CommitError(errno.EXDEV, "the output directory was replaced by a link to elsewhere during the run",
+                              str(self.out))
 
     def path(self, name: str) -> Path:
         p = self._ensure() / name
@@ -269,46 +319,87 @@ class Staging:
         return self.path(name + "/.keep").parent
 
     def external(self, final: Path) -> Path:
-        target, tmp = _temp_beside(final)
-        self.externals.append((tmp, target))
-        return tmp
+        target = self._destination(Path(final), os.path.abspath(final))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:64]}.", suffix=".tmp")
+        os.close(fd)
+        self.externals.append((Path(tmp), target))
+        return Path(tmp)
+
+    def _destination(self, p: Path, key: str) -> Path:
+        """Where the output for path ``p`` goes: through a link that was there when the run
+        began, else ``p`` itself (whatever was planted there is replaced, not followed)."""
+        before, now = self.before.get(key, ("absent",)), _entry(p)
+        if before[0] == "link" and now == before:
+            target = Path(before[2])
+            if _entry(target)[0] not in ("absent", "file"):
+                raise CommitError(errno.EEXIST, "the link there now leads to something that is not a file", str(p))
+            return target
+        if now[0] == "dir":
+            raise CommitError(errno.EISDIR, "a directory took the place of this output during the run", str(p))
+        return p
+
+    def _frames_dir(self, name: str) -> Path:
+        """``out_dir/name``, made if absent: a directory, or the user's own link to one."""
+        p = self.out / name
+        before, now = self.before.get(name, ("absent",)), _entry(p)
+        if now[0] == "absent":
+            p.mkdir()
+            return p
+        if now[0] == "dir" or (now[0] == "link" and now == before and os.path.isdir(p)):
+            return p
+        raise CommitError(errno.ENOTDIR, "something other than its directory took its place during the run", str(p))
 
     def commit(self, last: Path | None = None) -> None:
         """Move the staged set into place; ``last`` (a final path, e.g. the report) moves last.
 
         Signals are held on the main thread; a hard exit from another thread (run_sim's)
         waits for the commit through ``discard_all``."""
-        last = Path(os.path.realpath(last)) if last is not None else None
+        lasts = {os.path.abspath(last), os.path.realpath(last)} if last is not None else set()
         with _COMMIT_LOCK, signals_held():
+            self._same_directory()
             moves: list[tuple[Path, Path]] = []
-            if self.dir is not None:
-                for name in self.dirs:
-                    final_dir = self.out / name
-                    final_dir.mkdir(parents=True, exist_ok=True)
-                    for old in final_dir.glob("*.png"):
-                        old.unlink()
-                    for new in sorted((self.dir / name).glob("*.png")):
-                        moves.append((new, final_dir / new.name))
+            if self.dir is not None:   # every destination is checked before anything is created or moved
                 for staged in sorted(self.dir.iterdir()):
                     if staged.is_file() and staged.name not in self.dirs:
-                        moves.append((staged, check_file(self.out / staged.name)))
+                        moves.append((staged, self._destination(self.out / staged.name, staged.name)))
+                for name in self.dirs:
+                    final_dir = self._frames_dir(name)
+                    moves += [(new, final_dir / new.name) for new in sorted((self.dir / name).glob("*.png"))]
             moves += self.externals
-            moves.sort(key=lambda m: m[1] == last)
+            moves.sort(key=lambda m: os.path.abspath(m[1]) in lasts)
+            for name in self.dirs:
+                for old in (self.out / name).glob("*.png"):
+                    if old.is_file() and not old.is_symlink() and os.path.realpath(old) not in self.inputs:
+                        old.unlink()
             for staged, final in moves:
                 os.chmod(staged, _mode_for(final))
                 os.replace(staged, final)
-            if self.dir is not None:   # the directory holds one run's set
-                written = {os.path.realpath(final) for _staged, final in moves}
-                for name in RUN_OUTPUTS:
-                    old = self.out / name
-                    if os.path.realpath(old) not in written and old.is_file() and not old.is_symlink():
-                        old.unlink()
-                for name in RUN_DIRS:
-                    if name not in self.dirs and (self.out / name).is_dir():
-                        for png in (self.out / name).glob("*.png"):
-                            png.unlink()
+            self._remove_stale({os.path.abspath(final) for _staged, final in moves})
             self.externals = []
             self.discard()
+
+    def _remove_stale(self, written: set) -> None:
+        """An earlier run's outputs this run did not write go (files, and links planted since
+        the run began); inputs and what the user put there (their own links) stay."""
+        for name in RUN_OUTPUTS:
+            old = self.out / name
+            now = _entry(old)
+            if os.path.abspath(old) in written or now[0] not in ("file", "link"):
+                continue
+            if now[0] == "link" and now == self.before[name]:
+                continue
+            if os.path.realpath(old) in self.inputs and now[0] == "file":
+                continue
+            old.unlink()
+        for name in RUN_DIRS:
+            d = self.out / name
+            if name not in self.dirs and _entry(d)[0] == "dir":
+                for png in d.glob("*.png"):
+                    if png.is_file() and not png.is_symlink() and os.path.realpath(png) not in self.inputs:
+                        png.unlink()
+                with contextlib.suppress(OSError):   # an empty frames/ says nothing; one with the user's files stays
+                    d.rmdir()
 
     def discard(self) -> None:
         for tmp, _final in self.externals:

@@ -80,6 +80,10 @@ class RunOptions:
     extra: dict = field(default_factory=dict)
 
 
+FLIGHT_OPTIONS = (("--vehicle", "vehicle"), ("--wind", "wind"), ("--gust", "gust"), ("--physics-rate", "physics_hz"),
+                  ("--control-rate", "control_hz"))
+
+
 @dataclass(frozen=True)
 class FlightSetup:
     """What a quadrotor flight needs, checked before planning."""
@@ -96,6 +100,11 @@ def flight_setup(opts) -> FlightSetup | None:
     if robot not in ROBOTS:
         raise BadInput(f"--robot must be one of {', '.join(ROBOTS)}, got {robot!r}")
     if robot == "point":
+        given = [flag for flag, attr in FLIGHT_OPTIONS if getattr(opts, attr) != getattr(RunOptions, attr, None)
+                 and not (attr == "wind" and tuple(opts.wind) == RunOptions.wind)]
+        if given:
+            raise BadInput(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for --robot quadrotor: the point "
+                           "robot has no vehicle, wind or physics rates")
         return None
     from sim.motion.flight import FlightError, FlightParams
     from sim.motion.vehicle import CRAZYFLIE, VehicleError, load_vehicle
@@ -201,7 +210,7 @@ def prepare(opts: RunOptions, progress=None):
         start, goal = np.array(opts.start, float), np.array(opts.goal, float)
     if not (math.isfinite(opts.time_limit_s) and opts.time_limit_s > 0):
         raise BadInput(f"--time-limit must be > 0 s, got {opts.time_limit_s}")
-    setup = flight_setup(opts) if opts.execute else None
+    setup = flight_setup(opts)   # also without execution: a quadrotor's clearance is its own
     try:
         problem = Problem(world_map, start, goal, clearance=resolved_clearance(opts, setup),
                           time_limit_s=opts.time_limit_s)
@@ -217,7 +226,7 @@ def prepare(opts: RunOptions, progress=None):
     if not (math.isfinite(opts.goal_tolerance_m) and opts.goal_tolerance_m >= 0):
         raise BadInput(f"--goal-tolerance must be a finite number >= 0 m, got {opts.goal_tolerance_m}")
     if opts.memory_limit_bytes is not None:
-        from planners.external import SpecError, check_memory_limit
+        from planners.foreign import SpecError, check_memory_limit
 
         try:
             check_memory_limit(opts.memory_limit_bytes)
@@ -364,6 +373,9 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
         os.close(fd)
         planner.params = dataclasses.replace(planner.params, log_path=log_tmp)
         report["planner_file"], _, report["planner_name"] = opts.planner.rpartition(":")
+    # what stands at each output path now, before a plugged-in planner could plant anything there
+    staging = Staging(outputs.out, inputs=(opts.map, opts.vehicle),
+                      externals=() if outputs.report_in_out or outputs.report is None else (outputs.report,))
     try:
         result = plan(problem, planner, seed, heartbeat, f"planning with {planner.name} on {world_map.name} ...")
         stats = result.stats.as_dict()
@@ -377,7 +389,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
         report["execution"] = None
         report["renderer"] = "none"
         report["frames"] = []
-        with Staging(outputs.out) as staging:
+        with staging:
             if log_tmp is not None and (opts.write_report or opts.render):
                 shutil.copyfile(log_tmp, staging.path("planner.log"))   # up to 64 MB: not read into memory
                 report["planner_log"] = str(outputs.out / "planner.log")
@@ -386,6 +398,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
                                             progress)
             return _finish_report(report, outputs, staging, ok)
     finally:
+        staging.discard()
         if log_tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(log_tmp)
@@ -435,10 +448,10 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
         except ExecutionRefused as exc:
             report["execution_refused"] = str(exc)
             return False
-        ok = ok and (flight is None or not flight.touched)
-        if flight is not None and (ok or flight.touched):
+        ok = ok and (flight is None or not flight.failed)
+        if flight is not None and (ok or flight.failed):
             phrase = flight_verdict(flight.report)
-            report["verdict"] = phrase if flight.touched else f"OK: path found, verified, executed and {phrase}"
+            report["verdict"] = phrase if flight.failed else f"OK: path found, verified, executed and {phrase}"
         if opts.render:
             report.update(render_outputs(world, world_map, problem.start, problem.goal, result.path, rollout.times,
                                          rollout.positions, staging, progress, opts.video, flight=flight))
@@ -446,14 +459,27 @@ def _verify_execute_render(opts: RunOptions, world_map, problem, result, limits,
 
 
 def flight_verdict(f: dict) -> str:
-    """One line: did the flight touch anything (then it starts with TOUCHED), and how close it came."""
+    """One line: did the flight touch a box (TOUCHED) or leave the boundary (LEFT THE BOUNDARY),
+    and how close it came."""
     if f["contacts"] or f["exact_violations"]:
         first = f"first at {f['first_contact_s']:.3f} s, " if f["first_contact_s"] is not None else ""
         return (f"TOUCHED: the {f['vehicle']} flight touched a box ({f['contacts']} PyBullet contact steps, {first}"
                 f"{f['exact_violations']} exact-test violations)")
+    if f.get("boundary_exits"):
+        at = ", ".join(f"{v:.3g}" for v in f["first_boundary_exit_at"])
+        return (f"LEFT THE BOUNDARY: the {f['vehicle']} flight left the map's boundary at {f['first_boundary_exit_s']:.3f} s"
+                f" at ({at}), up to {f['max_outside_boundary_m'] * 1000:.1f} mm beyond it ({f['boundary_exits']} steps "
+                f"outside); {closest(f['min_distance_m'])}")
     tube = "inside its certified tube" if f["tube_ok"] else "OUTSIDE its certified tube (tracking error + radius > clearance)"
-    return (f"flown by the {f['vehicle']} without touching anything; closest {f['min_distance_m'] * 1000:.1f} mm to a "
-            f"box, max tracking error {f['max_tracking_error_m'] * 1000:.1f} mm, {tube}")
+    return (f"flown by the {f['vehicle']} without touching anything; {closest(f['min_distance_m'])}, max tracking "
+            f"error {f['max_tracking_error_m'] * 1000:.1f} mm, {tube}")
+
+
+def closest(distance_m: float | None) -> str:
+    """How close the vehicle came to a box, in words (no box near at all: said so)."""
+    if distance_m is None or not math.isfinite(distance_m):
+        return "no box anywhere near its flight"
+    return f"closest {distance_m * 1000:.1f} mm to a box"
 
 
 def fly_execution(setup: FlightSetup | None, world_map, clearance_m: float, rollout, report: dict,
@@ -596,6 +622,10 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     from sim.views.render import make_renderer
     from sim.views.viewer import write_viewer
 
+    length = path_length(path)
+    path, positions = drawable(path, world_map.boundary), drawable(positions, world_map.boundary)
+    if bad_segments is not None:
+        bad_segments, marks = drawable(bad_segments, world_map.boundary), drawable(marks, world_map.boundary)
     frames_dir = staging.subdir("frames")
     if len(world_map.blocks) > 10_000:
         progress(f"rendering: merging the faces of {len(world_map.blocks)} boxes into one surface ...")
@@ -613,7 +643,6 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
             return vehicle.outline(rotations[i], positions[i], scale)
     renderer = make_renderer(world, path, bad_segments, marks,
                              None if reference is None else reference[:: max(1, len(reference) // 2000)])
-    length = path_length(path)
     picks = np.unique(np.linspace(0, len(positions) - 1, N_FRAMES).round().astype(int))
     names, images, rgb = [], [], []
     try:
@@ -654,6 +683,15 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
                  f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks,
                  shapes=shapes, reference=reference)
     return {"renderer": renderer.name, "frames": names, "animations": animation_files(video), "viewer": "viewer.html"}
+
+
+def drawable(points, boundary) -> np.ndarray:
+    """``points`` (..., 3) clipped to the boundary grown by its diagonal (at least 1 m): a vertex
+    at 1e300 m is drawn at the edge of the picture, not off every scale."""
+    pts = np.asarray(points, dtype=float)
+    lo, hi = np.asarray(boundary[:3], float), np.asarray(boundary[3:], float)
+    reach = max(1.0, float(np.linalg.norm(hi - lo)))
+    return np.clip(pts, lo - reach, hi + reach)
 
 
 def write_mp4(path: Path, frames: list, fps: int) -> None:

@@ -25,6 +25,7 @@ import numpy as np
 
 import maps
 from planners.exact import judge_path
+from planners.problem import norms
 from planners.pathfile import PathFileError, load_path
 from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
 from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, OutputPlan,
@@ -145,7 +146,7 @@ def preview(path: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
     path = np.asarray(path, dtype=float).reshape(-1, 3)
     if len(path) == 1:
         return np.zeros(1), path.copy()
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    s = np.concatenate([[0.0], np.cumsum(norms(np.diff(path, axis=0)))])
     q = np.linspace(0.0, s[-1], PREVIEW_SAMPLES)
     pos = np.column_stack([np.interp(q, s, path[:, i]) for i in range(3)])
     return q / max(v_max, 1e-9), pos
@@ -170,7 +171,7 @@ def _prepare(opts: ValidateOptions):
         start, goal = path[0].copy(), path[-1].copy()
     if opts.clearance is not None and not (math.isfinite(opts.clearance) and opts.clearance >= 0):
         raise BadInput(f"--clearance must be a finite number >= 0 m, got {opts.clearance}")
-    setup = flight_setup(opts) if opts.execute else None
+    setup = flight_setup(opts)   # also with --no-execute: a quadrotor's clearance is its own
     opts = dataclasses.replace(opts, clearance=resolved_clearance(opts, setup, point_default=0.0))
     for name, value in (("--clearance", opts.clearance), ("--goal-tolerance", opts.goal_tolerance)):
         if not (math.isfinite(value) and value >= 0):
@@ -217,7 +218,9 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
     report = {"map": world_map.name, "path_file": str(opts.path), "start": start.tolist(), "goal": goal.tolist(),
               "params": {"clearance": opts.clearance, "goal_tolerance": opts.goal_tolerance,
                          "execution": opts.execution}, "path": path.tolist()}
-    with Staging(out) as staging, World(world_map, progress) as world:
+    staging = Staging(out, inputs=(opts.map, opts.path, opts.vehicle),
+                      externals=(report_path,) if opts.report else ())
+    with staging, World(world_map, progress) as world:
         progress(f"checking {max(len(path) - 1, 1)} segments exactly and with PyBullet ray tests ...")
         val = validation_report(world, world_map, path, start, goal, opts.clearance, opts.goal_tolerance)
         report.update(val)
@@ -249,7 +252,7 @@ def validate(opts: ValidateOptions, progress=None) -> tuple[dict, int]:
                     report["verdict"] += f"; NOT FLOWN: {exc}"
                     flight, ok = None, False
                 if flight is not None:
-                    ok = ok and not flight.touched
+                    ok = ok and not flight.failed
                     report["verdict"] += "; " + flight_verdict(flight.report)
         report["renderer"], report["frames"] = "none", []
         if opts.render:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, world_tree
+from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, segments_free_tree, world_tree
 from sim.motion.control import ControlGains, SE3Controller
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind
@@ -34,6 +34,9 @@ log = logging.getLogger(__name__)
 FLIGHT_CSV_HEADER = "t,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,w1,w2,w3,w4"
 JERK_STEP_S = 1e-4       # the reference's jerk: central difference of its exact acceleration
 MAX_PHYSICS_STEPS = 20_000_000
+
+
+EVERYWHERE = np.array([-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf])   # a boundary that checks only boxes
 
 
 class FlightError(ValueError):
@@ -69,6 +72,12 @@ class FlightParams:
     def steps_per_control(self) -> int:
         return max(1, int(round(self.physics_hz / self.control_hz)))
 
+    @property
+    def control_hz_run(self) -> float:
+        """The rate the controller really runs at: every ``steps_per_control`` physics steps
+        (333.3 Hz for 300 Hz asked at 1000 Hz physics)."""
+        return self.physics_hz / self.steps_per_control
+
 
 @dataclass
 class FlightResult:
@@ -99,6 +108,11 @@ class FlightResult:
     def touched(self) -> bool:
         """PyBullet saw a contact, or the exact test found a flown step inside a box grown by the radius."""
         return self.report["contacts"] > 0 or self.report["exact_violations"] > 0
+
+    @property
+    def failed(self) -> bool:
+        """The flight touched a box or left the boundary (``report["failure"]`` says which)."""
+        return self.report.get("failure") is not None
 
     @property
     def tracking_error(self) -> np.ndarray:
@@ -284,18 +298,28 @@ class FlightWorld(OwnedClient):
         # tilt: the angle between body z and world z
         tilt = np.degrees(np.arccos(np.clip(flown.rotations()[:, 2, 2], -1.0, 1.0)))
         exact = distance_to_boxes(pos, self.boxes) - veh.radius_m if len(self.boxes) else np.full(len(pos), np.inf)
-        violations = int((~BoxChecker(self.map, veh.radius_m).segments_free(pos[:-1], pos[1:])).sum()) \
-            if len(pos) > 1 else 0
+        violations = int((~segments_free_tree(EVERYWHERE, BoxChecker(self.map, veh.radius_m).tree,
+                                              pos[:-1], pos[1:])).sum()) if len(pos) > 1 else 0
+        lo, hi = np.asarray(self.map.boundary[:3]), np.asarray(self.map.boundary[3:])
+        outside = np.maximum(np.maximum(lo - pos, pos - hi), 0.0).max(axis=1)   # m beyond the boundary
+        exits = np.flatnonzero(outside > 0)
         min_exact = float(exact.min())
-        return {"vehicle": veh.name, "radius_m": veh.radius_m, "physics_hz": prm.physics_hz,
-                "control_hz": prm.control_hz, "duration_s": float(rows[-1, 0]),
-                "max_tracking_error_m": float(err.max()), "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))),
-                "max_tilt_deg": float(tilt.max()), "saturated_fraction": float(saturated_fraction),
-                "contacts": int(contact_steps), "first_contact_s": first_contact,
-                "min_distance_m": float(min_pb) if math.isfinite(min_pb) else min_exact,
-                "min_distance_exact_m": min_exact,
-                "exact_violations": violations, "wind": wind.describe(), "boxes_loaded": len(self.boxes),
-                "wall_time_s": wall_s}
+        report = {"vehicle": veh.name, "radius_m": veh.radius_m, "physics_hz": prm.physics_hz,
+                  "control_hz": prm.control_hz_run, "duration_s": float(rows[-1, 0]),
+                  "max_tracking_error_m": float(err.max()), "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))),
+                  "max_tilt_deg": float(tilt.max()), "saturated_fraction": float(saturated_fraction),
+                  "contacts": int(contact_steps), "first_contact_s": first_contact,
+                  "min_distance_m": float(min_pb) if math.isfinite(min_pb) else min_exact,
+                  "min_distance_exact_m": min_exact,
+                  "exact_violations": violations, "boundary_exits": int(len(exits)),
+                  "first_boundary_exit_s": float(rows[exits[0], 0]) if len(exits) else None,
+                  "first_boundary_exit_at": pos[exits[0]].tolist() if len(exits) else None,
+                  "max_outside_boundary_m": float(outside.max()),
+                  "wind": wind.describe(), "boxes_loaded": len(self.boxes), "wall_time_s": wall_s}
+        if prm.control_hz_run != prm.control_hz:
+            report["control_hz_asked"] = prm.control_hz
+        report["failure"] = "contact" if contact_steps or violations else "boundary" if len(exits) else None
+        return report
 
 
 def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParams = FlightParams(),
@@ -310,7 +334,7 @@ def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParam
     r = result.report
     r["clearance_m"] = clearance_m
     r["tube_ok"] = bool(clearance_m is not None and r["max_tracking_error_m"] + vehicle.radius_m <= clearance_m
-                        and r["contacts"] == 0 and r["exact_violations"] == 0)
+                        and r["contacts"] == 0 and r["exact_violations"] == 0 and r["boundary_exits"] == 0)
     return result
 
 

@@ -63,8 +63,7 @@ def test_the_output_directory_holds_one_runs_set(tmp_path):
     assert not (out / "rollout.mp4").exists() and (out / "rollout.gif").exists()
     assert run_sim("--map", "single_cube", "--out", out, "--no-render").returncode == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["frames", "notes.txt", "report.json", "trajectory.csv"]
-    assert not list((out / "frames").glob("*.png"))
+    assert names == ["notes.txt", "report.json", "trajectory.csv"]   # not even an empty frames/
 
 
 def test_a_staging_directory_left_by_a_killed_run_is_removed(tmp_path):
