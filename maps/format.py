@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from maps.files import UserFileError, read_user_file
+
 DEFAULT_COLOR = (120.0, 120.0, 120.0)
 MAX_MAP_BYTES = 64 * 1024 * 1024  # refuse absurd files before reading them whole
 _KEYWORDS = ("boundary", "block")
@@ -230,18 +232,9 @@ def read_map_file(path: str | os.PathLike, name: str | None = None) -> Map:
     """Read and parse a map file; every failure is a MapError naming the file."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if not path.is_file():
-            raise MapError(f"{path}: not a regular file")
-        if size > MAX_MAP_BYTES:
-            raise MapError(f"{path}: {size} bytes is too large for a map file (limit {MAX_MAP_BYTES})")
-        data = path.read_bytes()
-    except MapError:
-        raise
-    except FileNotFoundError:
-        raise MapError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise MapError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        data = read_user_file(path, MAX_MAP_BYTES, "file")
+    except UserFileError as exc:
+        raise MapError(str(exc)) from None
     if b"\x00" in data:
         lineno = data[: data.index(b"\x00")].count(b"\n") + 1
         raise MapError(f"{path}:{lineno}: binary data (NUL byte), not a map file")

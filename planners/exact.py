@@ -30,6 +30,7 @@ import numba
 import numpy as np
 
 from planners.collision import BoxTree, distance_to_boxes, overlapping_rows, world_tree
+from planners.problem import norms, path_length
 
 MARGIN_REL = 2.0 ** -20   # ~1e-6: the float filter's margin, relative to the coordinates' size
 SQRT3 = math.sqrt(3.0)
@@ -271,7 +272,7 @@ def outside_boundary(boundary: np.ndarray, path: np.ndarray) -> tuple[np.ndarray
     lo, hi = np.asarray(boundary[:3], float), np.asarray(boundary[3:], float)
     gap = np.maximum(np.maximum(lo - path, path - hi), 0.0)
     bad = np.flatnonzero(np.any((path < lo) | (path > hi), axis=1))
-    return bad, np.sqrt((gap[bad] ** 2).sum(axis=1))
+    return bad, norms(gap[bad])
 
 
 GOAL_TOLERANCE_HINT_M = 0.3162   # the course's success rule: within sqrt(0.1) m of the goal
@@ -305,9 +306,9 @@ def judge_path(world_map, path, start, goal, clearance: float = 0.0, goal_tolera
     goal = np.asarray(goal, dtype=np.float64)
     verdicts = analyse_path(world_map, path, clearance)
     bad, dist = outside_boundary(world_map.boundary, path)
-    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
-    start_err = float(np.linalg.norm(path[0] - start))
-    goal_err = float(np.linalg.norm(path[-1] - goal))
+    length = path_length(path)
+    start_err = float(norms(path[0] - start))
+    goal_err = float(norms(path[-1] - goal))
     reasons = []
     colliding = [v for v in verdicts if not v.free]
     n = len(verdicts)

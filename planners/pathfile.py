@@ -13,11 +13,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 
-MAX_PATH_BYTES = 256 * 1024 * 1024
+from maps.files import UserFileError, parse_json, read_user_file
+
+MAX_PATH_BYTES = 64 * 1024 * 1024    # 100,000 points take 3-8 MB as text
 MAX_PATH_POINTS = 100_000     # validating, executing and reporting cost about 0.1 ms and 6 KB a point
 
 
@@ -37,18 +40,9 @@ def load_path(path: str | os.PathLike) -> np.ndarray:
     """The (K, 3) float64 points of a path file (K >= 1); raises PathFileError."""
     p = Path(path)
     try:
-        if not p.exists():
-            raise PathFileError(f"{p}: no such file")
-        if not p.is_file():
-            raise PathFileError(f"{p}: not a regular file")
-        size = p.stat().st_size
-        if size > MAX_PATH_BYTES:
-            raise PathFileError(f"{p}: {size} bytes is too large for a path file (limit {MAX_PATH_BYTES})")
-        data = p.read_bytes()
-    except PathFileError:
-        raise
-    except OSError as exc:
-        raise PathFileError(f"{p}: cannot read: {exc.strerror or exc}") from None
+        data = read_user_file(p, MAX_PATH_BYTES, "file")
+    except UserFileError as exc:
+        raise PathFileError(str(exc)) from None
     if not data.strip():
         raise PathFileError(f"{p}: empty file: a path needs at least one point")
     suffix = p.suffix.lower()
@@ -91,54 +85,87 @@ def _npy(p: Path, data: bytes) -> np.ndarray:
 
 def _json(p: Path, text: str) -> np.ndarray:
     try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise PathFileError(f"{p}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+        doc = parse_json(text, str(p), nonfinite=True)
+    except UserFileError as exc:
+        raise PathFileError(str(exc)) from None
     if isinstance(doc, dict):
         if "path" not in doc:
             raise PathFileError(f"{p}: a JSON object must have a \"path\" list (keys: {', '.join(map(str, doc))[:200]})")
         doc = doc["path"]
     if not isinstance(doc, list):
         raise PathFileError(f"{p}: a JSON path is a list of [x, y, z] triples, got {type(doc).__name__}")
-    rows = []
+    if (why := too_many_points(len(doc))) is not None:
+        raise PathFileError(f"{p}: {why}")
     for k, item in enumerate(doc):
         if (not isinstance(item, list) or len(item) != 3
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in item)):
             raise PathFileError(f"{p}: point {k} is not a triple of numbers: {json.dumps(item)[:80]}")
         if not all(math.isfinite(v) for v in item):
             raise PathFileError(f"{p}: point {k} is not finite: {item}")
-        rows.append([float(v) for v in item])
-    return np.array(rows, dtype=np.float64).reshape(-1, 3)
+    return np.array(doc, dtype=np.float64).reshape(-1, 3)
+
+
+_NAME = re.compile(r"^[\"']?[A-Za-z_][^,]*$")   # a column name: starts as a word does, not as a number
+
+
+def _data_lines(text: str) -> list[tuple[int, str]]:
+    """(line number, content) of every line that is not blank or a comment, refusing more than a
+    path may have as soon as they are counted (before any number is parsed)."""
+    out = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if line:
+            out.append((lineno, line))
+            if len(out) > MAX_PATH_POINTS + 1:   # a header and the most points a path may have
+                raise _TooMany(lineno)
+    return out
+
+
+class _TooMany(Exception):
+    def __init__(self, lineno: int):
+        self.lineno = lineno
+
+
+def _number(tok: str) -> float | None:
+    try:
+        return float(tok)
+    except ValueError:
+        return None
+
+
+def _header(p: Path, lineno: int, line: str, tokens: list[str]) -> tuple[list[int], int]:
+    """(the x, y, z columns, the row width) a header row names; a row that is not a row of
+    names (one bad number among numbers, say) is an error naming its line."""
+    if not all(_NAME.match(t) and _number(t) is None for t in tokens):
+        bad = next((t for t in tokens if _number(t) is None), tokens[0])
+        raise PathFileError(f"{p}:{lineno}: {bad[:40]!r} is not a number (a header names its columns, e.g. x,y,z): "
+                            f"{line[:80]!r}")
+    names = [t.strip().strip('"').strip("'").lower() for t in tokens]
+    if all(n in names for n in "xyz"):
+        return [names.index(n) for n in "xyz"], len(names)
+    if len(names) == 3:   # a header with other names: the three columns in order
+        return [0, 1, 2], 3
+    raise PathFileError(f"{p}:{lineno}: a header must name columns x, y and z (got {line[:80]!r})")
 
 
 def _rows(p: Path, text: str, sep: str | None) -> np.ndarray:
+    try:
+        lines = _data_lines(text)
+    except _TooMany as exc:
+        raise PathFileError(f"{p}:{exc.lineno}: {too_many_points(MAX_PATH_POINTS + 1)}") from None
+    if not lines:
+        raise PathFileError(f"{p}: no points: a path needs at least one")
     rows = []
-    columns = None   # the x, y, z columns a header picks
-    width = None
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
+    columns = width = None   # the x, y, z columns (a header picks them) and the row width
+    for lineno, line in lines:
         tokens = [t.strip() for t in line.split(sep)] if sep else line.split()
-        values = []
-        for tok in tokens:
-            try:
-                values.append(float(tok))
-            except ValueError:
-                values = None
-                break
-        if values is None:
+        values = [_number(t) for t in tokens]
+        if any(v is None for v in values):
             if rows or columns is not None:
-                raise PathFileError(f"{p}:{lineno}: not a row of numbers: {line[:80]!r}")
-            names = [t.strip().strip('"').lower() for t in tokens]
-            if all(n in names for n in "xyz"):
-                columns = [names.index(n) for n in "xyz"]
-                width = len(names)
-                continue
-            if len(names) == 3:   # a header with other names: the three columns in order
-                columns, width = [0, 1, 2], 3
-                continue
-            raise PathFileError(f"{p}:{lineno}: a header must name columns x, y and z (got {line[:80]!r})")
+                bad = tokens[values.index(None)]
+                raise PathFileError(f"{p}:{lineno}: not a row of numbers ({bad[:40]!r} is not a number): {line[:80]!r}")
+            columns, width = _header(p, lineno, line, tokens)
+            continue
         if width is None:
             width = len(values)
             if columns is None:
@@ -153,4 +180,6 @@ def _rows(p: Path, text: str, sep: str | None) -> np.ndarray:
         rows.append(point)
     if not rows:
         raise PathFileError(f"{p}: no points: a path needs at least one")
+    if (why := too_many_points(len(rows))) is not None:
+        raise PathFileError(f"{p}: {why}")
     return np.array(rows, dtype=np.float64)

@@ -9,15 +9,19 @@ cluster (``scheduler``), where each is one task.
 """
 from __future__ import annotations
 
-import json
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import maps
 from maps.bundled import BEST_KNOWN_M
+from maps.files import UserFileError, parse_json, read_user_text
 from sim.run import BadInput, RunOptions
+
+
+MAX_SUITE_BYTES = 16 * 1024 ** 2
 
 
 @dataclass(frozen=True)
@@ -33,14 +37,12 @@ def load_suite(which: str) -> list[SuiteProblem]:
     if which == "bundled":
         return [SuiteProblem(n, n, None, None) for n in maps.names()]
     p = Path(which)
+    if not p.exists() and not p.is_symlink():
+        raise BadInput(f"{which}: no such suite file (or say --suite bundled)")
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInput(f"{which}: no such suite file (or say --suite bundled)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{which}: cannot read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise BadInput(f"{which}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+        doc = parse_json(read_user_text(p, MAX_SUITE_BYTES, "suite file"), which)
+    except UserFileError as exc:
+        raise BadInput(str(exc)) from None
     items = doc.get("problems") if isinstance(doc, dict) else doc
     if not isinstance(items, list) or not items:
         raise BadInput(f"{which}: a suite is a non-empty list of {{\"map\", \"start\", \"goal\"}} objects")
@@ -48,9 +50,11 @@ def load_suite(which: str) -> list[SuiteProblem]:
     for k, item in enumerate(items):
         if not isinstance(item, dict) or "map" not in item:
             raise BadInput(f"{which}: problem {k} needs a \"map\"")
-        m = str(item["map"])
-        if m not in maps.names():
-            m = str((p.parent / m)) if not Path(m).is_absolute() else m
+        if not isinstance(item["map"], str) or not item["map"].strip():
+            raise BadInput(f"{which}: problem {k}: \"map\" must be a bundled map's name or a map file's path")
+        m = item["map"]
+        if m not in maps.names():   # absolute: a worker may run in another directory
+            m = os.path.abspath(p.parent / m)
         start, goal = item.get("start"), item.get("goal")
         for key, v in (("start", start), ("goal", goal)):
             if v is not None and not (isinstance(v, list) and len(v) == 3
@@ -59,13 +63,20 @@ def load_suite(which: str) -> list[SuiteProblem]:
                 raise BadInput(f"{which}: problem {k}: {key} must be 3 finite numbers")
         if (start is None) != (goal is None) or (start is None and m not in maps.names()):
             raise BadInput(f"{which}: problem {k}: give both start and goal (only bundled maps have defaults)")
-        name = re.sub(r"[^\w.-]+", "_", str(item.get("name") or Path(m).stem))
+        name = safe_name(item.get("name") or Path(m).stem, f"problem-{k}")
         base, i = name, 2
         while name in seen:
             name, i = f"{base}-{i}", i + 1
         seen.add(name)
         out.append(SuiteProblem(name, m, tuple(start) if start else None, tuple(goal) if goal else None))
     return out
+
+
+def safe_name(value, fallback: str) -> str:
+    """A problem's name as one directory name inside the suite's output: letters, digits, ``_``,
+    ``-`` and ``.``, not starting with a dot (so never ``.`` or ``..``), at most 100 characters."""
+    name = re.sub(r"[^\w.-]+", "_", str(value))[:100].lstrip(".")
+    return name or fallback
 
 
 def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s: float, clearance: float,
@@ -110,7 +121,7 @@ def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_lim
         return rows
     from distributed import Client, as_completed
 
-    from planners.external import absolute_spec
+    from planners.foreign import absolute_spec
 
     args = (absolute_spec(planner),) + args[1:]   # the workers may run elsewhere in the file system
 

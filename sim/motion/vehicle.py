@@ -7,7 +7,6 @@ and moments to rotors) is computed here, once, for the controller and the physic
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, fields
 from functools import cached_property
@@ -15,8 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from maps.files import UserFileError, parse_json, read_user_text
+
 GRAVITY_M_S2 = 9.81
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+MAX_VEHICLE_BYTES = 1024 ** 2
 
 
 class VehicleError(ValueError):
@@ -146,19 +148,10 @@ CRAZYFLIE = Vehicle()
 def load_vehicle(path: str | Path) -> Vehicle:
     """A vehicle from a JSON object of ``Vehicle`` fields (missing ones: the Crazyflie's).
     Raises VehicleError with one line for anything else."""
-    p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except IsADirectoryError:
-        raise VehicleError(f"{path}: is a directory, not a vehicle JSON file") from None
-    except FileNotFoundError:
-        raise VehicleError(f"{path}: no such vehicle file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise VehicleError(f"{path}: cannot read the vehicle file ({exc.__class__.__name__})") from None
-    try:
-        data = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise VehicleError(f"{path}: not JSON ({getattr(exc, 'msg', exc)} at line {getattr(exc, 'lineno', '?')})") from None
+        data = parse_json(read_user_text(path, MAX_VEHICLE_BYTES, "vehicle file"), str(path))
+    except UserFileError as exc:
+        raise VehicleError(str(exc)) from None
     if not isinstance(data, dict):
         raise VehicleError(f"{path}: a vehicle file is a JSON object of parameters")
     known = {f.name for f in fields(Vehicle)}

@@ -158,7 +158,7 @@ def test_a_vehicle_file_is_read_or_refused_in_one_line(tmp_path):
     good.write_text(json.dumps({"name": "heavy", "mass_kg": 0.05, "inertia_kg_m2": [3e-5, 3e-5, 5e-5]}))
     v = load_vehicle(good)
     assert v.name == "heavy" and v.mass_kg == 0.05 and v.arm_m == CRAZYFLIE.arm_m
-    for text, words in (("[1, 2]", "JSON object"), ("{", "not JSON"), ('{"wings": 2}', "unknown vehicle parameter"),
+    for text, words in (("[1, 2]", "JSON object"), ("{", "not valid JSON"), ('{"wings": 2}', "unknown vehicle parameter"),
                         ('{"radius_m": 0.01}', "enclose the arms")):
         bad = tmp_path / "bad.json"
         bad.write_text(text)
