@@ -40,7 +40,8 @@ def parse_args(argv=None):
     one.add_argument("--execute-anyway", action="store_true", help="execute an invalid path too (reports the first contact)")
     one.add_argument("--no-execute", action="store_true", help="judge only; no ruckig timing or rollout")
     one.add_argument("--no-render", action="store_true", help="skip frames, animations, viewer and plot")
-    one.add_argument("--video", choices=VIDEO_CHOICES, default="both")
+    one.add_argument("--video", choices=VIDEO_CHOICES, default="both",
+                     help="rollout animations: rollout.gif, rollout.mp4 (H.264) or both (default both)")
     one.add_argument("--report", help="report JSON path (default OUT/report.json)")
     one.add_argument("--v-max", type=_number, default=Limits.v_max, help="m/s")
     one.add_argument("--a-max", type=_number, default=Limits.a_max, help="m/s^2")
@@ -62,7 +63,7 @@ def parse_args(argv=None):
     p.add_argument("--goal-tolerance", type=_number, default=1e-6,
                    help="how far the last point may be from the goal, m (default 1e-6; the course's rule is 0.3162)")
     p.add_argument("--out", help="output directory (default runs/validate-<map>-<path>/ or runs/suite-<planner>/)")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log what the library does (INFO level) on stderr")
     args = p.parse_args(argv)
     if (args.path is None) == (args.suite is None):
         p.error("give either --map and --path (one path) or --suite and --planner (a planner on a suite)")
@@ -177,10 +178,9 @@ def _suite(args, progress) -> int:
             raise BadInput(f"{name} must be > 0, got {v}")
     if args.clearance is not None and args.clearance < 0:
         raise BadInput(f"--clearance must be >= 0 m, got {args.clearance}")
-    from planners.foreign import check_memory_limit
+    from planners.foreign import effective_memory_limit
 
-    if args.memory_limit is not None:
-        check_memory_limit(args.memory_limit)   # an InvalidProblem: one line, exit 2
+    effective_memory_limit(args.memory_limit)   # a bad limit, or a ulimit -v too small: an InvalidProblem, exit 2
     problems = load_suite(args.suite)
     planner_stem = args.planner.rpartition(":")[0].rsplit("/", 1)[-1].removesuffix(".py")
     out = args.out or os.path.join("runs", f"suite-{planner_stem}-{args.planner.rpartition(':')[2]}")

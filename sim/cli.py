@@ -120,10 +120,36 @@ def scheduler_address(text: str) -> str:
     return text.strip()
 
 
-def check_scheduler(address: str, timeout_s: float = 5.0) -> str | None:
-    """None when a Dask scheduler could be there (dask.distributed installed, the port answers
-    within ``timeout_s``), else a one-line reason."""
+_PROBE = """
+import json, sys
+from distributed import Client
+print("ready", flush=True)
+address, timeout_s, wait_s = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+with Client(address, timeout=timeout_s) as client:
+    print("connected", flush=True)
+    workers = len(client.scheduler_info()["workers"])
+    if not workers:
+        try:
+            client.wait_for_workers(1, timeout=wait_s)
+        except Exception:
+            pass
+        workers = len(client.scheduler_info()["workers"])
+    print(json.dumps({"workers": workers}))
+"""
+PROBE_MEMORY_BYTES = 2 * 1024 ** 3
+
+
+def check_scheduler(address: str, timeout_s: float = 5.0, wait_workers_s: float = 20.0) -> str | None:
+    """None when a Dask scheduler answers at ``address`` within ``timeout_s`` and has a worker
+    (waiting up to ``wait_workers_s`` for one), else a one-line reason.
+
+    The first handshake runs in a child process under a time and memory limit: a port that
+    accepts and never answers, or answers with garbage (a length prefix of exabytes), is one
+    line here instead of a hang or a traceback of ours."""
+    import json
+    import resource
     import socket
+    import subprocess
 
     try:
         import distributed  # noqa: F401
@@ -134,7 +160,42 @@ def check_scheduler(address: str, timeout_s: float = 5.0) -> str | None:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as exc:
         return f"--scheduler {address}: cannot connect ({exc.strerror or exc})"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (PROBE_MEMORY_BYTES, PROBE_MEMORY_BYTES))
+
+    proc = subprocess.Popen([sys.executable, "-c", _PROBE, address, str(timeout_s), str(wait_workers_s)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=limit)
+    try:   # Python and dask start first (a few seconds); then the handshake has timeout_s, the workers their wait
+        first = _line_within(proc, timeout_s + 1.0) if _line_within(proc, 60.0) == "ready" else None
+        if first is None and proc.poll() is None:
+            return f"--scheduler {address}: the port accepts but gives no Dask answer (waited {timeout_s:g} s)"
+        last = _line_within(proc, wait_workers_s + 15.0) if first == "connected" else None
+        if last is None and proc.poll() is None:
+            return f"--scheduler {address}: the scheduler does not say what workers it has"
+    finally:
+        proc.kill()
+        _out, err = proc.communicate()
+    try:
+        workers = json.loads(last)["workers"]
+    except (ValueError, KeyError, TypeError):
+        lines = [line for line in err.splitlines() if line.strip()]
+        why = lines[-1].strip()[:160] if lines else f"exit status {proc.returncode}"
+        return f"--scheduler {address}: not a Dask scheduler, or it did not answer as one ({why})"
+    if workers < 1:
+        return f"--scheduler {address}: the scheduler has no workers (waited {wait_workers_s:g} s for one)"
     return None
+
+
+def _line_within(proc, seconds: float) -> str | None:
+    """The next line ``proc`` prints within ``seconds`` (None: none came, or it exited)."""
+    import select
+
+    ready, _, _ = select.select([proc.stdout], [], [], seconds)
+    if not ready:
+        return None
+    line = proc.stdout.readline()
+    return line.strip() or None
 
 
 def add_flight_options(p) -> None:

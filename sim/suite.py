@@ -22,6 +22,7 @@ from sim.run import BadInput, RunOptions
 
 
 MAX_SUITE_BYTES = 16 * 1024 ** 2
+EXECUTION_ALLOWANCE_S = 600.0   # verifying and executing one problem's path, beyond its planning
 
 
 @dataclass(frozen=True)
@@ -121,19 +122,45 @@ def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_lim
         return rows
     from distributed import Client, as_completed
 
-    from planners.foreign import absolute_spec
+    from planners.foreign import absolute_spec, wait_time
 
     args = (absolute_spec(planner),) + args[1:]   # the workers may run elsewhere in the file system
-
+    each_s = wait_time(time_limit_s) + EXECUTION_ALLOWANCE_S   # the longest one problem can take
+    done: dict = {}
     with Client(scheduler, timeout=10) as client:
+        threads = max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+        stall_s = each_s * math.ceil(len(problems) / threads)
         futures = {client.submit(run_problem, p, *args, pure=False): p for p in problems}
-        done = {}
-        for fut in as_completed(futures):
-            row = fut.result()
-            done[row["problem"]] = row
-            if progress is not None:
-                progress(f"{row['problem']}: {row['status']}")
+        pending = as_completed(futures, timeout=stall_s)
+        try:
+            for fut in pending:
+                p = futures[fut]
+                try:
+                    row = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a task that died on its worker is its row, not our crash
+                    row = {"problem": p.name, "map": p.map, "status": "error", "exit": 1,
+                           "verdict": f"the task failed on its worker: {type(exc).__name__}: {str(exc)[:120]}"}
+                done[p.name] = row
+                if progress is not None:
+                    progress(f"{row['problem']}: {row['status']}")
+        except TimeoutError:   # the suite took longer than its problems can: workers gone or stuck
+            for fut, p in futures.items():
+                if p.name not in done:
+                    fut.cancel()
+                    done[p.name] = {"problem": p.name, "map": p.map, "status": "error", "exit": 1,
+                                    "verdict": f"no worker finished it within {stall_s:.0f} s"}
     return [done[p.name] for p in problems]
+
+
+VERDICT_CHARS = 110   # a verdict's width in the table (the whole of it is in the problem's report)
+
+
+def clip_words(text: str, width: int) -> str:
+    """``text`` cut at a word boundary to at most ``width`` characters, "…" marking the cut."""
+    if len(text) <= width:
+        return text
+    cut = text.rfind(" ", 0, width - 1)
+    return text[:cut if cut > width // 2 else width - 1].rstrip(" ,;") + "…"
 
 
 def suite_table(rows: list[dict]) -> str:
@@ -146,7 +173,7 @@ def suite_table(rows: list[dict]) -> str:
     lines = [head]
     for r in rows:
         ratio = r["length"] / r["best"] if r.get("length") and r.get("best") and r["status"] == "solved" else None
-        verdict = str(r.get("verdict", "")).replace("|", "/")
-        lines.append(f"| {r['problem']} | {r['status']} | {verdict[:110]} | {num(r.get('length'), '.3f')} | "
+        verdict = clip_words(str(r.get("verdict", "")).replace("|", "/"), VERDICT_CHARS)
+        lines.append(f"| {r['problem']} | {r['status']} | {verdict} | {num(r.get('length'), '.3f')} | "
                      f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |")
     return "\n".join(lines)
