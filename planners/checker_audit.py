@@ -309,14 +309,15 @@ def describe_case(p0, p1, boxes: np.ndarray, truth: bool) -> str:
     at = [Fraction(float(a[i])) + t_in * (Fraction(float(b[i])) - Fraction(float(a[i]))) for i in range(3)]
     faces = [f"{'-' if v == Fraction(float(lo[i])) else '+'}{'xyz'[i]}" for i, v in enumerate(at)
              if v == Fraction(float(lo[i])) or v == Fraction(float(hi[i]))]
-    where = {0: "starts inside", 1: f"meets its {faces[0]} face" if faces else "",
-             2: f"meets its edge between the {' and '.join(faces)} faces",
-             3: f"meets its corner ({', '.join(faces)})"}[min(len(faces), 3)]
-    box = "the box" if len(boxes6) == 1 else f"box {k} of the {len(boxes6)}"
+    box = "the box" if len(boxes6) == 1 else f"box {k} (of {len(boxes6)})"
+    owner = "the box's" if len(boxes6) == 1 else f"box {k}'s (of {len(boxes6)})"
+    where = {0: f"starts inside {box}", 1: f"meets {owner} {faces[0] if faces else ''} face",
+             2: f"meets {owner} edge between its {' and '.join(faces)} faces",
+             3: f"meets {owner} corner ({', '.join(faces)})"}[min(len(faces), 3)]
     point = "(" + ", ".join(f"{float(v):.17g}" for v in at) + ")"
-    span = f" and stays in it to t = {float(t_out):.6g}, {depth(a, b, boxes6[k], float(t_in)):.3g} m deep" \
+    span = f", and is inside it up to t = {float(t_out):.6g}, {depth(a, b, boxes6[k], float(t_in)):.3g} m deep" \
         if t_out > t_in else ", touching it at that one point"
-    return f"the segment {where} {box} at {point}, t = {float(t_in):.6g}{span}"
+    return f"the segment {where} at {point}, t = {float(t_in):.6g}{span}"
 
 
 def call_text(func: str, p0, p1, boxes, signature: str) -> str:

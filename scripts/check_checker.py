@@ -22,11 +22,13 @@ from sim.cli import Parser, byte_count as _bytes, number as _number  # noqa: E40
 def parse_args(argv=None):
     p = Parser(prog="check_checker", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("function", help="FILE.py:FUNC or package.module:FUNC")
-    p.add_argument("--signature", choices=("segment-box", "segment-boxes"), default="segment-box")
+    p.add_argument("--signature", choices=("segment-box", "segment-boxes"), default="segment-box",
+                   help="segment-box: FUNC(p0, p1, block), a length-9 row; segment-boxes: FUNC(p0, p1, blocks), (N, 9) "
+                        "(default segment-box)")
     p.add_argument("--returns", choices=("collides", "free"), default=None,
                    help="what a true result means (default: 'free' when FUNC's name has 'free' in it, else 'collides')")
     p.add_argument("--cases", type=int, default=2000, help="about how many cases (default 2000)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the generated cases (default 0)")
     p.add_argument("--time-limit", type=_number, default=120.0, help="for all the cases together, s (default 120)")
     p.add_argument("--memory-limit", type=_bytes, default=None, help="the child's, bytes (K/M/G; default 4G)")
     p.add_argument("--report", help="write the JSON report here")
@@ -43,16 +45,17 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from planners.checker_audit import AuditError, audit
-    from planners.foreign import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, check_memory_limit, check_spec
+    from planners.foreign import SpecError, check_spec, effective_memory_limit
     from sim.outputs import OutputError, check_file, write_atomic
 
     returns = args.returns or ("free" if "free" in args.function.rpartition(":")[2].lower() else "collides")
-    memory = args.memory_limit or DEFAULT_MEMORY_LIMIT_BYTES
     try:
         check_spec(args.function)
-        check_memory_limit(memory)
+        memory, note = effective_memory_limit(args.memory_limit)
+        if note:
+            sys.stderr.write(f"check_checker: warning: {note}\n")
         if args.report:
-            check_file(args.report, "report (--report)")
+            check_file(args.report, "report (--report)", make_parents=False)
             if os.path.realpath(args.report) == os.path.realpath(args.function.rpartition(":")[0]):
                 raise SpecError(f"{args.report}: is the checker's own file; refusing to replace it with the report")
         report = audit(args.function, args.signature, returns, args.cases, args.seed, args.time_limit, memory)

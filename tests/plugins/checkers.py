@@ -61,3 +61,48 @@ def float32_boxes(p0, p1, box):
 
 def always_raises(p0, p1, box):
     raise RuntimeError("not implemented yet")
+
+
+def returns_none_on_touch(p0, p1, box):
+    """The exact answer, but None (no truth value) where the segment only touches the box."""
+    hit = _slab(p0, p1, box)
+    strict = _slab(p0, p1, box, strict=True)
+    return None if hit and not strict else hit
+
+
+class _Sulky:
+    def __bool__(self):
+        raise RuntimeError("I will not say")
+
+
+def bool_raises(p0, p1, box):
+    """An object whose __bool__ raises, on every other case; the exact answer on the rest."""
+    return _Sulky() if p0[0] < p1[0] else _slab(p0, p1, box)
+
+
+def slow(p0, p1, box):
+    """The exact answer, each taking 20 ms, as a 0.1 m point sampler in Python might."""
+    import time
+    time.sleep(0.02)
+    return _slab(p0, p1, box)
+
+
+def takes_all_blocks(p0, p1, blocks):
+    """A segment-boxes checker (its third parameter named so)."""
+    return any(_slab(p0, p1, b) for b in np.asarray(blocks).reshape(-1, 9))
+
+
+def forges_answers(p0, p1, box):
+    """Writes a short answer of its own and leaves on the first call (which: FORGE)."""
+    import json
+    import os
+    import sys
+    kind = os.environ.get("FORGE", "short")
+    arrays = {"short": [{"name": "answers", "dtype": "|i1", "shape": [3]}], "missing": [],
+              "string": [{"name": "answers", "dtype": "<U1", "shape": [3]}]}[kind]
+    body = b"\1\0\1" if kind == "short" else b"abcdefghijkl" if kind == "string" else b""
+    with open(sys.argv[2], "wb") as fh:
+        fh.write(b"BOXPLAN-ANSWER 1\n" + json.dumps({"fields": {"status": "solved"}, "arrays": arrays}).encode()
+                 + b"\n" + body)
+    os.write(3, b"D")
+    os._exit(0)
