@@ -29,8 +29,10 @@ def parse_args(argv=None):
 
     p = Parser(prog="run_sim", description=__doc__)
     p.add_argument("--map", required=True, help="bundled map name or path to a map file")
-    p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"))
-    p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"))
+    p.add_argument("--start", nargs=3, type=_number, metavar=("X", "Y", "Z"),
+                   help="start point, m (default: the bundled map's; a map file needs it)")
+    p.add_argument("--goal", nargs=3, type=_number, metavar=("X", "Y", "Z"),
+                   help="goal point, m (default: the bundled map's; a map file needs it)")
     p.add_argument("--planner", default="astar",
                    help="one of " + ", ".join(registry.names()) + " (default astar), or your own planner as "
                         "FILE.py:NAME or package.module:NAME (the course's interface; run in a child process)")
@@ -64,7 +66,7 @@ def parse_args(argv=None):
     p.add_argument("--out", help="output directory (default runs/<map>-<planner>/)")
     p.add_argument("--report", help="report JSON path (default OUT/report.json)")
     p.add_argument("--no-render", action="store_true", help="skip frames, animation and plot")
-    p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true", help="log what the library does (INFO level) on stderr")
     return p.parse_args(argv)
 
 
@@ -205,7 +207,10 @@ def summary(report: dict, status: int) -> str:
     if report["frames"]:
         out = os.path.dirname(report["report_path"]) or "."
         anims = ", ".join(report.get("animations", []))
-        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), {anims}, plot.png, "
+        a = report.get("animation")
+        pace = (f" ({a['seconds']:.1f} s of animation for {a['motion_s']:.1f} s of motion: {a['speedup']:.2g}x real "
+                "time)") if a and anims else ""
+        lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), {anims}{pace}, plot.png, "
                      f"viewer.html in {out}/")
     if "report_path" in report:
         lines.append(f"  report: {report['report_path']}")

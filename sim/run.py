@@ -19,6 +19,7 @@ import numpy as np
 
 import maps
 from planners.collision import segments_free, world_tree
+from planners.foreign import SpecError, check_memory_limit, effective_memory_limit
 from planners import registry
 from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
                               path_length)
@@ -35,6 +36,7 @@ VIDEO_CHOICES = ("gif", "mp4", "both")
 VIDEO_FPS = 10
 MAX_BLEND_ROUNDS = 4      # a corner whose blend fails the rollout checks stops; then the rest is re-timed
 MAX_SAMPLES = 2_000_000   # rollout samples; about 100 bytes each across the checks
+COMPILE_NOTICE_S = 3.0   # warming up longer than this means numba is compiling: say so
 VEHICLE_DRAWN_FRACTION = 0.06   # a flown vehicle is drawn at least this fraction of the map's diagonal across
 
 
@@ -226,8 +228,6 @@ def prepare(opts: RunOptions, progress=None):
     if not (math.isfinite(opts.goal_tolerance_m) and opts.goal_tolerance_m >= 0):
         raise BadInput(f"--goal-tolerance must be a finite number >= 0 m, got {opts.goal_tolerance_m}")
     if opts.memory_limit_bytes is not None:
-        from planners.foreign import SpecError, check_memory_limit
-
         try:
             check_memory_limit(opts.memory_limit_bytes)
         except SpecError as exc:
@@ -277,6 +277,15 @@ def ignored_options(opts: RunOptions) -> list[str]:
     return lines
 
 
+def memory_warning(opts: RunOptions) -> str | None:
+    """A one-line warning when a plugged-in planner gets less memory than asked for (the shell's
+    ``ulimit -v`` is lower), else None."""
+    if not registry.entry(opts.planner).external:
+        return None
+    note = effective_memory_limit(opts.memory_limit_bytes)[1]
+    return f"warning: {note}" if note else None
+
+
 def clearance_warning(problem: Problem) -> str | None:
     """A one-line warning when the clearance is below the ray validator's margin, else None."""
     from sim.world import VALIDATOR_MARGIN_M
@@ -299,10 +308,15 @@ def plan(problem: Problem, planner, seed: int, progress=None, label: str = "plan
 
     from planners.warmup import warm_up
 
+    # loading the cached kernels takes a second; only a cache that is empty or stale takes longer
+    slow = threading.Timer(COMPILE_NOTICE_S, lambda: progress("compiling the planning kernels (the first run after "
+                                                              "an install or a change: one to two minutes) ..."))
     if progress is not None and warm_up.cache_info().currsize == 0:
-        progress("loading the compiled kernels (the very first run after an install compiles them: "
-                 "one to two minutes) ...")
-    warm_up()
+        slow.start()
+    try:
+        warm_up()
+    finally:
+        slow.cancel()
     if progress is not None:
         progress(label)
     done = threading.Event()
@@ -353,7 +367,7 @@ def run(opts: RunOptions, progress=None) -> tuple[dict, int]:
     world_map, problem, planner, limits, outputs, setup = prepare(opts, progress)
     heartbeat = progress
     progress = progress or (lambda msg: None)
-    warnings = ignored_options(opts) + [w for w in [clearance_warning(problem)] if w]
+    warnings = ignored_options(opts) + [w for w in [clearance_warning(problem), memory_warning(opts)] if w]
     for warning in warnings:
         progress(warning)
     seed = opts.seed if opts.seed is not None else 0
@@ -646,9 +660,12 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     picks = np.unique(np.linspace(0, len(positions) - 1, N_FRAMES).round().astype(int))
     names, images, rgb = [], [], []
     try:
+        speedup = float(times[-1]) / (len(picks) / VIDEO_FPS)
         for k, i in enumerate(picks):
             img = Image.fromarray(renderer.frame(positions[i], positions[: i + 1],
                                                  shapes(i) if shapes is not None else None))
+            caption(img, f"t = {times[i]:.2f} s of {times[-1]:.2f} s" + (f"  (animation {speedup:.2g}x real time)"
+                                                                         if executed else "  (preview, not a motion)"))
             rgb.append(np.ascontiguousarray(np.asarray(img.convert("RGB"))))
             img.save(frames_dir / f"{k:04d}.png")
             names.append(f"frames/{k:04d}.png")
@@ -682,7 +699,20 @@ def render_outputs(world, world_map, start, goal, path, times, positions, stagin
     write_viewer(staging.path("viewer.html"), world_map, path, times, positions, start, goal,
                  f"{world_map.name}: {length:.2f} m path{verdict}, {motion}", bad_segments, marks,
                  shapes=shapes, reference=reference)
-    return {"renderer": renderer.name, "frames": names, "animations": animation_files(video), "viewer": "viewer.html"}
+    return {"renderer": renderer.name, "frames": names, "animations": animation_files(video), "viewer": "viewer.html",
+            "animation": {"frames": len(names), "fps": VIDEO_FPS, "seconds": len(names) / VIDEO_FPS,
+                          "motion_s": float(times[-1]), "speedup": speedup}}
+
+
+def caption(img, text: str) -> None:
+    """Write ``text`` in the top left corner of a PIL image, dark on a light band."""
+    from PIL import ImageDraw, ImageFont
+
+    draw = ImageDraw.Draw(img)
+    font = ImageFont.load_default(size=max(12, img.height // 32))
+    box = draw.textbbox((8, 6), text, font=font)
+    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(255, 255, 255))
+    draw.text((8, 6), text, fill=(20, 20, 20), font=font)
 
 
 def drawable(points, boundary) -> np.ndarray:

@@ -8,6 +8,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from sim.views import palette  # noqa: E402
+
 
 MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
 
@@ -51,18 +53,20 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     for k, (label, path) in enumerate(paths.items()):
         path = np.asarray(path).reshape(-1, 3)
         if len(path):
-            ax.plot(path[:, 0], path[:, 1], path[:, 2], styles[k % 4], lw=2, label=label)
+            ax.plot(path[:, 0], path[:, 1], path[:, 2], styles[k % 4], lw=2, label=label,
+                    color=palette.CURVES.get(label))
     if bad_segments is not None and len(bad_segments):
         for k, (p, q) in enumerate(np.asarray(bad_segments, dtype=float).reshape(-1, 2, 3)):
-            ax.plot(*np.column_stack([p, q]), "-", color="red", lw=3.5, label="colliding segment" if k == 0 else None)
+            ax.plot(*np.column_stack([p, q]), "-", color=palette.BAD, lw=3.5,
+                    label="colliding segment" if k == 0 else None)
     if marks is not None and len(marks):
         m = np.asarray(marks, dtype=float).reshape(-1, 3)
-        ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="x", color="darkred", s=70, linewidths=2.5, depthshade=False,
+        ax.scatter(m[:, 0], m[:, 1], m[:, 2], marker="x", color=palette.ENTRY, s=70, linewidths=2.5, depthshade=False,
                    label="enters a box")
     if start is not None:
-        ax.scatter(*start, color="green", s=40, label="start")
+        ax.scatter(*start, color=palette.START, s=40, label="start")
     if goal is not None:
-        ax.scatter(*goal, color="red", s=40, label="goal")
+        ax.scatter(*goal, color=palette.GOAL, s=40, label="goal")
     lo, hi = world_map.boundary[:3], world_map.boundary[3:]
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -80,7 +84,7 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
 
 def _error_panel(ax, times, error, bound) -> None:
     """Tracking error (mm) against time, and the tube's bound (clearance - radius)."""
-    ax.plot(times, np.asarray(error) * 1e3, lw=1.2, color="tab:purple", label="tracking error")
+    ax.plot(times, np.asarray(error) * 1e3, lw=1.2, color=palette.ERROR, label="tracking error")
     if bound is not None:
         ax.axhline(bound * 1e3, color="tab:red", ls="--", lw=1, label="tube (clearance - radius)")
     ax.set_xlabel("t [s]")

@@ -11,15 +11,11 @@ import os
 
 import numpy as np
 
+from sim.views import palette
+
 log = logging.getLogger(__name__)
 
 WIDTH, HEIGHT = 640, 480
-PATH_RGB = (0.1, 0.35, 0.95)
-TRAIL_RGB = (0.95, 0.55, 0.05)
-ROBOT_RGB = (0.9, 0.1, 0.1)
-VEHICLE_RGB = (0.15, 0.15, 0.15)
-REFERENCE_RGB = (0.58, 0.40, 0.74)  # the trajectory a flight tracks   # a flown quadrotor's arms and rotor discs
-BAD_RGB = (1.0, 0.0, 0.0)     # colliding segments and their entry points (validation)
 
 
 class RendererUnavailable(RuntimeError):
@@ -191,20 +187,20 @@ class OSMesaRenderer:
         # path, trail and robot are drawn over the walls so they are never hidden
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_LIGHTING)
-        self._polyline(self.path, PATH_RGB, 2.0)
+        self._polyline(self.path, palette.PATH, 2.0)
         if self.reference is not None:
-            self._polyline(self.reference, REFERENCE_RGB, 1.5)
+            self._polyline(self.reference, palette.REFERENCE, 1.5)
         if trail is not None and len(trail) > 1:
-            self._polyline(trail, TRAIL_RGB, 3.0)
+            self._polyline(trail, palette.EXECUTED, 3.0)
         for p, q in self.bad:
-            self._polyline([p, q], BAD_RGB, 5.0)
+            self._polyline([p, q], palette.BAD, 5.0)
         for shape in shapes or ():
-            self._polyline(shape, VEHICLE_RGB, 3.0)
+            self._polyline(shape, palette.VEHICLE, 3.0)
         GL.glEnable(GL.GL_LIGHTING)
-        GL.glColor3d(*ROBOT_RGB)
+        GL.glColor3d(*palette.ROBOT)
         r = self._robot_radius * (0.4 if shapes else 1.0)
         self._box(np.asarray(robot) - r, np.asarray(robot) + r)
-        GL.glColor3d(*BAD_RGB)
+        GL.glColor3d(*palette.ENTRY)
         for m in self.marks:
             self._box(m - 0.7 * r, m + 0.7 * r)
         GL.glEnable(GL.GL_DEPTH_TEST)
@@ -239,7 +235,7 @@ class TinyRenderer:
         path = np.asarray(path, dtype=float).reshape(-1, 3)
         world.load_near(path[:-1], path[1:])  # large maps: only the boxes along the path are drawn
         for m in (() if marks is None else np.asarray(marks, float).reshape(-1, 3)):
-            world.add_marker(m, radius=radius * 0.015, rgba=(*BAD_RGB, 1.0))  # lines are not drawn here
+            world.add_marker(m, radius=radius * 0.015, rgba=(*palette.BAD, 1.0))  # lines are not drawn here
 
     def frame(self, robot, trail=None, shapes=None) -> np.ndarray:
         """As OSMesaRenderer.frame; lines are not drawn here, so ``shapes`` are left out."""

@@ -15,13 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.views import palette
 from sim.views.mesh import surface
+from sim.views.palette import hex_colour
 
 MAX_SLIDER_SAMPLES = 2000   # rollout samples the slider steps through (evenly picked)
 MAX_CURVE_POINTS = 20000    # executed-curve points drawn
 MAX_QUADS = 60_000          # box faces drawn as a mesh (about 10 MB of page); beyond, the boxes
 MAX_NEAR_BOXES = 8_000      # ... nearest the path are drawn as boxes and the others as
 MAX_FAR_POINTS = 20_000     # ... points at their centres (evenly picked), so the page stays bounded
+AXIS_PAD = 0.01             # the axes reach this fraction of the largest span beyond the boundary
 
 
 def _evenly(n: int, count: int) -> np.ndarray:
@@ -120,14 +123,16 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
         speed[0] = 0.0
     curve = positions[:: max(1, math.ceil(len(positions) / MAX_CURVE_POINTS))]
     b = np.asarray(world_map.boundary, dtype=float)
-    traces = [*_box_traces(world_map, planned), _line(np.asarray(planned, float), "planned path", "#1f77b4", 5, "dash"),
-              _line(curve, "executed", "#2ca02c", 4), _marker(start, "start", "#2ca02c", 6, "diamond"),
-              _marker(goal, "goal", "#ff7f0e", 6, "diamond")]
+    traces = [*_box_traces(world_map, planned),
+              _line(np.asarray(planned, float), "planned path", hex_colour(palette.PATH), 5, "dash"),
+              _line(curve, "executed", hex_colour(palette.EXECUTED), 4),
+              _marker(start, "start", hex_colour(palette.START), 6, "diamond"),
+              _marker(goal, "goal", hex_colour(palette.GOAL), 6, "diamond")]
     if bad_segments is not None and len(bad_segments):
         segs = np.asarray(bad_segments, dtype=float).reshape(-1, 2, 3)
         # one trace, segments separated by gaps (null points)
         pts = np.concatenate([segs, np.full((len(segs), 1, 3), np.nan)], axis=1).reshape(-1, 3)
-        trace = _line(np.nan_to_num(pts), "colliding segments", "#d62728", 9)
+        trace = _line(np.nan_to_num(pts), "colliding segments", hex_colour(palette.BAD), 9)
         for axis, key in enumerate("xyz"):
             trace[key] = [None if np.isnan(v) else round(float(v), 6) for v in pts[:, axis]]
         traces.append(trace)
@@ -135,25 +140,21 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
         m = np.asarray(marks, dtype=float).reshape(-1, 3)
         traces.append({"type": "scatter3d", "mode": "markers", "name": "enters a box", "x": _round(m[:, 0]),
                        "y": _round(m[:, 1]), "z": _round(m[:, 2]),
-                       "marker": {"color": "#8b0000", "size": 6, "symbol": "x"}})
+                       "marker": {"color": hex_colour(palette.ENTRY), "size": 6, "symbol": "x"}})
     if reference is not None:
         ref = np.asarray(reference, dtype=float)
-        traces.append(_line(ref[:: max(1, math.ceil(len(ref) / MAX_CURVE_POINTS))], "reference", "#9467bd", 2, "dot"))
+        traces.append(_line(ref[:: max(1, math.ceil(len(ref) / MAX_CURVE_POINTS))], "reference",
+                            hex_colour(palette.REFERENCE), 2, "dot"))
     vehicle = None
     if shapes is not None:
         outlines = [_gapped(shapes(int(i))) for i in pick]
         vehicle = {k: [_round_gaps(o[:, a]) for o in outlines] for a, k in enumerate("xyz")}
-        traces.append({**_line(np.zeros((0, 3)), "vehicle", "#222222", 5), "connectgaps": False,
+        traces.append({**_line(np.zeros((0, 3)), "vehicle", hex_colour(palette.VEHICLE), 5), "connectgaps": False,
                        **{k: vehicle[k][0] for k in "xyz"}})
-    traces.append(_marker(positions[0], "robot", "#ff0000", 10 if shapes is None else 4))
-    span = np.maximum(b[3:] - b[:3], 1e-9)
+    traces.append(_marker(positions[0], "robot", hex_colour(palette.ROBOT), 10 if shapes is None else 4))
     layout = {"title": {"text": title}, "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
               "legend": {"x": 0, "y": 1},
-              "scene": {"aspectmode": "manual", "camera": {"eye": {"x": 0.35, "y": -0.85, "z": 1.75}},
-                        "aspectratio": dict(zip("xyz", (span / span.max()).round(4).tolist())),
-                        "xaxis": {"range": [b[0], b[3]], "title": "x (m)"},
-                        "yaxis": {"range": [b[1], b[4]], "title": "y (m)"},
-                        "zaxis": {"range": [b[2], b[5]], "title": "z (m)"}}}
+              "scene": {"aspectmode": "manual", "camera": {"eye": {"x": 0.35, "y": -0.85, "z": 1.75}}, **_axes(b)}}
     data = {"t": _round(times[pick]), "x": _round(positions[pick, 0]), "y": _round(positions[pick, 1]),
             "z": _round(positions[pick, 2]), "v": _round(speed[pick])}
     if vehicle is not None:
@@ -162,6 +163,23 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
                         layout=_script_json(layout), samples=_script_json(data), last=len(pick) - 1,
                         robot=len(traces) - 1)
     Path(path).write_text(html, encoding="utf-8")
+
+
+def _axes(b: np.ndarray) -> dict:
+    """The scene's axes for boundary ``b``: ranges a little wider than the boundary (a box face
+    on it would fight the axis planes and grid for the same pixels: speckled edges), ticks
+    fewer on a short axis so that its labels do not pile on each other."""
+    span = np.maximum(b[3:] - b[:3], 1e-9)
+    ratio = span / span.max()
+    pad = AXIS_PAD * span.max()
+    out = {"aspectratio": dict(zip("xyz", ratio.round(4).tolist()))}
+    for k, name in enumerate("xyz"):
+        axis = {"range": [b[k] - pad, b[k + 3] + pad], "title": f"{name} (m)",
+                "nticks": int(np.clip(round(8 * ratio[k]), 2, 8))}
+        if ratio[k] < 0.5:   # a short axis: its lowest label would sit on the corner the others' start at
+            axis["tickvals"] = [float(f"{v:.3g}") for v in np.linspace(b[k], b[k + 3], 3)[1:]]
+        out[f"{name}axis"] = axis
+    return out
 
 
 def _gapped(polylines) -> np.ndarray:
