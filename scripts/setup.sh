@@ -14,10 +14,12 @@ command -v chromium >/dev/null 2>&1 || need_apt+=(chromium)
 command -v chromedriver >/dev/null 2>&1 || need_apt+=(chromium-driver)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ]; then
-        echo "setup: installing ${need_apt[*]} with apt-get" >&2
+        # shellcheck source=scripts/setup_apt.sh
+        . scripts/setup_apt.sh
+        echo "setup: installing ${need_apt[*]} with apt-get (a minute or two) ..." >&2
         export DEBIAN_FRONTEND=noninteractive
-        apt-get update -qq >/dev/null
-        apt-get install -y -qq "${need_apt[@]}" >/dev/null
+        apt_run update -qq
+        apt_run install -y -qq "${need_apt[@]}"
     else
         echo "setup: missing ${need_apt[*]}; run: sudo apt-get install -y ${need_apt[*]}" >&2
         echo "setup: (chromium and chromium-driver are only needed for the viewer's browser tests, which skip without them)" >&2
@@ -31,10 +33,13 @@ fi
 extras="${BOXPLAN_EXTRAS:-dev,peers,cluster}"
 stamp=".venv/.installed-$(sha1sum pyproject.toml | cut -c1-12)-${extras//,/_}"
 if [ ! -f "$stamp" ]; then
-    echo "setup: installing the project and its dependencies into .venv (extras: ${extras}) ..." >&2
+    echo "setup: installing the project and its dependencies into .venv (extras: ${extras}; a few minutes) ..." >&2
     log=.venv/install.log
+    # every package pip collects is named as it goes (the whole output is in the log)
     if ! { .venv/bin/python -m pip install --disable-pip-version-check --upgrade pip \
-           && .venv/bin/python -m pip install --disable-pip-version-check -e ".[${extras}]"; } >"$log" 2>&1; then
+           && .venv/bin/python -m pip install --disable-pip-version-check -e ".[${extras}]"; } 2>&1 \
+           | tee "$log" | { grep --line-buffered -E "^(Collecting|Successfully installed)" || true; } \
+           | sed -u -e 's/^Collecting /setup:   collecting /' -e 's/^Successfully installed.*/setup:   installed/' >&2; then
         tail -n 30 "$log" >&2
         echo "setup: pip install failed; the full log is in $log" >&2
         exit 1
@@ -47,9 +52,13 @@ fi
 # the compiled sources change.
 kernels=".venv/.kernels-$(cat planners/*.py | sha1sum | cut -c1-12)"
 if [ ! -f "$kernels" ]; then
-    echo "setup: compiling the planning kernels (once, about half a minute) ..." >&2
+    echo "setup: compiling the planning kernels with numba, one trial run per planner (once, one to three minutes) ..." >&2
     tmp=$(mktemp -d)
+    n=0
     for planner in astar birrt; do
+        n=$((n + 1))
+        start=$(date +%s)
+        echo "setup:   $planner ($n of 2) ..." >&2
         if ! .venv/bin/python scripts/run_sim.py --map room --planner "$planner" --no-render --out "$tmp/$planner" \
                 >"$tmp/log" 2>&1; then
             tail -n 20 "$tmp/log" >&2
@@ -57,6 +66,7 @@ if [ ! -f "$kernels" ]; then
             rm -rf "$tmp"
             exit 1
         fi
+        echo "setup:   $planner done in $(( $(date +%s) - start )) s" >&2
     done
     rm -rf "$tmp"
     rm -f .venv/.kernels-*
