@@ -24,7 +24,8 @@ def main(argv=None) -> int:
     from sim.outputs import OutputError, check_file, write_atomic
 
     p = Parser(prog="bench_astar", description=__doc__.splitlines()[0])
-    p.add_argument("--maps", type=bundled_maps, default=maps.names())
+    p.add_argument("--maps", type=bundled_maps, default=maps.names(),
+                   help="comma list of bundled maps (default: all seven)")
     p.add_argument("--rounds", type=count(1, 1000), default=5, help="rounds (default 5)")
     p.add_argument("--baseline", help="another checkout of this project whose default A* runs beside ours")
     p.add_argument("--out", help="also write the table here")
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
             return 2
     try:
         if args.out:
-            check_file(args.out, "output file (--out)")
+            check_file(args.out, "output file (--out)", make_parents=False)
     except OutputError as exc:
         print(f"bench_astar: error: {exc}", file=sys.stderr)
         return 2

@@ -22,10 +22,12 @@ def main(argv=None) -> int:
     from sim.outputs import OutputError, check_file, write_atomic
 
     p = Parser(prog="bench_execution", description=__doc__.splitlines()[0])
-    p.add_argument("--maps", type=bundled_maps, default=maps.names())
+    p.add_argument("--maps", type=bundled_maps, default=maps.names(),
+                   help="comma list of bundled maps (default: all seven)")
     p.add_argument("--planners", type=our_planners, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
-    p.add_argument("--seeds", type=count(1, 1000), default=1, help="run seeded planners with seeds 0 .. N-1 (default 1)")
+    p.add_argument("--seeds", type=count(1, 1000), default=1,
+                   help="run seeded planners with seeds 0 .. N-1 (default 1)")
     p.add_argument("--robot", choices=["point", "quadrotor"], default="point",
                    help="quadrotor: the paths keep the Crazyflie's clearance and each blend is also flown")
     sweep = p.add_mutually_exclusive_group()
@@ -40,7 +42,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         if args.out:
-            check_file(args.out, "table")
+            check_file(args.out, "table", make_parents=False)
     except OutputError as exc:
         print(f"bench_execution: error: {exc}", file=sys.stderr)
         return 2

@@ -21,7 +21,8 @@ def main(argv=None) -> int:
     from sim.outputs import OutputError, check_dir, write_atomic
 
     p = Parser(prog="bench_flight", description=__doc__.splitlines()[0])
-    p.add_argument("--maps", type=bundled_maps, default=maps.names())
+    p.add_argument("--maps", type=bundled_maps, default=maps.names(),
+                   help="comma list of bundled maps (default: all seven)")
     p.add_argument("--planners", type=our_planners, default=["astar", "birrt"],
                    help=f"comma list of our planners ({', '.join(registry.ours())})")
     p.add_argument("--seeds", type=count(1, 100), default=1, help="seeded planners with seeds 0 .. N-1 (default 1)")

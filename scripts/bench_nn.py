@@ -89,9 +89,11 @@ def main(argv=None) -> int:
     from sim.cli import Parser, count, positive
 
     p = Parser(prog="bench_nn", description=__doc__)
-    p.add_argument("--map", default="monza")
-    p.add_argument("--steps", type=count(100, 10_000_000), default=30000)
-    p.add_argument("--step", type=positive, default=1.5)
+    p.add_argument("--map", default="monza", help="bundled map name or map file (default monza)")
+    p.add_argument("--steps", type=count(100, 10_000_000), default=30000,
+                   help="extension steps: samples queried and vertices inserted (default 30000)")
+    p.add_argument("--step", type=positive, default=1.5,
+                   help="extension step length toward each sample, m (default 1.5)")
     args = p.parse_args(argv)
     try:
         m = maps.load_map(args.map)

@@ -38,10 +38,12 @@ def main(argv=None) -> int:
 
     p = Parser(prog="bench_tail", description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=count(1, 100_000), help="seeds per map (default 40) or per world (default 10)")
-    p.add_argument("--maps", default=",".join(maps.names()))
-    p.add_argument("--planners", default="birrt,birrt_nolead,birrt_one")
-    p.add_argument("--out")
-    p.add_argument("--worlds", type=count(0, 10_000), default=0, help="random walled worlds instead of the bundled maps")
+    p.add_argument("--maps", default=",".join(maps.names()), help="comma list of bundled maps (default: all seven)")
+    p.add_argument("--planners", default="birrt,birrt_nolead,birrt_one",
+                   help="comma list of our Bi-RRT variants (default birrt,birrt_nolead,birrt_one)")
+    p.add_argument("--out", help="also write the tables to this Markdown file")
+    p.add_argument("--worlds", type=count(0, 10_000), default=0,
+                   help="random walled worlds instead of the bundled maps")
     p.add_argument("--door-min", type=positive, default=0.5, help="narrowest door of the walled worlds, m")
     p.add_argument("--door-max", type=positive, default=1.5, help="widest door of the walled worlds, m")
     args = p.parse_args(argv)
@@ -65,7 +67,7 @@ def main(argv=None) -> int:
         from sim.outputs import OutputError, check_file
 
         try:
-            check_file(args.out, "output file (--out)")
+            check_file(args.out, "output file (--out)", make_parents=False)
         except OutputError as exc:
             print(f"bench_tail: error: {exc}", file=sys.stderr)
             return 2

@@ -42,8 +42,8 @@ def _one(map_name: str, seed: int, simplify: bool, out: str) -> int:
 def main(argv=None) -> int:
     p = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--maps", default=None, help="comma list (default: the seven bundled maps)")
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--out", default="runs/bench_validate")
+    p.add_argument("--seeds", type=int, default=10, help="OMPL seeds per map (default 10)")
+    p.add_argument("--out", default="runs/bench_validate", help="output directory (default runs/bench_validate)")
     p.add_argument("--one", nargs=4, metavar=("MAP", "SEED", "SIMPLIFY", "FILE"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.one:

@@ -44,8 +44,10 @@ def parse_args(argv=None):
     p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
     p.add_argument("--planners", type=_list(str), default=["astar", "birrt"],
                    help="comma list of registered planners and your own as FILE.py:NAME (default astar,birrt)")
-    p.add_argument("--weights", type=_list(float), default=[1.0, 2.0, 5.0])
-    p.add_argument("--resolutions", type=_list(float), default=[0.1])
+    p.add_argument("--weights", type=_list(float), default=[1.0, 2.0, 5.0],
+                   help="A* weights, comma list (default 1,2,5)")
+    p.add_argument("--resolutions", type=_list(float), default=[0.1],
+                   help="A* lattice spacings in m, comma list (default 0.1)")
     p.add_argument("--runs", type=count(1, 100_000), default=5, help="seeds (and timing repeats) per configuration")
     p.add_argument("--peers", type=_list(str), default=None,
                    help="comma list of ompl,skimage (default: those installed); 'none' for none")
@@ -56,14 +58,16 @@ def parse_args(argv=None):
                    help="address of a Dask distributed scheduler, tcp://HOST:PORT")
     p.add_argument("--time-limit", type=positive, default=DEFAULT_TIME_LIMIT_S, help="planning budget per run, s")
     p.add_argument("--clearance", type=number, default=DEFAULT_CLEARANCE_M, help="distance kept from boxes, m")
-    p.add_argument("--bitstar-time", type=positive, default=bitstar_s, help=f"BIT* time budget in s (default {bitstar_s:g})")
+    p.add_argument("--bitstar-time", type=positive, default=bitstar_s,
+                   help=f"BIT* time budget in s (default {bitstar_s:g})")
     p.add_argument("--raw", action="store_true",
                    help="also run our planners without post-processing (astar_raw, birrt_raw)")
     p.add_argument("--no-execution", action="store_true",
                    help="skip the execution table (rest-to-rest vs blended timing of our planners' paths)")
     p.add_argument("--execution-seeds", type=count(1, 1000), default=5,
                    help="seeds 0 .. N-1 of the seeded planners in the execution table (default 5)")
-    p.add_argument("--out", default="runs/benchmark")
+    p.add_argument("--out", default="runs/benchmark",
+                   help="output directory: results.csv, summary.md, figures (default runs/benchmark)")
     p.add_argument("--results-md", default=None, help="also write this Markdown results page (e.g. docs/RESULTS.md)")
     return p.parse_args(argv)
 
@@ -112,7 +116,7 @@ def validate(args):
         for name in ("results.csv", "summary.md"):
             check_file(out / name)
         if args.results_md:
-            check_file(args.results_md, "results page (--results-md)")
+            check_file(args.results_md, "results page (--results-md)", make_parents=False)
             check_distinct({"results page (--results-md)": args.results_md,
                             **{name: out / name for name in ("results.csv", "summary.md", "execution.md")}}, {})
     except OutputError as exc:

@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     try:
         if not args.out.strip():
             raise OutputError("--out must not be an empty path")
-        check_file(args.out, "map file (--out)")
+        check_file(args.out, "map file (--out)", make_parents=False)
         check_distinct({"map file (--out)": args.out}, {"mesh": args.mesh})
         if not args.max_voxels >= 1:
             raise OutputError(f"--max-voxels must be at least 1, got {args.max_voxels:g}")

@@ -57,7 +57,7 @@ def main(argv=None) -> int:
         if kind not in FORMATS:
             raise OutputError(f"{args.out}: unknown mesh format {'.' + kind if kind else '(no extension)'}; "
                               f"use one of {', '.join('.' + f for f in FORMATS)}")
-        check_file(args.out, "mesh file")
+        check_file(args.out, "mesh file", make_parents=False)
         mesh = building()
         with atomic_output(args.out) as tmp:   # an existing file is replaced whole, or not at all
             mesh.export(tmp, file_type=kind)

@@ -21,7 +21,7 @@ def main(argv=None) -> int:
     from sim.cli import Parser, bad_input, number, positive
 
     p = Parser(prog="measure_memory", description=__doc__)
-    p.add_argument("--map", default="maze", choices=maps.names())
+    p.add_argument("--map", default="maze", choices=maps.names(), help="bundled map (default maze)")
     p.add_argument("--planner", default="astar", help=f"one of {', '.join(registry.ours())}")
     p.add_argument("--weight", type=number, default=None, help="A*'s weight (its default when not given)")
     p.add_argument("--resolution", type=positive, default=None, help="A*'s lattice spacing, m")

@@ -25,14 +25,15 @@ def main(argv=None) -> int:
     from sim.cli import Parser, count
 
     p = Parser(prog="plot_blend", description=__doc__.splitlines()[0])
-    p.add_argument("--map", default="flappy_bird", choices=maps.names())
-    p.add_argument("--planner", default="astar", choices=registry.ours())
-    p.add_argument("--view", default="xy", choices=["xy", "xz", "yz"])
-    p.add_argument("--seed", type=count(0, 2 ** 63 - 1), default=0)
+    p.add_argument("--map", default="flappy_bird", choices=maps.names(), help="bundled map (default flappy_bird)")
+    p.add_argument("--planner", default="astar", choices=registry.ours(),
+                   help="which of our planners plans the path (default astar)")
+    p.add_argument("--view", default="xy", choices=["xy", "xz", "yz"], help="the plane drawn (default xy, a top view)")
+    p.add_argument("--seed", type=count(0, 2 ** 63 - 1), default=0, help="seed of a randomised planner (default 0)")
     p.add_argument("--out", required=True, help="PNG file to write")
     args = p.parse_args(argv)
     try:
-        check_file(args.out, "plot")
+        check_file(args.out, "plot", make_parents=False)
     except OutputError as exc:
         print(f"plot_blend: error: {exc}", file=sys.stderr)
         return 2

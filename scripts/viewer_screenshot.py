@@ -38,7 +38,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     try:
-        check_file(args.out, "screenshot")
+        check_file(args.out, "screenshot", make_parents=False)
     except OutputError as exc:
         print(f"viewer_screenshot: error: {exc}", file=sys.stderr)
         return 2

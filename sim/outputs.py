@@ -98,8 +98,9 @@ def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
     return p
 
 
-def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
-    """An output file: absent or a regular file (symlinks followed), in a writable directory.
+def check_file(path: str | os.PathLike, what: str = "output file", make_parents: bool = True) -> Path:
+    """An output file: absent or a regular file (symlinks followed), in a writable directory
+    (one that exists, or with ``make_parents``, one that can be created).
 
     Returns the real path that will be replaced. Raises OutputError (one line); creates nothing.
     """
@@ -113,6 +114,8 @@ def check_file(path: str | os.PathLike, what: str = "output file") -> Path:
         if not stat.S_ISREG(mode):
             raise OutputError(f"{shown}: exists and is not a regular file (a {_kind(mode)}); "
                               f"refusing to replace it with the {what}")
+    if not make_parents and not p.parent.is_dir():
+        raise OutputError(f"{shown}: no such directory {p.parent} (the {what} goes into a directory that exists)")
     check_dir(p.parent, f"directory of the {what}")
     return p
 
