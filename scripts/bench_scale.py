@@ -37,7 +37,7 @@ def main(argv=None) -> int:
     try:
         out = check_dir(args.out, "output directory (--out)")
         if args.results_md:   # before the sweep, not after it
-            check_file(args.results_md, "results page (--results-md)", make_parents=False)
+            check_file(args.results_md, "results page (--results-md)")
             check_distinct({"results page (--results-md)": args.results_md,
                             **{name: out / name for name in ("scale.csv", "scale.md", "scale.png")}}, {})
     except OutputError as exc:

@@ -116,7 +116,7 @@ def validate(args):
         for name in ("results.csv", "summary.md"):
             check_file(out / name)
         if args.results_md:
-            check_file(args.results_md, "results page (--results-md)", make_parents=False)
+            check_file(args.results_md, "results page (--results-md)")
             check_distinct({"results page (--results-md)": args.results_md,
                             **{name: out / name for name in ("results.csv", "summary.md", "execution.md")}}, {})
     except OutputError as exc:

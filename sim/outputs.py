@@ -75,16 +75,22 @@ def _check_length(p: Path, shown: str) -> None:
             raise OutputError(f"{shown[:80]}...: a name in it is longer than the system's {name_max} bytes")
 
 
-def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
-    """An output directory: an existing writable directory, or one that can be created there.
-
-    Raises OutputError (one line) otherwise; creates nothing.
-    """
+def _resolved(path, what: str) -> tuple[str, Path]:
+    """(the path as given, its real path), refusing an empty path or one too long (one line)."""
     shown = str(path)
     if not shown:
         raise OutputError(f"the {what} must not be an empty path")
     p = Path(os.path.realpath(path))
     _check_length(p, shown)
+    return shown, p
+
+
+def check_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+    """An output directory: an existing writable directory, or one that can be created there.
+
+    Raises OutputError (one line) otherwise; creates nothing.
+    """
+    shown, p = _resolved(path, what)
     if os.path.exists(p):
         if not p.is_dir():
             raise OutputError(f"{shown}: exists and is not a directory (a {_kind(os.stat(p).st_mode)}); "
@@ -104,11 +110,7 @@ def check_file(path: str | os.PathLike, what: str = "output file", make_parents:
 
     Returns the real path that will be replaced. Raises OutputError (one line); creates nothing.
     """
-    shown = str(path)
-    if not shown:
-        raise OutputError(f"the {what} must not be an empty path")
-    p = Path(os.path.realpath(path))
-    _check_length(p, shown)
+    shown, p = _resolved(path, what)
     if os.path.exists(p):
         mode = os.stat(p).st_mode
         if not stat.S_ISREG(mode):

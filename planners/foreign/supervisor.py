@@ -100,27 +100,28 @@ def _alive(pid):
         return False
 
 
-def _namespace_pid(pid):
-    """The process's id in its own (innermost) PID namespace, or None."""
+def _proc_field(pid, name, key, column):
+    """Column ``column`` of the line starting with ``key`` in /proc/PID/NAME, as an int, or None."""
     try:
-        with open(f"/proc/{pid}/status") as fh:
+        with open(f"/proc/{pid}/{name}") as fh:
             for line in fh:
-                if line.startswith("NSpid:"):
-                    return int(line.split()[-1])
+                if line.startswith(key):
+                    return int(line.split()[column])
     except (OSError, ValueError, IndexError):
         pass
     return None
 
 
+def _namespace_pid(pid):
+    """The process's id in its own (innermost) PID namespace, or None."""
+    return _proc_field(pid, "status", "NSpid:", -1)
+
+
 def _resident(pid):
     """Bytes of memory the process holds, its shared pages split among their sharers (PSS)."""
-    try:
-        with open(f"/proc/{pid}/smaps_rollup") as fh:
-            for line in fh:
-                if line.startswith("Pss:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError):
-        pass
+    pss_kib = _proc_field(pid, "smaps_rollup", "Pss:", 1)
+    if pss_kib is not None:
+        return pss_kib * 1024
     try:
         with open(f"/proc/{pid}/statm") as fh:
             return int(fh.read().split()[1]) * PAGE

@@ -39,6 +39,9 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
         grid = fig.add_gridspec(2, 1, height_ratios=[4, 1])
         ax = fig.add_subplot(grid[0], projection="3d")
         _error_panel(fig.add_subplot(grid[1]), *error)
+    # the curves are drawn over the boxes (not depth-sorted among them): a path or a colliding
+    # segment inside a box, or behind a wall, must still be seen
+    ax.computed_zorder = False
     mesh = surface(world_map)
     rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
     if 0 < len(mesh) <= MAX_PLOT_FACES:

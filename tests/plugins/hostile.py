@@ -113,11 +113,11 @@ class PlantsLinks:
 
 
 class PlantsDirectory(PlantsLinks):
-    """As PlantsLinks, and a directory where OUT/viewer.html goes."""
+    """Plants a directory where OUT/trajectory.csv goes, and returns a valid path."""
 
     def plan(self, start, goal):
-        os.makedirs(os.path.join(os.environ["HOSTILE_OUT"], "viewer.html"), exist_ok=True)
-        return super().plan(start, goal)
+        os.makedirs(os.path.join(os.environ["HOSTILE_OUT"], "trajectory.csv"), exist_ok=True)
+        return _over_the_top(self.boundary, start, goal)
 
 
 class ThreadSpins:

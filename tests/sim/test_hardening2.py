@@ -239,6 +239,7 @@ def test_a_sample_limit_met_after_planning_is_exit_1_with_the_report(tmp_path):
     assert report["status"] == "solved" and "use a longer period" in report["execution_refused"]
 
 
+@pytest.mark.slow
 def test_an_empty_kernel_cache_is_not_plan_time(tmp_path):
     import json
     import os
@@ -252,3 +253,4 @@ def test_an_empty_kernel_cache_is_not_plan_time(tmp_path):
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "o" / "report.json").read_text())["plan_time_s"] < 1.0   # was 5.4 s of compiling
     assert os.listdir(tmp_path / "cache")
+    assert "compiling the planning kernels" in r.stderr   # said only when it compiles (a warm run: no word)
