@@ -35,12 +35,16 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.astar import AStar, AStarParams, face_orders_of, gap_lattice
-from planners.collision import BoxTree, checker_arrays, point_distance, segment_free_kernel
+from planners.astar import AStar, AStarParams
+from planners.collision import checker_arrays, segment_free_kernel
+from planners.geometry.boxtree import BoxTree
+from planners.geometry.kernels import point_distance
+from planners.geometry.lattice import face_orders_of, gap_lattice
+from planners.geometry.polyline import path_length
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.nearest import cell_index, group_by, hash_grid, insert, k_nearest, nearest
 from planners.pipeline import Planner
-from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number, path_length
+from planners.problem import Deadline, Problem, ResourceLimit, Result, Stats, Status, check_number
 from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 
 log = logging.getLogger(__name__)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.collision import BoxTree, boxes_overlapping
+from planners.geometry.boxtree import BoxTree, boxes_overlapping
 
 GAP_M = 1e-9   # a grown face stops this short of a blocking box: the box stays disjoint from it
 

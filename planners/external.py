@@ -16,9 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from maps.format import DEFAULT_COLOR
-from planners.exact import judge_path
 from planners.foreign import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, check_spec, effective_memory_limit, run_child
-from planners.pathfile import MAX_PATH_POINTS, too_many_points
+from planners.geometry.exact import judge_path
+from maps.pathfile import MAX_PATH_POINTS, too_many_points
+from planners.params import cli
 from planners.problem import Problem, Result, Stats, Status
 
 
@@ -37,10 +38,12 @@ class ExternalParams:
     ``spec``: FILE.py:NAME or package.module:NAME; ``memory_limit_bytes``: what the child and
     every process it starts may hold together (and each its address space); ``seed``: NumPy's (and ``random``'s) global seed in the child; ``log_path``: where its
     output goes (None: a temporary file, removed). The time limit is the problem's. Its path is
-    taken as it is (no smoothing) and judged exactly (``planners.exact``)."""
+    taken as it is (no smoothing) and judged exactly (``planners.geometry.exact``)."""
 
     spec: str
-    memory_limit_bytes: int = DEFAULT_MEMORY_LIMIT_BYTES
+    memory_limit_bytes: int = cli(DEFAULT_MEMORY_LIMIT_BYTES, "memory-limit",
+                                  "memory limit of a FILE.py:NAME planner and everything it starts, bytes (K, M, G "
+                                  "suffixes; default 4G)", kind="bytes")
     seed: int = 0
     log_path: str | None = None
     goal_tolerance_m: float = 1e-6

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.params import cli
 from planners.pipeline import Planner, recheck
 from planners.problem import Deadline, InvalidProblem, Problem, Result, Stats, Status, check_number
 
@@ -206,7 +207,7 @@ class OMPLPlanner(PeerPlanner):
 class MCPParams:
     """``resolution_m``: spacing of the voxel grid MCP searches (our A* lattice's points)."""
 
-    resolution_m: float = 0.1
+    resolution_m: float = cli(0.1, "resolution", "spacing of the voxel grid MCP searches, m (default 0.1)")
 
     def __post_init__(self) -> None:
         check_number(self.resolution_m, "resolution", "m", above=0)
@@ -231,7 +232,7 @@ class SkimageMCP(PeerPlanner):
     def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
         from skimage.graph import MCP_Geometric
 
-        from planners.astar import build_lattice
+        from planners.geometry.lattice import build_lattice
 
         lat = build_lattice(checker.boundary, checker.boxes, self.params.resolution_m)
         blocked = lat.blocked.reshape(lat.shape)[1:-1, 1:-1, 1:-1]

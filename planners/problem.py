@@ -11,6 +11,7 @@ import numpy as np
 
 from maps.format import Map, MapError
 from planners.collision import BoxChecker, segments_free
+from planners.geometry.polyline import path_length
 
 
 class Status(enum.Enum):
@@ -193,19 +194,6 @@ class Result:
     @property
     def length(self) -> float:
         return path_length(self.path)
-
-
-def norms(v) -> np.ndarray:
-    """Euclidean norms of the rows of ``v`` (..., 3) without overflow: a 1e300 m coordinate has a
-    1e300 m norm, not infinity (``np.linalg.norm`` squares first)."""
-    v = np.asarray(v, dtype=float)
-    return np.hypot(np.hypot(v[..., 0], v[..., 1]), v[..., 2])
-
-
-def path_length(path) -> float:
-    """Sum of segment lengths (metres) of a (K, 3) polyline."""
-    path = np.asarray(path, dtype=float).reshape(-1, 3)
-    return float(norms(np.diff(path, axis=0)).sum()) if len(path) > 1 else 0.0
 
 
 class Deadline:

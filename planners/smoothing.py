@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.collision import checker_arrays, nearest_boxes, point_distance, segment_free_kernel, tree_box
+from planners.collision import checker_arrays, segment_free_kernel
+from planners.geometry.boxtree import nearest_boxes, tree_box
+from planners.geometry.kernels import point_distance
 from planners.problem import Deadline, Stats, check_number
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.

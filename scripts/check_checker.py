@@ -44,7 +44,7 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from planners.checker_audit import AuditError, audit
+    from planners.foreign.audit import AuditError, audit
     from planners.foreign import SpecError, check_spec, effective_memory_limit
     from sim.outputs import OutputError, check_file, write_atomic
 

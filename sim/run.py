@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 
 import maps
-from planners.collision import segments_free, world_tree
-from planners.foreign import SpecError, check_memory_limit, effective_memory_limit
 from planners import registry
-from planners.problem import (DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status,
-                              path_length)
-from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
+from planners.collision import segments_free
+from planners.foreign import SpecError, check_memory_limit, effective_memory_limit
+from planners.geometry.polyline import path_length
+from planners.geometry.world import world_tree
+from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S, InvalidProblem, Problem, Result, Status
 from sim.motion.trajectory import Limits, TrajectoryError, check_limits
+from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file, json_safe
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """Validating anyone's path: the exact verdict, PyBullet's independent one, execution, pictures.
 
-``validation_report`` gives every segment a verdict from both checkers (``planners.exact``
+``validation_report`` gives every segment a verdict from both checkers (``planners.geometry.exact``
 against the closed boxes inflated by the clearance, and ``sim.world.World`` ray tests against
 the boxes themselves); ``validate`` is ``scripts/validate.py --path``: it reads a map and a path
 file, judges the path, executes a valid one as ``run_sim`` does (or an invalid one with
@@ -24,14 +24,27 @@ from pathlib import Path
 import numpy as np
 
 import maps
-from planners.exact import judge_path
-from planners.problem import norms
-from planners.pathfile import PathFileError, load_path
-from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
-from sim.run import (EXECUTION_MODES, MAX_SAMPLES, VIDEO_CHOICES, BadInput, ExecutionRefused, OutputPlan,
-                     _finish_report, animation_files, flight_setup, flight_verdict, fly_execution, render_outputs,
-                     resolved_clearance, write_trajectory_csv)
+from planners.geometry.exact import judge_path
+from planners.geometry.polyline import norms
+from maps.pathfile import PathFileError, load_path
 from sim.motion.trajectory import Limits, TrajectoryError, check_limits
+from sim.outputs import OutputError, Staging, check_dir, check_distinct, check_file
+from sim.run import (
+    EXECUTION_MODES,
+    MAX_SAMPLES,
+    VIDEO_CHOICES,
+    BadInput,
+    ExecutionRefused,
+    OutputPlan,
+    _finish_report,
+    animation_files,
+    flight_setup,
+    flight_verdict,
+    fly_execution,
+    render_outputs,
+    resolved_clearance,
+    write_trajectory_csv,
+)
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +85,7 @@ class ValidateOptions:
 def validation_report(world, world_map, path: np.ndarray, start, goal, clearance: float = 0.0,
                       goal_tolerance: float = 1e-6, judgement=None) -> dict:
     """Both checkers' verdict on every segment of ``path`` (K, 3), and the whole path's.
-    ``judgement``: the exact one (``planners.exact.judge_path`` with the same arguments) when
+    ``judgement``: the exact one (``planners.geometry.exact.judge_path`` with the same arguments) when
     the caller already has it, so it is not computed twice.
 
     Keys as in docs/INTERFACE.md ("Validation"): ``valid``, ``reasons``, ``length``,

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.problem import path_length
+from planners.geometry.polyline import path_length
 from sim.bench.summary import as_number
 
 

@@ -69,13 +69,13 @@ def _throughput(checker, m, rng, count: int = 100_000) -> float:
 def measure(family: str, size: int) -> dict:
     """One row: parse, plan (A*, Bi-RRT median), checker throughput, PyBullet, peak RSS."""
     import maps
-    from planners.collision import world_tree
+    from planners.geometry.world import world_tree
     from planners.problem import Problem
     from planners.registry import make_planner
     from planners.warmup import warm_up
     from sim.motion.rollout import execute
-    from sim.run import verify
     from sim.motion.trajectory import Limits, time_polyline
+    from sim.run import verify
     from sim.world import World
 
     warm_up()

@@ -20,7 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planners.collision import BoxChecker, distance_to_boxes, overlapping_rows, segments_free_tree, world_tree
+from planners.collision import BoxChecker, segments_free_tree
+from planners.geometry.boxtree import distance_to_boxes, overlapping_rows
+from planners.geometry.world import world_tree
 from sim.motion.control import ControlGains, SE3Controller
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind

@@ -5,7 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.collision import distance_to_boxes, segments_free, world_tree
+from planners.collision import segments_free
+from planners.geometry.boxtree import distance_to_boxes
+from planners.geometry.world import world_tree
 from sim.motion.trajectory import polyline_deviation, sample_times
 from sim.world import World
 

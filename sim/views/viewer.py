@@ -35,7 +35,7 @@ def _evenly(n: int, count: int) -> np.ndarray:
 def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
     """Indices of the ``count`` blocks nearest the planned path (its polyline thinned to at most
     200 segments: this only chooses what to draw)."""
-    from planners.exact import segment_box_distance
+    from planners.geometry.exact import segment_box_distance
 
     blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
     pts = np.asarray(planned, dtype=float).reshape(-1, 3)

@@ -7,8 +7,9 @@ import pytest
 
 import maps
 from planners import collision
-from planners.astar import AStar, AStarParams, build_lattice
+from planners.astar import AStar, AStarParams
 from planners.collision import BoxChecker
+from planners.geometry.lattice import build_lattice
 from planners.problem import Deadline, InvalidProblem, Problem, ResourceLimit, Status
 from planners.smoothing import SmoothingParams
 
@@ -115,7 +116,7 @@ def test_w1_matches_dijkstra_and_weight_bound(k):
 def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
     """The default search's path costs at most w times the optimum of the lattice that produced
     it (the one its stats name), and its statistics name every lattice it searched."""
-    from planners.astar import gap_lattice
+    from planners.geometry.lattice import gap_lattice
 
     m, start, goal, problem, checker = small_problem(k)
     r = 0.1
@@ -139,7 +140,7 @@ def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
 def test_uneven_lattice_matches_dijkstra(k):
     """Extra lattice planes (as Bi-RRT's lead puts through narrow openings): each edge costs its
     own length, and the search still finds the shortest lattice route."""
-    from planners.astar import narrow_gaps
+    from planners.geometry.lattice import narrow_gaps
     from planners.problem import Stats
 
     m, start, goal, problem, checker = small_problem(k)
@@ -282,7 +283,7 @@ def test_hundreds_of_boxes_thin_wall_narrow_opening(tmp_path):
 def test_narrow_gaps_match_brute_force():
     """Every gap narrower than the limit along an axis, between a box and the boundary or two
     boxes whose cross-sections overlap, and only those; the narrowest kept when capped."""
-    from planners.astar import narrow_gaps
+    from planners.geometry.lattice import narrow_gaps
 
     rng = np.random.default_rng(0)
     bound = np.array([0, 0, 0, 10, 10, 10.0])

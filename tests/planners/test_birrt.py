@@ -3,9 +3,8 @@ import pytest
 
 import maps
 from planners import collision
-from planners.collision import segments_free
 from planners.birrt import BiRRT, BiRRTParams
-from planners.collision import BoxChecker
+from planners.collision import BoxChecker, segments_free
 from planners.problem import Problem, Status
 
 
@@ -187,7 +186,7 @@ HOLE_WALL = [[4.9, 0, 0, 5.1, 10, 5.2], [4.9, 0, 5.6, 5.1, 10, 10], [4.9, 0, 5.2
 def test_lead_lattice_gets_a_plane_through_an_opening_narrower_than_its_spacing():
     """No point of the even 0.99 m lattice (1,024 points) lies in the hole, but the planes
     through the middle of every narrower gap put one there: the lattice route goes through it."""
-    from planners.astar import narrow_gaps
+    from planners.geometry.lattice import narrow_gaps
 
     m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
     problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
@@ -202,9 +201,9 @@ def test_lead_lattice_gets_a_plane_through_an_opening_narrower_than_its_spacing(
 def test_without_a_lattice_route_independent_searches_run(monkeypatch):
     """The same hole with the gap planes off: the even lattice finds nothing, so the second
     opinions come from independent searches."""
-    import planners.astar as astar_module
+    import planners.geometry.lattice as lattice_module
 
-    monkeypatch.setattr(astar_module, "narrow_gaps", lambda *args, **kw: [np.zeros(0)] * 3)
+    monkeypatch.setattr(lattice_module, "narrow_gaps", lambda *args, **kw: [np.zeros(0)] * 3)
     m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=HOLE_WALL, name="hole")
     problem = Problem(m, [2, 2, 2], [8, 8, 8], time_limit_s=20)
     r = BiRRT(BiRRTParams(lead_cells_per_iteration=0.0)).solve(problem, rng=np.random.default_rng(0))

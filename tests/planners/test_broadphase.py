@@ -3,14 +3,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import maps
-from planners import collision
-from planners.collision import (BoxTree, build_tree, distance_to_boxes, nearest_boxes, segments_free_arrays,
-                                segments_free_tree)
-from segments import adversarial_segments
 from maps.generate import random_forest, split_map
+from planners import collision
+from planners.collision import segments_free_arrays, segments_free_tree
+from planners.geometry.boxtree import BoxTree, build_tree, distance_to_boxes, nearest_boxes
+from segments import adversarial_segments
 
 
 def _agree(m: maps.Map, n: int, seed: int) -> None:

@@ -1,10 +1,12 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import maps
 from planners import collision
-from planners.collision import ROUNDING_GUARD_M
+from planners.geometry.boxtree import distance_to_boxes
+from planners.geometry.kernels import ROUNDING_GUARD_M
 from reference import reference_free
 from segments import adversarial_segments
 
@@ -105,7 +107,7 @@ def test_invariants(a, b, shift):
 
 
 def test_distance_to_boxes():
-    d = collision.distance_to_boxes([[0.5, 0.5, 0.5], [2, 0.5, 0.5], [2, 2, 1]], UNIT.blocks)
+    d = distance_to_boxes([[0.5, 0.5, 0.5], [2, 0.5, 0.5], [2, 2, 1]], UNIT.blocks)
     assert np.allclose(d, [0, 1, np.sqrt(2)])
 
 

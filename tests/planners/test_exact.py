@@ -1,4 +1,4 @@
-"""planners.exact: the validator's verdicts are exact on the doubles (no guard), against the
+"""planners.geometry.exact: the validator's verdicts are exact on the doubles (no guard), against the
 independent rational references in tests/reference.py."""
 import numpy as np
 import pytest
@@ -7,8 +7,9 @@ from hypothesis import strategies as st
 
 import maps
 from maps.format import parse_map
-from planners.exact import depth, hits, judge_path, segment_box_distance
-from reference import _sat_hit, reference_entry, segment_box_distance as ternary_distance
+from planners.geometry.exact import depth, hits, judge_path, segment_box_distance
+from reference import _sat_hit, reference_entry
+from reference import segment_box_distance as ternary_distance
 
 DYADIC = [-1.0, 0.0, 0.125, 0.5, 1.0, 2.0, 3.0]
 DECIMAL = [0.1, 0.3, 3.1, 1e-3, 2.7]

@@ -5,9 +5,10 @@ import pytest
 
 import maps
 from maps.generate import split_map
-from planners.astar import narrow_gaps
 from planners.birrt import BiRRT
-from planners.collision import BoxChecker, merge_boxes, segments_free_arrays
+from planners.collision import BoxChecker, segments_free_arrays
+from planners.geometry.lattice import narrow_gaps
+from planners.geometry.merge import merge_boxes
 from planners.problem import Problem
 
 

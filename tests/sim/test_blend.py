@@ -7,8 +7,9 @@ import pytest
 
 import maps
 from planners import registry
-from planners.collision import build_tree, distance_to_boxes, segments_free, segments_free_tree
+from planners.collision import segments_free, segments_free_tree
 from planners.corridor import box_free, grow_box
+from planners.geometry.boxtree import build_tree, distance_to_boxes
 from planners.problem import InvalidProblem, Problem
 from sim.motion.blend import _line, _straight_estimate, time_blended
 from sim.motion.fillet import Fillet, FilletMotion, place

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cli import ROOT, assert_bad_input, run
-from planners.checker_audit import CATEGORIES, make_cases
-from planners.exact import hits
+from planners.foreign.audit import CATEGORIES, make_cases
+from planners.geometry.exact import hits
 from reference import _sat_hit
 
 CHECK = ROOT / "scripts" / "check_checker.py"

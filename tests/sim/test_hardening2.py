@@ -206,7 +206,7 @@ def test_a_plan_played_slower_keeps_every_limit():
 
     import numpy as np
 
-    from planners.collision import build_tree
+    from planners.geometry.boxtree import build_tree
     from sim.motion.blend import time_blended
     from sim.motion.trajectory import Limits
 

@@ -1,10 +1,10 @@
-"""planners.pathfile: every format reads the same points; every defect is a named error."""
+"""maps.pathfile: every format reads the same points; every defect is a named error."""
 import json
 
 import numpy as np
 import pytest
 
-from planners.pathfile import PathFileError, load_path
+from maps.pathfile import PathFileError, load_path
 
 PTS = np.array([[1.0, 5.0, 1.5], [0.1 + 0.2, 7.25, 1.5], [9.0, 7.0, 1.5]])
 

@@ -29,8 +29,9 @@ from fractions import Fraction
 import numba
 import numpy as np
 
-from planners.collision import BoxTree, distance_to_boxes, overlapping_rows, world_tree
-from planners.problem import norms, path_length
+from planners.geometry.boxtree import BoxTree, distance_to_boxes, overlapping_rows
+from planners.geometry.polyline import norms, path_length
+from planners.geometry.world import world_tree
 
 MARGIN_REL = 2.0 ** -20   # ~1e-6: the float filter's margin, relative to the coordinates' size
 SQRT3 = math.sqrt(3.0)

@@ -5,7 +5,7 @@ edge, a corner; lying in a face's plane; parallel to a face at 0 and 1e-12; insi
 length; endpoints on the surface; a 1e-3 m thick box; 1e6 m and 1e-9 m segments; boxes whose
 decimal coordinates float32 rounds inwards; random segments near random boxes). Touching
 cases use dyadic coordinates, so that they touch exactly, not within round-off. The truth of
-every case comes from ``planners.exact`` (exact on the doubles given, no guard).
+every case comes from ``planners.geometry.exact`` (exact on the doubles given, no guard).
 
 ``audit`` runs the user's function on every case in a child process (``planners.external``)
 and counts, per category, the **false free** (it says free; the segment touches or crosses a
@@ -22,9 +22,9 @@ from fractions import Fraction
 
 import numpy as np
 
-from planners.exact import depth, exact_interval, hits, segment_box_distance
 from planners.foreign import DEFAULT_MEMORY_LIMIT_BYTES, SpecError, run_child
 from planners.foreign.answer import text_field
+from planners.geometry.exact import depth, exact_interval, hits, segment_box_distance
 
 GUARD_M = 1e-9                 # planners.collision's documented over-blocking band
 SIGNATURES = ("segment-box", "segment-boxes")
