@@ -11,6 +11,7 @@ from planners.astar import AStar, AStarParams
 from planners.birrt import BiRRT, BiRRTParams
 from planners.external import ExternalParams, ExternalPlanner
 from planners.foreign import SpecError, check_spec, is_spec
+from planners.params import CliParam, cli_params
 from planners.peers import MCPParams, OMPLParams, OMPLPlanner, SkimageMCP
 from planners.problem import InvalidProblem
 from planners.smoothing import SmoothingParams
@@ -22,7 +23,6 @@ NO_SMOOTHING = SmoothingParams(enabled=False)
 class Entry:
     """One registered planner.
 
-    ``options``: command-line option (without ``--``) -> parameter field it sets;
     ``sweep``: the parameter fields a benchmark sweep varies (weights, resolutions);
     ``seeded``: randomised, so the run's seed matters (and is reported);
     ``overrides``: parameter values that make this entry a variant of ``planner``'s defaults
@@ -31,13 +31,15 @@ class Entry:
     ``fresh_process``: keeps process-global state (OMPL's RNG), so the benchmark runs each job
     in a new process for its seed to mean what it says;
     ``external``: someone else's planner (``FILE.py:NAME``), run in a child process
-    (``planners.external``): its path is judged as it is, never smoothed.
+    (``planners.external``): its path is judged as it is, never smoothed;
+    ``from_run``: parameter fields set from the run's own options of the same meaning
+    (param field -> options field, e.g. the plug-in's seed). The command-line options a planner
+    takes are the ``planners.params.cli`` fields of its parameter dataclass (``options``).
     """
 
     name: str
     planner: type
     params: type
-    options: dict = field(default_factory=dict)
     sweep: tuple = ()
     seeded: bool = False
     overrides: dict = field(default_factory=dict)
@@ -45,16 +47,21 @@ class Entry:
     peer: str = ""
     fresh_process: bool = False
     external: bool = False
+    from_run: tuple = ()
+
+    @property
+    def options(self) -> dict[str, str]:
+        """Its command-line options: flag (without dashes) -> parameter field."""
+        return {flag: name for flag, (name, _cli, _default) in cli_params(self.params).items()
+                if name not in self.overrides}
 
 
 _ENTRIES = [
-    Entry("astar", AStar, AStarParams, options={"weight": "weight", "resolution": "resolution_m"},
-          sweep=("weight", "resolution_m"), summary="weighted A* on a 26-connected lattice"),
+    Entry("astar", AStar, AStarParams, sweep=("weight", "resolution_m"), summary="weighted A* on a 26-connected lattice"),
     Entry("birrt", BiRRT, BiRRTParams, seeded=True, summary="bidirectional RRT (RRT-Connect) with re-route"),
-    Entry("astar_raw", AStar, AStarParams, options={"weight": "weight", "resolution": "resolution_m"},
-          sweep=("weight", "resolution_m"), overrides={"smoothing": NO_SMOOTHING}, summary="A* without smoothing"),
-    Entry("astar_uniform", AStar, AStarParams, options={"weight": "weight", "resolution": "resolution_m"},
-          sweep=("weight", "resolution_m"), overrides={"coarse_factor": 1},
+    Entry("astar_raw", AStar, AStarParams, sweep=("weight", "resolution_m"), overrides={"smoothing": NO_SMOOTHING},
+          summary="A* without smoothing"),
+    Entry("astar_uniform", AStar, AStarParams, sweep=("weight", "resolution_m"), overrides={"coarse_factor": 1},
           summary="A* on the even lattice at --resolution alone (no coarser lattices first)"),
     Entry("birrt_raw", BiRRT, BiRRTParams, seeded=True, overrides={"smoothing": NO_SMOOTHING, "roadmap_radius_m": 0.0},
           summary="plain RRT-Connect: no re-route, no smoothing"),
@@ -68,7 +75,7 @@ _ENTRIES = [
           overrides={"simplify": True}, summary="OMPL's RRTConnect and its path simplifier"),
     Entry("ompl_bitstar", OMPLPlanner, OMPLParams, seeded=True, peer="ompl", fresh_process=True,
           overrides={"algorithm": "BITstar", "time_budget_s": 2.0}, summary="OMPL's BIT*, a fixed time budget"),
-    Entry("skimage_mcp", SkimageMCP, MCPParams, options={"resolution": "resolution_m"}, peer="skimage",
+    Entry("skimage_mcp", SkimageMCP, MCPParams, peer="skimage",
           summary="scikit-image's MCP_Geometric on our voxel grid"),
 ]
 PLANNERS: dict[str, Entry] = {e.name: e for e in _ENTRIES}
@@ -98,8 +105,7 @@ def entry(name: str) -> Entry:
         except SpecError as exc:
             raise UnknownPlanner(str(exc)) from None
         return Entry(spec, ExternalPlanner, ExternalParams, seeded=True, external=True,
-                     options={"seed": "seed", "memory-limit": "memory_limit_bytes",
-                              "goal-tolerance": "goal_tolerance_m"},
+                     from_run=(("seed", "seed"), ("goal_tolerance_m", "goal_tolerance_m")),
                      overrides={"spec": spec}, summary=f"the user's planner {spec} (run in a child process)")
     key = str(name).replace("-", "_")
     if key not in PLANNERS:
@@ -124,18 +130,29 @@ def variants(names_: list[str]) -> list[str]:
             and any(c.planner is e.planner and not c.overrides for c in chosen)]
 
 
-def planner_options() -> dict[str, str]:
-    """Every planner-specific command-line option (e.g. ``resolution``) and the parameter field
-    it sets (``resolution_m``)."""
-    out: dict[str, str] = {}
-    for e in PLANNERS.values():
-        out.update(e.options)
+def planner_flags() -> dict[str, tuple[str, CliParam, object]]:
+    """Every planner's command-line option, ours, the peers' and a plug-in's: flag (without
+    dashes) -> (parameter field, its CliParam, its default), the first declaration of each."""
+    out: dict = {}
+    for params in [e.params for e in PLANNERS.values()] + [ExternalParams]:
+        for flag, value in cli_params(params).items():
+            out.setdefault(flag, value)
     return out
 
 
 def owners(option: str) -> list[str]:
-    """The planners that take command-line ``option``."""
+    """The registered planners that take command-line ``option`` (variants left out)."""
     return [e.name for e in PLANNERS.values() if option in e.options and not e.overrides]
+
+
+def parameters(name: str, flags: dict, run=None) -> tuple[dict, list[str]]:
+    """(the parameter fields of planner ``name`` set by command-line ``flags`` (flag -> value,
+    None: not given) and by the run's options ``run``, the flags given that it does not take)."""
+    e = entry(name)
+    fields_ = {e.options[f]: v for f, v in flags.items() if v is not None and f in e.options}
+    fields_.update({param: getattr(run, attr) for param, attr in e.from_run
+                    if run is not None and getattr(run, attr) is not None})
+    return fields_, [f for f, v in flags.items() if v is not None and f not in e.options]
 
 
 def make_planner(name: str, **options):

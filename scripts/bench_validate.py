@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     import maps
     from planners.peers import available
     from sim.outputs import OutputError, check_dir, write_atomic
-    from sim.validate import validation_report
+    from sim.stages.verify import verify
     from sim.world import World
 
     if not available().get("ompl"):
@@ -88,7 +88,7 @@ def main(argv=None) -> int:
                         continue
                     path = np.load(f)
                     t0 = time.perf_counter()
-                    val = validation_report(world, m, path, s, g)
+                    val = verify(world, m, path, s, g).report
                     times.append(time.perf_counter() - t0)
                     paths += 1
                     if not val["valid"]:

@@ -101,14 +101,15 @@ def validate(args):
     if not args.out.strip():
         raise SystemExit(_bad("--out must not be an empty path"))
     from sim.outputs import OutputError, check_dir, check_distinct, check_file
-    from sim.run import BadInput, RunOptions, prepare
+    from sim.options import BadInput, RunOptions
+    from sim.stages.load import load_run
 
     for m in args.maps:  # the same validation as run_sim, before any run: exit 2, one line
         for planner in args.planners:
             try:
-                prepare(RunOptions(map=m, planner=planner, weight=min(args.weights), resolution_m=min(args.resolutions),
-                                   time_limit_s=args.time_limit, clearance=args.clearance, render=False,
-                                   execute=False, write_report=False))
+                load_run(RunOptions(map=m, planner=planner, time_limit_s=args.time_limit, clearance=args.clearance,
+                                    planner_options={"weight": min(args.weights), "resolution": min(args.resolutions)},
+                                    render=False, execute=False, write_report=False))
             except BadInput as exc:
                 raise SystemExit(_bad(f"{m}: {exc}" if not str(exc).startswith(m) else str(exc)))
     try:

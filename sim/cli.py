@@ -4,9 +4,27 @@ map or planner names, malformed scheduler addresses) before any work starts."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
+import json
+import logging
 import math
+import os
 import re
+import resource
+import select
+import signal
+import socket
+import subprocess
 import sys
+import threading
+import time
+
+import maps
+from planners.problem import InvalidProblem
+from planners.registry import UnknownPlanner, entry, ours, planner_flags
+from sim.options import BadInput, options_of
+from sim.outputs import Staging
 
 
 class Parser(argparse.ArgumentParser):
@@ -79,8 +97,6 @@ def names_list(text: str) -> list[str]:
 
 def bundled_maps(text: str) -> list[str]:
     """A comma list of bundled map names."""
-    import maps
-
     items = names_list(text)
     for name in items:
         if name not in maps.names():
@@ -90,8 +106,6 @@ def bundled_maps(text: str) -> list[str]:
 
 def our_planners(text: str) -> list[str]:
     """A comma list of our planners (``planners.registry.ours``; hyphens as underscores)."""
-    from planners.registry import ours
-
     items = [name.replace("-", "_") for name in names_list(text)]
     for name in items:
         if name not in ours():
@@ -101,8 +115,6 @@ def our_planners(text: str) -> list[str]:
 
 def planner_names(text: str) -> list[str]:
     """A comma list of planners the registry knows (or FILE.py:NAME specs that exist)."""
-    from planners.registry import UnknownPlanner, entry
-
     items = names_list(text)
     for name in items:
         try:
@@ -146,14 +158,7 @@ def check_scheduler(address: str, timeout_s: float = 5.0, wait_workers_s: float 
     The first handshake runs in a child process under a time and memory limit: a port that
     accepts and never answers, or answers with garbage (a length prefix of exabytes), is one
     line here instead of a hang or a traceback of ours."""
-    import json
-    import resource
-    import socket
-    import subprocess
-
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("distributed") is None:
         return "--scheduler needs dask.distributed: pip install -e '.[cluster]'"
     host, port = address.removeprefix("tcp://").rsplit(":", 1)
     try:
@@ -189,8 +194,6 @@ def check_scheduler(address: str, timeout_s: float = 5.0, wait_workers_s: float 
 
 def _line_within(proc, seconds: float) -> str | None:
     """The next line ``proc`` prints within ``seconds`` (None: none came, or it exited)."""
-    import select
-
     ready, _, _ = select.select([proc.stdout], [], [], seconds)
     if not ready:
         return None
@@ -198,21 +201,105 @@ def _line_within(proc, seconds: float) -> str | None:
     return line.strip() or None
 
 
-def add_flight_options(p) -> None:
-    """``--robot``, ``--vehicle``, ``--wind``, ``--gust``, ``--physics-rate``, ``--control-rate``
-    (run_sim.py and validate.py --path)."""
-    from sim.run import ROBOTS, RunOptions
+def _parser_for(kind: str):
+    return {"number": number, "count": int, "text": str, "bytes": byte_count, "point": number}[kind]
 
-    p.add_argument("--robot", choices=ROBOTS, default=RunOptions.robot,
-                   help="point: the kinematic check; quadrotor: also fly the trajectory with a simulated "
-                        "quadrotor in PyBullet's physics (default point)")
-    p.add_argument("--vehicle", help="quadrotor parameters, a JSON file of sim.motion.vehicle.Vehicle fields "
-                                     "(default: the Crazyflie 2.x)")
-    p.add_argument("--wind", nargs=3, type=number, metavar=("VX", "VY", "VZ"), default=RunOptions.wind,
-                   help="constant wind, m/s (default 0 0 0)")
-    p.add_argument("--gust", type=number, default=RunOptions.gust,
-                   help="turbulence RMS per axis, m/s (seeded by --seed; default 0)")
-    p.add_argument("--physics-rate", type=number, default=RunOptions.physics_hz,
-                   help=f"physics steps per second, >= 500 (default {RunOptions.physics_hz:g})")
-    p.add_argument("--control-rate", type=number, default=RunOptions.control_hz,
-                   help=f"controller updates per second, >= 100 (default {RunOptions.control_hz:g})")
+
+def add_options(p, cls, skip=(), helps=None, defaults=None) -> None:
+    """Add the flags of the option fields of ``cls`` (``sim.options``) to parser ``p`` (or a
+    group): each as declared there, but those named in ``skip``; ``helps``/``defaults``: field
+    name -> another help text or default for this script."""
+    helps, defaults = helps or {}, defaults or {}
+    for name, opt, default in options_of(cls):
+        if not opt.cli or name in skip:
+            continue
+        kw = {"help": helps.get(name, opt.help)}
+        default = defaults.get(name, default)
+        if opt.kind in ("off", "on"):
+            p.add_argument(opt.flag, action="store_true", **kw)
+        elif opt.kind == "choice":
+            p.add_argument(opt.flag, choices=opt.choices, default=default, **kw)
+        elif opt.kind == "point":
+            p.add_argument(opt.flag, nargs=3, type=number, metavar=opt.metavar, default=default, **kw)
+        else:
+            p.add_argument(opt.flag, type=_parser_for(opt.kind), default=default, **kw)
+
+
+def add_planner_options(p) -> None:
+    """Every planner's own flags (``--weight``, ``--resolution``, ``--memory-limit``, ...), as
+    their parameter dataclasses declare them (``planners.params.cli``)."""
+    for flag, (_field, cli, _default) in planner_flags().items():
+        p.add_argument(f"--{flag}", type=_parser_for(cli.kind), default=None, help=cli.help)
+
+
+def planner_options(args) -> dict:
+    """The planners' flags given (flag -> value; None: not given)."""
+    return {flag: getattr(args, flag.replace("-", "_")) for flag in planner_flags()}
+
+
+def add_verbose(p) -> None:
+    p.add_argument("-v", "--verbose", action="store_true", help="log what the library does (INFO level) on stderr")
+
+
+def output_error(exc: OSError) -> str:
+    """One line for an output that could not be written."""
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    return (f"cannot write the outputs: {exc.strerror or exc}{where}; nothing of this run was kept and the "
+            "earlier outputs are as they were")
+
+
+def _hard_exit(code: int, message: str, stderr_fd: int) -> None:
+    """Leave now, whatever the worker is doing: staged outputs removed, the previous set intact.
+
+    ``stderr_fd`` is a copy of the original stderr: the worker may have pointed fd 2 at
+    /dev/null for a moment (PyBullet's start-up chatter is silenced that way)."""
+    Staging.discard_all()
+    with contextlib.suppress(OSError):
+        os.write(stderr_fd, message.encode())
+    os._exit(code)
+
+
+def _interrupt(signum, frame):
+    """SIGTERM ends the run like Ctrl-C."""
+    raise KeyboardInterrupt
+
+
+def run_script(prog: str, work, verbose: bool = False) -> tuple[int, str]:
+    """Run ``work(progress)`` -> (exit status, text to print) as a script does: progress lines
+    with the time on stderr, bad input as one line and exit 2, an output that cannot be
+    written as one line and exit 1, Ctrl-C or SIGTERM at any stage as exit 130 within about a
+    second with no partial output. The work runs in a thread, so that the main thread stays
+    free to obey a signal at once (the compiled kernels release the GIL; a long one would
+    otherwise delay Ctrl-C)."""
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    signal.signal(signal.SIGTERM, _interrupt)
+    t0 = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n")
+        sys.stderr.flush()
+
+    outcome: dict = {}
+
+    def guarded() -> None:
+        try:
+            outcome["result"] = work(progress)
+        except (BadInput, InvalidProblem) as exc:
+            outcome["result"] = bad_input(prog, str(exc)), ""
+        except OSError as exc:   # e.g. a full disk while writing: the earlier outputs are as they were
+            sys.stderr.write(f"{prog}: error: {output_error(exc)}\n")
+            outcome["result"] = 1, ""
+        except BaseException as exc:  # handed to the main thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=guarded, name=prog, daemon=True)
+    stderr_fd = os.dup(2)
+    try:
+        worker.start()
+        while worker.is_alive():
+            worker.join(0.1)
+    except KeyboardInterrupt:
+        _hard_exit(130, f"{prog}: interrupted; no partial output was written\n", stderr_fd)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["result"]

@@ -237,14 +237,6 @@ def _remove_stale_staging(out: Path) -> None:
             shutil.rmtree(d, ignore_errors=True)
 
 
-# The files and folders a run may write into its output directory: a new run's set replaces the
-# old one's whole, so an output this run does not write is removed (never any other file, and
-# never one of the run's inputs).
-RUN_OUTPUTS = ("report.json", "trajectory.csv", "flight.csv", "plot.png", "viewer.html", "rollout.gif",
-               "rollout.mp4", "planner.log")
-RUN_DIRS = ("frames",)
-
-
 class CommitError(OSError):
     """An output that cannot be put in place: something took its place during the run."""
 
@@ -273,14 +265,16 @@ def _entry(path: Path) -> tuple:
 class Staging:
     """A run's output set, written into a hidden directory and committed together.
 
-    Made before the run's work starts, it notes what stands at each output path then
-    (``inputs``: the run's input files, never removed; ``externals``: output files outside
-    ``out_dir``, e.g. ``--report FILE``). ``path(name)`` gives where to write ``out_dir/name``
-    for now; ``external(final)`` the same for a file outside ``out_dir``. ``commit()`` moves
-    everything into place (files of a subdirectory such as ``frames/`` replace that
-    subdirectory's old ``*.png`` files; an earlier run's RUN_OUTPUTS this run did not write are
-    removed) with signals held; ``discard()`` (also on leaving the ``with`` block without a
-    commit) removes what was staged.
+    ``names`` and ``dirs``: every file and directory a run may write into ``out_dir``
+    (``sim.artifacts``): a new run's set replaces the old one's whole, so one of those this run
+    does not write is removed (never any other file, and never one of the run's inputs). Made
+    before the run's work starts, it notes what stands at each output path then (``inputs``:
+    the run's input files; ``externals``: output files outside ``out_dir``, e.g. ``--report
+    FILE``). ``path(name)`` gives where to write ``out_dir/name`` for now; ``external(final)``
+    the same for a file outside ``out_dir``. ``commit()`` moves everything into place (files of
+    a subdirectory such as ``frames/`` replace that subdirectory's old ``*.png`` files) with
+    signals held; ``discard()`` (also on leaving the ``with`` block without a commit) removes
+    what was staged.
 
     A link that stood at an output path when the run began is written through, as the user
     set it up; anything that took an output's place during the run (a planted link, FIFO or
@@ -289,10 +283,11 @@ class Staging:
 
     _live: set["Staging"] = set()   # for a hard exit on a signal: see discard_all()
 
-    def __init__(self, out_dir: Path, inputs=(), externals=()):
+    def __init__(self, out_dir: Path, names=(), dirs=(), inputs=(), externals=()):
         self.out = Path(out_dir)
         self.out_real = os.path.realpath(self.out)
-        self.before = {name: _entry(self.out / name) for name in RUN_OUTPUTS + RUN_DIRS}
+        self.names, self.run_dirs = tuple(names), tuple(dirs)
+        self.before = {name: _entry(self.out / name) for name in self.names + self.run_dirs}
         self.before.update({os.path.abspath(p): _entry(Path(p)) for p in externals if p is not None})
         self.inputs = {os.path.realpath(p) for p in inputs if p is not None and os.path.isfile(p)}
         self.dir: Path | None = None
@@ -387,7 +382,7 @@ class Staging:
     def _remove_stale(self, written: set) -> None:
         """An earlier run's outputs this run did not write go (files, and links planted since
         the run began); inputs and what the user put there (their own links) stay."""
-        for name in RUN_OUTPUTS:
+        for name in self.names:
             old = self.out / name
             now = _entry(old)
             if os.path.abspath(old) in written or now[0] not in ("file", "link"):
@@ -397,7 +392,7 @@ class Staging:
             if os.path.realpath(old) in self.inputs and now[0] == "file":
                 continue
             old.unlink()
-        for name in RUN_DIRS:
+        for name in self.run_dirs:
             d = self.out / name
             if name not in self.dirs and _entry(d)[0] == "dir":
                 for png in d.glob("*.png"):

@@ -18,7 +18,13 @@ from pathlib import Path
 import maps
 from maps.bundled import BEST_KNOWN_M
 from maps.files import UserFileError, parse_json, read_user_text
-from sim.run import BadInput, RunOptions
+from planners import registry
+from planners.foreign import absolute_spec, effective_memory_limit, wait_time
+from planners.problem import DEFAULT_CLEARANCE_M
+from sim.cli import check_scheduler
+from sim.options import BadInput, RunOptions
+from sim.outputs import OutputError, check_dir, write_atomic
+from sim.run import run
 
 
 MAX_SUITE_BYTES = 16 * 1024 ** 2
@@ -83,11 +89,10 @@ def safe_name(value, fallback: str) -> str:
 def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s: float, clearance: float,
                 goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int) -> dict:
     """One problem: a row of the suite's table (runs wherever it is called: here or a Dask worker)."""
-    from sim.run import run
-
     opts = RunOptions(map=problem.map, start=problem.start, goal=problem.goal, planner=planner, seed=seed,
                       time_limit_s=time_limit_s, clearance=clearance, goal_tolerance_m=goal_tolerance_m,
-                      memory_limit_bytes=memory_limit_bytes, out=str(Path(out_dir) / problem.name), render=False)
+                      planner_options={"memory-limit": memory_limit_bytes}, out=str(Path(out_dir) / problem.name),
+                      render=False)
     row = {"problem": problem.name, "map": problem.map}
     try:
         report, code = run(opts)
@@ -120,9 +125,7 @@ def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_lim
                 progress(f"{p.name}: planning with {planner} ...")
             rows.append(run_problem(p, *args))
         return rows
-    from distributed import Client, as_completed
-
-    from planners.foreign import absolute_spec, wait_time
+    from distributed import Client, as_completed   # the optional [cluster] package
 
     args = (absolute_spec(planner),) + args[1:]   # the workers may run elsewhere in the file system
     each_s = wait_time(time_limit_s) + EXECUTION_ALLOWANCE_S   # the longest one problem can take
@@ -177,3 +180,52 @@ def suite_table(rows: list[dict]) -> str:
         lines.append(f"| {r['problem']} | {r['status']} | {verdict} | {num(r.get('length'), '.3f')} | "
                      f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |")
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class SuiteRun:
+    """``validate.py --suite``: the suite (``bundled`` or a file), the planner (``FILE.py:NAME``),
+    the output directory (None: ``runs/suite-<planner>``) and each problem's limits."""
+
+    suite: str
+    planner: str
+    out: str | None = None
+    time_limit_s: float = 60.0
+    clearance: float | None = None
+    goal_tolerance_m: float = 1e-6
+    memory_limit_bytes: int | None = None
+    seed: int = 0
+    scheduler: str | None = None
+
+
+def grade(s: SuiteRun, progress=None) -> tuple[int, str]:
+    """Run the planner on every problem of the suite: (exit status 0 when every problem is
+    valid, else 1; the table and where the reports are). Checks everything first (BadInput)."""
+    if not registry.entry(s.planner).external:   # raises UnknownPlanner for a bad spec
+        raise BadInput(f"--planner {s.planner}: --suite grades a planner given as FILE.py:NAME")
+    if not (math.isfinite(s.time_limit_s) and s.time_limit_s > 0):
+        raise BadInput(f"--time-limit must be > 0, got {s.time_limit_s}")
+    if not (math.isfinite(s.goal_tolerance_m) and s.goal_tolerance_m >= 0):
+        raise BadInput(f"--goal-tolerance must be >= 0 m, got {s.goal_tolerance_m}")
+    if s.clearance is not None and s.clearance < 0:
+        raise BadInput(f"--clearance must be >= 0 m, got {s.clearance}")
+    effective_memory_limit(s.memory_limit_bytes)   # a bad limit, or a ulimit -v too small: InvalidProblem
+    problems = load_suite(s.suite)
+    stem = s.planner.rpartition(":")[0].rsplit("/", 1)[-1].removesuffix(".py")
+    out = s.out or os.path.join("runs", f"suite-{stem}-{s.planner.rpartition(':')[2]}")
+    try:
+        check_dir(out, "output directory (--out)")
+    except OutputError as exc:
+        raise BadInput(str(exc)) from None
+    if s.scheduler and (problem := check_scheduler(s.scheduler)):
+        raise BadInput(problem)
+    clearance = DEFAULT_CLEARANCE_M if s.clearance is None else s.clearance
+    rows = run_suite(problems, s.planner, out, s.time_limit_s, clearance, s.goal_tolerance_m, s.memory_limit_bytes,
+                     s.seed, s.scheduler, progress)
+    table = suite_table(rows)
+    os.makedirs(out, exist_ok=True)
+    write_atomic(os.path.join(out, "suite.md"), f"# {s.planner} on {s.suite}\n\n{table}\n")
+    good = sum(r.get("exit") == 0 for r in rows)
+    text = f"{table}\n\n{good} of {len(rows)} problems valid; reports in {out}/<problem>/report.json, table in {out}/suite.md"
+    return (0 if good == len(rows) else 1), text
+

@@ -152,7 +152,7 @@ SWEPT_LIMITS = ("v_max", "a_max", "j_max")
 
 def _astar_corners(name: str):
     """(A*'s path on bundled map ``name`` without its collinear vertices, the problem's checker)."""
-    from sim.run import corners_only
+    from sim.stages.execute import corners_only
 
     m = maps.load_map(name)
     problem = Problem(m, *maps.scenario(name))

@@ -12,7 +12,7 @@ from planners import registry
 from planners.problem import Problem
 from sim.motion.blend import time_blended
 from sim.motion.flight import FlightParams, fly
-from sim.run import corners_only
+from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE, Vehicle
 from sim.motion.wind import Wind

@@ -66,7 +66,8 @@ def run_job(job: Job) -> dict:
     """One benchmark row (a dict keyed by COLUMNS). Runs in a worker process."""
     from planners import registry
     from planners.warmup import warm_up
-    from sim.run import RunOptions, run
+    from sim.options import RunOptions
+    from sim.run import run
 
     warm_up()
     row = {k: "" for k in COLUMNS}
@@ -75,7 +76,8 @@ def run_job(job: Job) -> dict:
                resolution="" if job.resolution_m is None else job.resolution_m)
     e = registry.entry(job.planner)
     extra = {"time_budget_s": job.bitstar_time_s} if "time_budget_s" in e.overrides else {}
-    opts = RunOptions(map=job.map, planner=job.planner, weight=job.weight, resolution_m=job.resolution_m,
+    opts = RunOptions(map=job.map, planner=job.planner,
+                      planner_options={"weight": job.weight, "resolution": job.resolution_m},
                       seed=job.seed if e.seeded else None, time_limit_s=job.time_limit_s, clearance=job.clearance,
                       render=False, execute=False, write_report=False, extra=extra)
     report, status = run(opts)

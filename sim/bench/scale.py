@@ -69,13 +69,13 @@ def _throughput(checker, m, rng, count: int = 100_000) -> float:
 def measure(family: str, size: int) -> dict:
     """One row: parse, plan (A*, Bi-RRT median), checker throughput, PyBullet, peak RSS."""
     import maps
+    from planners.collision import segments_free
     from planners.geometry.world import world_tree
     from planners.problem import Problem
     from planners.registry import make_planner
     from planners.warmup import warm_up
     from sim.motion.rollout import execute
     from sim.motion.trajectory import Limits, time_polyline
-    from sim.run import verify
     from sim.world import World
 
     warm_up()
@@ -105,13 +105,14 @@ def measure(family: str, size: int) -> dict:
         with World(m) as world:
             row["pybullet_build_s"] = time.perf_counter() - t
             t = time.perf_counter()
-            v = verify(world, m, best.path)
+            exact_ok = bool(segments_free(m, best.path[:-1], best.path[1:]).all())
+            ray_hits = int((~world.segments_free(best.path[:-1], best.path[1:])).sum())
             row["pybullet_check_s"] = time.perf_counter() - t
             trajectory = time_polyline(best.path, Limits())
             t = time.perf_counter()
             rollout = execute(world, trajectory, 0.01)
             row["rollout_check_s"] = time.perf_counter() - t
-            row["verified"] = bool(v["exact_ok"] and v["ray_hits"] == 0 and rollout.collisions == 0)
+            row["verified"] = exact_ok and ray_hits == 0 and rollout.collisions == 0
     row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return row
 

@@ -11,7 +11,7 @@ from toy_planner import Straight, StraightParams
 
 @pytest.fixture
 def toy():
-    registry.register(registry.Entry("straight", Straight, StraightParams, options={}, summary="toy"))
+    registry.register(registry.Entry("straight", Straight, StraightParams, summary="toy"))
     yield "straight"
     registry.PLANNERS.pop("straight")
 
@@ -19,7 +19,8 @@ def toy():
 def test_a_registered_toy_planner_runs_the_whole_pipeline(tmp_path, toy):
     import json
 
-    from sim.run import RunOptions, run
+    from sim.options import RunOptions
+    from sim.run import run
 
     world = tmp_path / "wall.txt"
     world.write_text("boundary 0 0 0 10 10 10\nblock 4 4 0 6 6 3\n")

@@ -11,7 +11,7 @@ from planners.problem import Problem
 from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
-from sim.run import corners_only
+from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
 from sim.motion.wind import Wind

@@ -11,7 +11,7 @@ from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.control import SE3Controller
 from sim.motion.flight import FlightParams, fly, reference_jerk, reference_states
-from sim.run import corners_only
+from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE
 

@@ -10,7 +10,8 @@ from cli import ROOT, assert_bad_input, run
 from planners import registry
 from planners.problem import Problem
 from reference import _sat_hit, reference_entry, reference_free
-from sim.validate import ValidateOptions, validate
+from sim.options import ValidateOptions
+from sim.validate import validate
 
 VALIDATE = ROOT / "scripts" / "validate.py"
 
@@ -161,7 +162,7 @@ def test_ending_short_of_the_goal(tmp_path):
         report, code = judge(tmp_path, "single_cube", points, kind)
         assert code == 1 and report["goal_error_m"] == pytest.approx(0.2)
         assert "0.2 m from the goal" in report["verdict"] and "--goal-tolerance 0.3162" in report["verdict"]
-    report, code = judge(tmp_path, "single_cube", points, "csv", goal_tolerance=0.3162)
+    report, code = judge(tmp_path, "single_cube", points, "csv", goal_tolerance_m=0.3162)
     assert code == 0
 
 

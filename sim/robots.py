@@ -1,0 +1,89 @@
+"""The kinds of robot a run executes its trajectory with, by ``--robot`` name.
+
+``point``: the kinematic check alone (the rollout). ``quadrotor``: the same, and the trajectory
+flown by a vehicle in PyBullet's physics (``sim.motion.flight``). A kind says what it needs
+before planning (``setup``: checked options, or None) and what clearance its paths keep; the
+fly stage (``sim.stages.fly``) flies a setup that is not None.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from planners.problem import DEFAULT_CLEARANCE_M
+from sim.motion.flight import FlightError, FlightParams
+from sim.motion.vehicle import CRAZYFLIE, Vehicle, VehicleError, load_vehicle
+from sim.motion.wind import Wind
+
+# (flag, options field, default): what only a flown robot reads
+FLIGHT_OPTIONS = (("--vehicle", "vehicle", None), ("--wind", "wind", (0.0, 0.0, 0.0)), ("--gust", "gust", 0.0),
+                  ("--physics-rate", "physics_hz", FlightParams.physics_hz),
+                  ("--control-rate", "control_hz", FlightParams.control_hz))
+
+
+class BadRobot(ValueError):
+    """Robot options that cannot work (one line; the run says it as bad input)."""
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """What a flight needs, checked before planning: the vehicle, the rates, the wind."""
+
+    vehicle: Vehicle
+    params: FlightParams
+    wind: Wind
+
+
+class PointRobot:
+    """The kinematic check: the executed trajectory's samples, checked with rays and exactly."""
+
+    name = "point"
+
+    def setup(self, opts) -> None:
+        given = [flag for flag, attr, default in FLIGHT_OPTIONS if _given(getattr(opts, attr), default)]
+        if given:
+            raise BadRobot(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for --robot quadrotor: the point "
+                           "robot has no vehicle, wind or physics rates")
+        return None
+
+    def clearance(self, opts, setup, default: float = DEFAULT_CLEARANCE_M) -> float:
+        return default if opts.clearance is None else opts.clearance
+
+
+class Quadrotor:
+    """A multirotor flown in PyBullet's physics under a tracking controller."""
+
+    name = "quadrotor"
+
+    def setup(self, opts) -> FlightSetup:
+        try:
+            vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
+            params = FlightParams(physics_hz=opts.physics_hz, control_hz=opts.control_hz)
+            wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed)
+        except (VehicleError, FlightError, ValueError) as exc:
+            raise BadRobot(str(exc)) from None
+        return FlightSetup(vehicle, params, wind)
+
+    def clearance(self, opts, setup: FlightSetup, default: float = DEFAULT_CLEARANCE_M) -> float:
+        """``--clearance``, or the vehicle's radius plus its tracking margin; at least the radius."""
+        v = setup.vehicle
+        if opts.clearance is None:
+            return v.radius_m + v.tracking_margin_m
+        if opts.clearance < v.radius_m:
+            raise BadRobot(f"--clearance {opts.clearance:g} m is below the {v.name} vehicle's collision radius "
+                           f"{v.radius_m:g} m: a quadrotor needs at least that (default "
+                           f"{v.radius_m + v.tracking_margin_m:g} m, radius + {v.tracking_margin_m:g} m tracking margin)")
+        return opts.clearance
+
+
+ROBOTS = {"point": PointRobot(), "quadrotor": Quadrotor()}
+
+
+def _given(value, default) -> bool:
+    return (tuple(value) if isinstance(value, (list, tuple)) else value) != default
+
+
+def robot_kind(name: str):
+    """The kind of robot called ``name``; BadRobot for an unknown one."""
+    if name not in ROBOTS:
+        raise BadRobot(f"--robot must be one of {', '.join(ROBOTS)}, got {name!r}")
+    return ROBOTS[name]
