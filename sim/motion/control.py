@@ -1,6 +1,12 @@
-"""Geometric tracking control on SE(3) for a quadrotor (Lee, Leok & McClamroch, 2010), with the
-reference's acceleration as thrust feedforward and its jerk as body-rate feedforward
-(Mellinger & Kumar, 2011). Yaw is held at 0.
+"""A flown vehicle's controller: the ``Controller`` protocol, and ``SE3Controller``, geometric
+tracking control on SE(3) for a multirotor (Lee, Leok & McClamroch, 2010), with the reference's
+acceleration as thrust feedforward and its jerk as body-rate feedforward (Mellinger & Kumar,
+2011). Yaw is held at 0.
+
+A controller sees a ``State`` (what it believes the vehicle's state to be) and a ``Reference``
+(where the trajectory wants it), and gives a ``Command``: rotor thrusts, already clipped to
+what the rotors can do. The vehicle's mixer (``Vehicle.mix``) turns a wrench into rotor thrusts
+for any rotor count.
 
 Two additions for a real vehicle in real air: the body drag that still air would give at the
 reference velocity is fed forward, and a disturbance observer (the measured acceleration, from
@@ -15,6 +21,7 @@ vehicle's size. The commanded rotor thrusts go through the vehicle's saturation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -40,12 +47,43 @@ class ControlGains:
 
 @dataclass
 class Command:
-    """One control step's output: rotor thrusts (4,) N after saturation, whether any was
+    """One control step's output: rotor thrusts (N,) N after saturation, whether any was
     clipped, and the desired attitude's rotation matrix (3, 3)."""
 
     thrusts: np.ndarray
     saturated: bool
     attitude: np.ndarray
+
+
+@dataclass(frozen=True)
+class State:
+    """A vehicle's state as the controller sees it: position ``p`` (3,) m, velocity ``v`` (3,)
+    m/s, attitude ``R`` (3, 3) body to world, body rates ``w`` (3,) rad/s, and its rotors'
+    speeds summed (rad/s, for the drag still air would give)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    w: np.ndarray
+    rotor_speed_sum: float = 0.0
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Where the trajectory wants the vehicle: position ``p`` (m), velocity ``v`` (m/s),
+    acceleration ``a`` (m/s^2) and jerk ``j`` (m/s^3), each (3,)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+
+
+class Controller(Protocol):
+    """Rotor thrusts from a state and a reference, every control period."""
+
+    def command(self, state: State, ref: Reference, dt: float) -> Command:
+        """``dt``: seconds since the last command (0 at the first)."""
 
 
 def _cross(a, b) -> np.ndarray:
@@ -58,7 +96,8 @@ def _vee(m: np.ndarray) -> np.ndarray:
 
 
 class SE3Controller:
-    """Rotor thrusts from the state and a reference (position, velocity, acceleration, jerk)."""
+    """Geometric tracking on SE(3) (a ``Controller``): rotor thrusts from the state and a
+    reference (position, velocity, acceleration, jerk)."""
 
     def __init__(self, vehicle: Vehicle, gains: ControlGains = ControlGains()):
         self.vehicle = vehicle
@@ -72,12 +111,11 @@ class SE3Controller:
         self._dist = np.zeros(3)          # estimated external acceleration (wind, model error), m/s^2
         self._last = None                 # (velocity, the acceleration the last command asked for)
 
-    def command(self, pos, vel, R, omega_body, ref_p, ref_v, ref_a, ref_j, rotor_speed_sum: float = 0.0,
-                dt: float = 0.0) -> Command:
-        """``R``: body-to-world rotation (3, 3); ``omega_body``: body rates (3,) rad/s;
-        ``rotor_speed_sum``: the rotors' measured speeds summed (rad/s), for the drag that
-        still air would give at the reference velocity (fed forward); ``dt``: seconds since
-        the last command (for the integral)."""
+    def command(self, state: State, ref: Reference, dt: float = 0.0) -> Command:
+        """The still-air drag at the reference velocity is fed forward (from the rotors'
+        summed speeds); ``dt`` drives the integral and the disturbance observer."""
+        pos, vel, R, omega_body = state.p, state.v, state.R, state.w
+        ref_p, ref_v, ref_a, ref_j, rotor_speed_sum = ref.p, ref.v, ref.a, ref.j, state.rotor_speed_sum
         veh = self.vehicle
         m = veh.mass_kg
         err = pos - ref_p
@@ -111,6 +149,6 @@ class SE3Controller:
         e_w = omega_body - R.T @ Rd @ omega_d
         J = self._J
         moment = J @ (-self.gains.kr * e_r - self.gains.kw * e_w) + _cross(omega_body, J @ omega_body)
-        wanted = veh.allocation_inverse @ np.array([thrust, *moment])
+        wanted = veh.mix(np.array([thrust, *moment]))
         thrusts = np.clip(wanted, 0.0, veh.max_rotor_thrust_n)
         return Command(thrusts, bool(np.any(np.abs(thrusts - wanted) > 1e-12)), Rd)

@@ -23,9 +23,9 @@ import numpy as np
 from planners.collision import BoxChecker, segments_free_tree
 from planners.geometry.boxtree import distance_to_boxes, overlapping_rows
 from planners.geometry.world import world_tree
-from sim.motion.control import ControlGains, SE3Controller
+from sim.motion.control import ControlGains, Controller, Reference, SE3Controller, State
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
-from sim.motion.wind import Wind
+from sim.motion.wind import Wind, WindModel
 from sim.world import OwnedClient, quiet_stdio
 
 with quiet_stdio():
@@ -33,7 +33,15 @@ with quiet_stdio():
 
 log = logging.getLogger(__name__)
 
-FLIGHT_CSV_HEADER = "t,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz,w1,w2,w3,w4"
+STATE_COLUMNS = "t,x,y,z,qx,qy,qz,qw,vx,vy,vz,wx,wy,wz"   # then one rotor speed column per rotor
+
+
+def flight_csv_header(rotors: int) -> str:
+    """flight.csv's header for a vehicle of ``rotors`` rotors: the state, then w1 .. wN."""
+    return STATE_COLUMNS + "".join(f",w{i + 1}" for i in range(rotors))
+
+
+FLIGHT_CSV_HEADER = flight_csv_header(4)
 JERK_STEP_S = 1e-4       # the reference's jerk: central difference of its exact acceleration
 MAX_PHYSICS_STEPS = 20_000_000
 
@@ -160,6 +168,48 @@ def reference_jerk(trajectory, times) -> np.ndarray:
     return j
 
 
+class _Rotors:
+    """The rotors' speeds (rad/s): they follow their commands with a first-order lag and
+    saturate at the vehicle's maximum."""
+
+    def __init__(self, vehicle: Vehicle, dt: float):
+        self.omega = np.full(vehicle.rotor_count, vehicle.hover_rotor_speed)
+        self.target = self.omega.copy()
+        self.lag = 1.0 - math.exp(-dt / vehicle.motor_time_constant_s)
+        self.w_max = vehicle.max_rotor_speed
+        self.drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
+        self.spin_km = vehicle.spin * vehicle.km
+
+    def command(self, squared_speeds: np.ndarray) -> None:
+        self.target = np.sqrt(squared_speeds)
+
+    def advance(self) -> np.ndarray:
+        self.omega = np.clip(self.omega + self.lag * (self.target - self.omega), 0.0, self.w_max)
+        return self.omega
+
+
+@dataclass
+class _FlightLog:
+    """What a flight counts as it goes: control steps and how many saturated, PyBullet contact
+    steps and the first one's time, the closest PyBullet distance to a box."""
+
+    controls: int = 0
+    saturated: int = 0
+    contact_steps: int = 0
+    first_contact: float | None = None
+    min_distance: float = math.inf
+
+    def observe(self, world: "FlightWorld", near: list, t: float) -> None:
+        cid, body = world._client._client, world.body
+        if pybullet.getContactPoints(bodyA=body, physicsClientId=cid):
+            self.contact_steps += 1
+            if self.first_contact is None:
+                self.first_contact = t
+        for box in near:
+            for pt in pybullet.getClosestPoints(body, box, world.params.query_m, physicsClientId=cid):
+                self.min_distance = min(self.min_distance, pt[8])
+
+
 class FlightWorld(OwnedClient):
     """A PyBullet physics world in metres owning its client: the map's boxes near a reference
     curve as static collision bodies and one quadrotor body. Use as a context manager."""
@@ -192,7 +242,7 @@ class FlightWorld(OwnedClient):
         shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
         self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
                                       basePosition=ref[0].tolist())
-        c.changeDynamics(self.body, -1, localInertiaDiagonal=list(v.inertia_kg_m2), linearDamping=0.0,
+        c.changeDynamics(self.body, -1, localInertiaDiagonal=np.diag(v.inertia).tolist(), linearDamping=0.0,
                          angularDamping=0.0, lateralFriction=0.5, restitution=0.0)
 
     def _boxes_near(self, pts: np.ndarray, reach: float) -> np.ndarray:
@@ -205,10 +255,12 @@ class FlightWorld(OwnedClient):
         return tree.boxes[np.unique(np.concatenate(found))]
 
     # -- the flight ---------------------------------------------------------------------
-    def fly(self, trajectory, wind: Wind = Wind(), progress=None) -> FlightResult:
+    def fly(self, trajectory, wind: WindModel = Wind(), progress=None, controller: Controller | None = None
+            ) -> FlightResult:
         """Fly ``trajectory`` (``duration`` s and ``states(times)`` -> positions, velocities,
-        accelerations) from rest at its first point, then hover at its end for ``settle_s``."""
-        c, veh, prm = self._client, self.plant, self.params
+        accelerations) from rest at its first point, then hover at its end for ``settle_s``.
+        ``controller``: any ``Controller`` (default the SE(3) controller of ``vehicle``)."""
+        prm = self.params
         dt = 1.0 / prm.physics_hz
         horizon = float(trajectory.duration) + prm.settle_s
         n_steps = int(math.ceil(horizon * prm.physics_hz - 1e-9))
@@ -216,74 +268,64 @@ class FlightWorld(OwnedClient):
             raise FlightError(f"a {horizon:.1f} s flight at --physics-rate {prm.physics_hz:g} Hz needs {n_steps:.3g} "
                               f"steps (limit {MAX_PHYSICS_STEPS:.0e}); use a lower rate")
         k = prm.steps_per_control
-        ctrl = SE3Controller(self.vehicle, prm.gains)
-
+        ctrl = controller if controller is not None else SE3Controller(self.vehicle, prm.gains)
         times = np.arange(n_steps + 1) * dt
         ref_p, ref_v, ref_a = reference_states(trajectory, times)
         ref_j = reference_jerk(trajectory, times[::k])
-
-        start = ref_p[0]
-        c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])
-        c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
-        omega = np.full(4, veh.hover_rotor_speed)
-        omega_cmd = omega.copy()
-        lag = 1.0 - math.exp(-dt / veh.motor_time_constant_s)
-        w_max = veh.max_rotor_speed
-        drag = np.array([veh.drag_xy_kg_per_rad, veh.drag_xy_kg_per_rad, veh.drag_z_kg_per_rad])
-        rp = veh.rotor_positions
-        spin_km = veh.spin * veh.km
-        rows = np.empty((n_steps + 1, 18))
-        contact_steps, first_contact = 0, None
-        min_pb = math.inf
-        saturated, controls = 0, 0
-        near: list[int] = []
-        t_wall, t_last = time.perf_counter(), time.perf_counter()
-
-        cid, body = c._client, self.body      # the module's functions: no wrapper in the hot loop
-
-        def state():
-            pos, quat = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)
-            lin, ang = pybullet.getBaseVelocity(body, physicsClientId=cid)
-            R = np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
-            return np.array(pos), np.array(quat), np.array(lin), R, R.T @ np.array(ang)
-
-        pos, quat, vel, R, wb = state()
-        rows[0] = [0.0, *pos, *quat, *vel, *wb, *omega]
+        self._reset(ref_p[0])
+        rotors = _Rotors(self.plant, dt)
+        rows = np.empty((n_steps + 1, 14 + self.plant.rotor_count))
+        log = _FlightLog()
+        t_wall = t_last = time.perf_counter()
+        state = self._state(rotors.omega)
+        rows[0] = [0.0, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
         for n in range(n_steps):
-            t = n * dt
             if n % k == 0:
-                cmd = ctrl.command(pos, vel, R, wb, ref_p[n], ref_v[n], ref_a[n], ref_j[n // k], float(omega.sum()),
-                                   k * dt)
-                omega_cmd = np.sqrt(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
-                controls += 1
-                saturated += cmd.saturated
-                near = self._near(pos, prm.query_m + veh.radius_m)
-            omega = np.clip(omega + lag * (omega_cmd - omega), 0.0, w_max)
-            w2 = omega * omega
-            thrusts = veh.kf * w2
-            torque_body = np.array([float(rp[:, 1] @ thrusts), -float(rp[:, 0] @ thrusts), float(spin_km @ w2)])
-            air = vel - wind.at(t)
-            force = R[:, 2] * thrusts.sum() - omega.sum() * (R @ (drag * (R.T @ air)))
-            pybullet.applyExternalForce(body, -1, force.tolist(), pos.tolist(), pybullet.WORLD_FRAME,
-                                        physicsClientId=cid)
-            pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
-            pybullet.stepSimulation(physicsClientId=cid)
-            if pybullet.getContactPoints(bodyA=body, physicsClientId=cid):
-                contact_steps += 1
-                if first_contact is None:
-                    first_contact = (n + 1) * dt
-            for box in near:
-                for pt in pybullet.getClosestPoints(body, box, prm.query_m, physicsClientId=cid):
-                    min_pb = min(min_pb, pt[8])
-            pos, quat, vel, R, wb = state()
-            rows[n + 1] = [(n + 1) * dt, *pos, *quat, *vel, *wb, *omega]
+                cmd = ctrl.command(state, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
+                rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
+                log.controls += 1
+                log.saturated += cmd.saturated
+                near = self._near(state.p, prm.query_m + self.plant.radius_m)
+            self._step(state, rotors, wind.at(n * dt))
+            log.observe(self, near, (n + 1) * dt)
+            state = self._state(rotors.omega)
+            rows[n + 1] = [(n + 1) * dt, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
             if progress is not None and time.perf_counter() - t_last > 5.0:
                 progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
                 t_last = time.perf_counter()
-        result = FlightResult(rows, ref_p, {}, veh)
-        result.report = self._report(result, contact_steps, first_contact, min_pb, saturated / max(controls, 1), wind,
-                                     time.perf_counter() - t_wall)
+        result = FlightResult(rows, ref_p, {}, self.plant)
+        result.report = self._report(result, log, wind, time.perf_counter() - t_wall)
         return result
+
+    def _reset(self, start: np.ndarray) -> None:
+        c = self._client
+        c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])
+        c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
+
+    def _state(self, omega: np.ndarray) -> State:
+        """The body's state from PyBullet (its quaternion kept in ``_quat`` for the log)."""
+        cid, body = self._client._client, self.body      # the module's functions: no wrapper in the hot loop
+        pos, quat = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)
+        lin, ang = pybullet.getBaseVelocity(body, physicsClientId=cid)
+        R = np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        self._quat = np.array(quat)
+        return State(np.array(pos), np.array(lin), R, R.T @ np.array(ang), float(omega.sum()))
+
+    def _step(self, state: State, rotors: "_Rotors", wind_v: np.ndarray) -> None:
+        """One physics step: the rotors follow their commands; their thrusts, moments and reaction
+        torques and the body drag act on the body; PyBullet integrates (with gravity)."""
+        veh, cid, body = self.plant, self._client._client, self.body
+        omega = rotors.advance()
+        w2 = omega * omega
+        thrusts = veh.kf * w2
+        rp = veh.rotor_positions
+        torque_body = np.array([float(rp[:, 1] @ thrusts), -float(rp[:, 0] @ thrusts), float(rotors.spin_km @ w2)])
+        R, air = state.R, state.v - wind_v
+        force = R[:, 2] * thrusts.sum() - omega.sum() * (R @ (rotors.drag * (R.T @ air)))
+        pybullet.applyExternalForce(body, -1, force.tolist(), state.p.tolist(), pybullet.WORLD_FRAME,
+                                    physicsClientId=cid)
+        pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
+        pybullet.stepSimulation(physicsClientId=cid)
 
     def _near(self, pos: np.ndarray, reach: float) -> list[int]:
         """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""
@@ -293,8 +335,7 @@ class FlightWorld(OwnedClient):
         gap = np.maximum(np.maximum(lo - pos, pos - hi), 0.0)
         return [self.box_ids[i] for i in np.flatnonzero(np.linalg.norm(gap, axis=1) <= reach)]
 
-    def _report(self, flown: FlightResult, contact_steps, first_contact, min_pb, saturated_fraction, wind,
-                wall_s) -> dict:
+    def _report(self, flown: FlightResult, log: "_FlightLog", wind, wall_s) -> dict:
         veh, prm = self.plant, self.params
         rows, pos, err = flown.rows, flown.positions, flown.tracking_error
         # tilt: the angle between body z and world z
@@ -309,9 +350,9 @@ class FlightWorld(OwnedClient):
         report = {"vehicle": veh.name, "radius_m": veh.radius_m, "physics_hz": prm.physics_hz,
                   "control_hz": prm.control_hz_run, "duration_s": float(rows[-1, 0]),
                   "max_tracking_error_m": float(err.max()), "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))),
-                  "max_tilt_deg": float(tilt.max()), "saturated_fraction": float(saturated_fraction),
-                  "contacts": int(contact_steps), "first_contact_s": first_contact,
-                  "min_distance_m": float(min_pb) if math.isfinite(min_pb) else min_exact,
+                  "max_tilt_deg": float(tilt.max()), "saturated_fraction": log.saturated / max(log.controls, 1),
+                  "contacts": int(log.contact_steps), "first_contact_s": log.first_contact,
+                  "min_distance_m": float(log.min_distance) if math.isfinite(log.min_distance) else min_exact,
                   "min_distance_exact_m": min_exact,
                   "exact_violations": violations, "boundary_exits": int(len(exits)),
                   "first_boundary_exit_s": float(rows[exits[0], 0]) if len(exits) else None,
@@ -320,19 +361,19 @@ class FlightWorld(OwnedClient):
                   "wind": wind.describe(), "boxes_loaded": len(self.boxes), "wall_time_s": wall_s}
         if prm.control_hz_run != prm.control_hz:
             report["control_hz_asked"] = prm.control_hz
-        report["failure"] = "contact" if contact_steps or violations else "boundary" if len(exits) else None
+        report["failure"] = "contact" if log.contact_steps or violations else "boundary" if len(exits) else None
         return report
 
 
 def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParams = FlightParams(),
-        wind: Wind = Wind(), clearance_m: float | None = None, progress=None,
-        plant: Vehicle | None = None) -> FlightResult:
+        wind: WindModel = Wind(), clearance_m: float | None = None, progress=None,
+        plant: Vehicle | None = None, controller: Controller | None = None) -> FlightResult:
     """Fly ``trajectory`` among ``world_map``'s boxes; ``clearance_m``: the distance the
     reference keeps from every box, for ``tube_ok`` (max tracking error + radius <= it);
-    ``plant``: see ``FlightWorld``."""
+    ``plant``: see ``FlightWorld``; ``controller``: see ``FlightWorld.fly``."""
     ref = trajectory.states(np.linspace(0.0, float(trajectory.duration), max(2, int(trajectory.duration * 20) + 2)))[0]
     with FlightWorld(world_map, ref, vehicle, params, plant) as fw:
-        result = fw.fly(trajectory, wind, progress)
+        result = fw.fly(trajectory, wind, progress, controller)
     r = result.report
     r["clearance_m"] = clearance_m
     r["tube_ok"] = bool(clearance_m is not None and r["max_tracking_error_m"] + vehicle.radius_m <= clearance_m
@@ -341,7 +382,7 @@ def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParam
 
 
 def write_flight_csv(path, rows: np.ndarray) -> None:
-    """``FLIGHT_CSV_HEADER`` then one row per physics step, full double precision."""
+    """``flight_csv_header`` then one row per physics step, full double precision."""
     with open(path, "w") as fh:
-        fh.write(FLIGHT_CSV_HEADER + "\n")
+        fh.write(flight_csv_header(rows.shape[1] - 14) + "\n")
         np.savetxt(fh, rows, delimiter=",", fmt="%.17g")

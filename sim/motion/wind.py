@@ -1,4 +1,5 @@
-"""Wind: a constant mean plus seeded turbulence, as a velocity field in time (m/s).
+"""Wind: the ``WindModel`` protocol (a velocity field in time, m/s), and ``Wind``, a constant
+mean plus seeded turbulence.
 
 The turbulence is a sum of sinusoids per axis with random phases, frequencies spread
 logarithmically over 0.05-5 Hz and amplitudes shaped like a Dryden velocity spectrum,
@@ -9,11 +10,23 @@ physical gust, not a step every physics step) and repeatable from its ``seed``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 N_TONES = 24
 F_LOW_HZ, F_HIGH_HZ, F_CORNER_HZ = 0.05, 5.0, 0.5
+
+
+class WindModel(Protocol):
+    """What the physics reads of the air: its velocity at a time, and what it is (for the report)."""
+
+    @property
+    def calm(self) -> bool: ...
+
+    def at(self, t: float) -> np.ndarray: ...    # (3,) m/s at time t s
+
+    def describe(self) -> dict: ...
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from sim.motion.blend import time_blended
 from sim.motion.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
 from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
-from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
+from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Multirotor, VehicleError, load_vehicle
 from sim.motion.wind import Wind
 
 from cli import run_sim
@@ -146,9 +146,9 @@ def test_flight_settings_are_checked():
     with pytest.raises(FlightError, match="control-rate"):
         FlightParams(physics_hz=500, control_hz=1000)
     with pytest.raises(VehicleError, match="thrust_to_weight"):
-        Vehicle(thrust_to_weight=0.9)
+        Multirotor(thrust_to_weight=0.9)
     with pytest.raises(VehicleError, match="mass_kg"):
-        Vehicle(mass_kg=float("nan"))
+        Multirotor(mass_kg=float("nan"))
     with pytest.raises(ValueError, match="--wind"):
         Wind((float("inf"), 0, 0))
 

@@ -9,7 +9,7 @@ import maps
 from planners.problem import Problem
 from planners.registry import make_planner
 from sim.motion.blend import time_blended
-from sim.motion.control import SE3Controller
+from sim.motion.control import Reference, SE3Controller, State
 from sim.motion.flight import FlightParams, fly, reference_jerk, reference_states
 from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
@@ -52,8 +52,8 @@ def test_pybullet_and_rotorpy_fly_the_room_alike():
     flown = [state["x"].copy()]
     for k in range(len(times) - 1):
         R = Rotation.from_quat(state["q"]).as_matrix()
-        cmd = ctrl.command(state["x"], state["v"], R, state["w"], ref_p[k], ref_v[k], ref_a[k], ref_j[k],
-                           float(state["rotor_speeds"].sum()), dt)
+        cmd = ctrl.command(State(state["x"], state["v"], R, state["w"], float(state["rotor_speeds"].sum())),
+                           Reference(ref_p[k], ref_v[k], ref_a[k], ref_j[k]), dt)
         state = other.step(state, {"cmd_motor_speeds": np.sqrt(cmd.thrusts / CRAZYFLIE.kf)}, dt)
         flown.append(state["x"].copy())
     flown = np.array(flown)
