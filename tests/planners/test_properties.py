@@ -1,11 +1,10 @@
-"""Property-based tests: planners on random solvable maps return a verified path or a named status."""
+"""Property-based tests: every planner of ours (the registry's, variants included) on random maps
+returns a verified path or a named status."""
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import maps
-from planners import collision
-from planners.astar import AStar, AStarParams
-from planners.birrt import BiRRT
+from planners import collision, registry
 from planners.problem import InvalidProblem, Problem, Status
 
 box = st.tuples(st.floats(0, 3.5), st.floats(0, 3.5), st.floats(0, 1.5),
@@ -22,9 +21,9 @@ def test_planners_return_verified_path_or_named_status(boxes, start, goal, seed)
         problem = Problem(m, start, goal, clearance=0.01, time_limit_s=2.0)
     except InvalidProblem:
         return  # start or goal in a box: refused with a named error, as it should be
-    for planner, kwargs in ((AStar(AStarParams(resolution_m=0.2)), {}),
-                            (BiRRT(), {"rng": np.random.default_rng(seed)})):
-        res = planner.solve(problem, **kwargs)
+    for name in registry.ours():
+        coarse = {"resolution_m": 0.2} if "resolution" in registry.entry(name).options else {}
+        res = registry.make_planner(name, **coarse).solve(problem, rng=np.random.default_rng(seed))
         assert isinstance(res.status, Status)
         if res.ok:
             assert np.array_equal(res.path[0], problem.start) and np.array_equal(res.path[-1], problem.goal)
