@@ -30,8 +30,8 @@ def _kind(mode: int) -> str:
     return "a special file"
 
 
-def read_user_file(path: str | os.PathLike, max_bytes: int, what: str = "file") -> bytes:
-    """The bytes of a regular file of at most ``max_bytes``; raises UserFileError."""
+def _open_regular(path: str | os.PathLike, what: str) -> tuple[int, os.stat_result]:
+    """(a descriptor, its stat) of a regular file, opened without blocking; UserFileError."""
     shown = os.fspath(path)
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
@@ -41,10 +41,24 @@ def read_user_file(path: str | os.PathLike, max_bytes: int, what: str = "file") 
         raise UserFileError(f"{shown}: is a directory, not a regular file ({what})") from None
     except OSError as exc:
         raise UserFileError(f"{shown}: cannot read: {exc.strerror or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise UserFileError(f"{shown}: is {_kind(st.st_mode)}, not a regular file ({what})")
+    return fd, st
+
+
+def check_user_file(path: str | os.PathLike, what: str = "file") -> None:
+    """A regular file that can be opened for reading (nothing is read); raises UserFileError."""
+    fd, _st = _open_regular(path, what)
+    os.close(fd)
+
+
+def read_user_file(path: str | os.PathLike, max_bytes: int, what: str = "file") -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``; raises UserFileError."""
+    shown = os.fspath(path)
+    fd, st = _open_regular(path, what)
     try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise UserFileError(f"{shown}: is {_kind(st.st_mode)}, not a regular file ({what})")
         if st.st_size > max_bytes:
             raise UserFileError(f"{shown}: {st.st_size} bytes is too large for a {what} (limit {max_bytes})")
         chunks, total = [], 0

@@ -32,6 +32,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from maps.files import UserFileError, check_user_file
 from maps.format import MAX_MAP_BYTES, Map, MapError, format_map
 from maps.voxels import greedy_boxes, owners, to_metres
 
@@ -88,12 +89,11 @@ def load_mesh(path: str | Path):
     import trimesh
 
     path = Path(path)
-    if not path.exists():
-        raise MeshImportError(f"{path}: no such file")
-    if not path.is_file():
-        raise MeshImportError(f"{path}: not a regular file (a mesh file is expected)")
     try:
+        check_user_file(path, "mesh file")
         _precheck(path)
+    except UserFileError as exc:
+        raise MeshImportError(str(exc)) from None
     except OSError as exc:
         raise MeshImportError(f"{path}: cannot read: {exc.strerror or exc}") from None
     try:

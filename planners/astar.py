@@ -11,8 +11,9 @@ Coarse to fine (``AStarParams.coarse_factor``): the search runs first on a latti
 opening between facing boxes (or a box and the boundary) narrower than that spacing
 (``gap_lattice``), then, only if that lattice holds no route, on lattices twice as fine, down to
 the even lattice at ``resolution_m`` itself, which decides. So the planner reports ``no_path``
-exactly when the single-resolution search at ``resolution_m`` does (it is resolution-complete
-at ``resolution_m``), and finds a route in a few thousand expansions where that search needs
+only when the single-resolution search at ``resolution_m`` does too (it is resolution-complete
+at ``resolution_m``; the gap planes may also pass an opening narrower than ``resolution_m``
+between facing faces, which that search cannot), and finds a route in a few thousand expansions where that search needs
 hundreds of thousands. Why this rather than a multi-resolution lattice or HPA*: after
 smoothing (``planners.smoothing``) the lattice's spacing barely changes the length (the
 bundled maps' lengths at 0.4 m and 0.1 m agree within 0.1 %); what the fine lattice buys is
@@ -222,17 +223,12 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
 
 
 class AStar(Planner):
-    """Weighted A* planner; ``solve(problem, checker=None)`` returns a ``Result``.
-
-    ``checker`` (default: the problem's boxes inflated by its clearance) must expose
-    ``boundary`` and ``boxes``, from which the lattice is built, and ``segments_free``.
-    """
+    """Weighted A*, coarse to fine (see the module docstring); the lattice is built from the
+    checker's ``boundary`` and ``boxes``."""
 
     name = "astar"
     reported = {"weight": "weight", "resolution": "resolution_m"}
-
-    def __init__(self, params: AStarParams = AStarParams()):
-        super().__init__(params)
+    Params = AStarParams
 
     def preflight(self, problem: Problem) -> None:
         """Raise ResourceLimit if the grid for ``problem`` would not fit, before anything is allocated."""

@@ -448,17 +448,12 @@ class _Trees:
 
 
 class BiRRT(Planner):
-    """RRT-Connect planner; ``solve(problem, checker=None, rng=...)`` returns a ``Result``.
-
-    ``checker`` (default: the problem's boxes inflated by its clearance) must expose
-    ``boundary`` and ``boxes``, which the compiled loop tests exactly, and ``segments_free``.
-    """
+    """RRT-Connect with a re-route (see the module docstring); the compiled loop tests the
+    checker's ``boxes`` exactly."""
 
     name = "birrt"
     reported = {"step": "step_m", "goal_bias": "goal_bias"}
-
-    def __init__(self, params: BiRRTParams = BiRRTParams()):
-        super().__init__(params)
+    Params = BiRRTParams
 
     def preflight(self, problem: Problem) -> None:
         """Refuse a boundary so large that squared distances between samples would overflow."""

@@ -14,6 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.astar import AStar, AStarParams
+from planners.collision import points_free
+from planners.geometry.lattice import build_lattice
 from planners.params import cli
 from planners.pipeline import Planner, recheck
 from planners.problem import Deadline, InvalidProblem, Problem, Result, Stats, Status, check_number
@@ -143,8 +146,6 @@ def ompl_as_usually_set_up(world_map, start, goal, seed: int | None = None, time
     ``scripts/bench_validate.py`` and the tests: what validation catches), or None."""
     from ompl import geometric as og
 
-    from planners.collision import points_free
-
     if seed is not None:
         _seed_ompl(int(seed) + 1)   # OMPL refuses seed 0
     _ob, si, pdef, keep = _ompl_space_information(world_map.boundary,
@@ -225,14 +226,10 @@ class SkimageMCP(PeerPlanner):
     reported = {"resolution": "resolution_m"}
 
     def preflight(self, problem: Problem) -> None:
-        from planners.astar import AStar, AStarParams
-
         AStar(AStarParams(resolution_m=self.params.resolution_m)).preflight(problem)
 
     def search(self, problem: Problem, checker, rng, deadline: Deadline) -> Result:
         from skimage.graph import MCP_Geometric
-
-        from planners.geometry.lattice import build_lattice
 
         lat = build_lattice(checker.boundary, checker.boxes, self.params.resolution_m)
         blocked = lat.blocked.reshape(lat.shape)[1:-1, 1:-1, 1:-1]

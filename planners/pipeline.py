@@ -14,17 +14,21 @@ log = logging.getLogger(__name__)
 
 
 class Planner:
-    """What every planner shares: ``solve`` = its own ``search``, then ``finish``.
+    """What every planner shares: ``solve(problem, checker=None, rng=...)`` = its own
+    ``search``, then ``finish``; returns a ``Result``.
 
-    Subclasses set ``name`` and ``params`` (with a ``smoothing`` field) and implement
-    ``search(problem, checker, rng, deadline) -> Result`` returning the raw path.
+    Subclasses set ``name`` and ``Params`` (a dataclass with a ``smoothing`` field) and implement
+    ``search(problem, checker, rng, deadline) -> Result`` returning the raw path. ``checker``
+    (default: the problem's boxes inflated by its clearance) must expose ``boundary`` and
+    ``boxes`` (what compiled loops read) and ``segments_free`` (what ``finish`` re-checks with).
     """
 
     name = "planner"
     reported: dict = {}   # report key -> parameter field, e.g. {"weight": "weight"}
+    Params: type | None = None   # the parameter dataclass: its defaults when none are given
 
-    def __init__(self, params):
-        self.params = params
+    def __init__(self, params=None):
+        self.params = params if params is not None else self.Params()
 
     def describe(self) -> dict:
         """The parameters a report shows, under their report names."""

@@ -14,15 +14,14 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import maps  # noqa: E402
+from planners.peers import available  # noqa: E402
+from sim.bench import levels  # noqa: E402
+from sim.cli import Parser, bundled_maps, count  # noqa: E402
+from sim.outputs import OutputError, check_file, write_atomic  # noqa: E402
 
 
 def main(argv=None) -> int:
-    import maps
-    from planners.peers import available
-    from sim.bench import levels
-    from sim.cli import Parser, bundled_maps, count
-    from sim.outputs import OutputError, check_file, write_atomic
-
     p = Parser(prog="bench_astar", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names(),
                    help="comma list of bundled maps (default: all seven)")

@@ -13,14 +13,15 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def main(argv=None) -> int:
-    import maps
-    from planners import registry
-    from sim.bench.execution import SWEPT_LIMITS, execution_rows, execution_table, limit_sweep
-    from sim.cli import Parser, bundled_maps, count, names_list, number, our_planners
-    from sim.motion.trajectory import Limits, TrajectoryError
-    from sim.outputs import OutputError, check_file, write_atomic
+import maps  # noqa: E402
+from planners import registry  # noqa: E402
+from sim.bench.execution import SWEPT_LIMITS, execution_rows, execution_table, limit_sweep, plane_bound_counts  # noqa: E402
+from sim.cli import Parser, bundled_maps, count, names_list, number, our_planners  # noqa: E402
+from sim.motion.trajectory import Limits, TrajectoryError  # noqa: E402
+from sim.outputs import OutputError, check_file, write_atomic  # noqa: E402
 
+
+def parse_args(argv=None):
     p = Parser(prog="bench_execution", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names(),
                    help="comma list of bundled maps (default: all seven)")
@@ -44,32 +45,41 @@ def main(argv=None) -> int:
         if args.out:
             check_file(args.out, "table", make_parents=False)
     except OutputError as exc:
-        print(f"bench_execution: error: {exc}", file=sys.stderr)
-        return 2
+        p.error(str(exc))
+    args.swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
+    if args.swept is not None:
+        args.values = _swept_values(p, args.swept, getattr(args, f"sweep_{args.swept}"))
+    return args
+
+
+def _swept_values(p, swept: str, text: list) -> list[float]:
+    """The values of a --sweep-* option, ascending, each a limit ruckig can time (else one line, exit 2)."""
+    flag = f"--sweep-{swept.replace('_', '-')}"
+    try:
+        values = sorted(number(v) for v in text)
+    except argparse.ArgumentTypeError:
+        p.error(f"{flag}: expected numbers, got {','.join(text)}")
+    if any(not v > 0 for v in values):
+        p.error(f"{flag}: every value must be > 0")
+    try:
+        for v in values:
+            Limits(**{swept: v})
+    except TrajectoryError as exc:
+        p.error(f"{flag}: {exc}")
+    return values
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+
     def progress(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    swept = next((name for name in SWEPT_LIMITS if getattr(args, f"sweep_{name}") is not None), None)
     status = 0
     if args.plane_counts:
-        from sim.bench.execution import plane_bound_counts
-
         table = plane_bound_counts(args.maps)
-    elif swept is not None:
-        flag = f"--sweep-{swept.replace('_', '-')}"
-        text = getattr(args, f"sweep_{swept}")
-        try:
-            values = sorted(number(v) for v in text)
-        except argparse.ArgumentTypeError:
-            p.error(f"{flag}: expected numbers, got {','.join(text)}")
-        if any(not v > 0 for v in values):
-            p.error(f"{flag}: every value must be > 0")
-        try:
-            for v in values:
-                Limits(**{swept: v})
-        except TrajectoryError as exc:
-            p.error(f"{flag}: {exc}")
-        table = limit_sweep(args.maps, swept, values, progress=progress)
+    elif args.swept is not None:
+        table = limit_sweep(args.maps, args.swept, args.values, progress=progress)
     else:
         rows = execution_rows(args.maps, args.planners, seeds=tuple(range(args.seeds)), progress=progress,
                               robot=args.robot)

@@ -11,15 +11,14 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import maps  # noqa: E402
+from planners import registry  # noqa: E402
+from sim.bench.flight import flight_rows, flight_summary, flight_table  # noqa: E402
+from sim.cli import Parser, bundled_maps, count, names_list, our_planners  # noqa: E402
+from sim.outputs import OutputError, check_dir, write_atomic  # noqa: E402
 
 
 def main(argv=None) -> int:
-    import maps
-    from planners import registry
-    from sim.bench.flight import flight_rows, flight_summary, flight_table
-    from sim.cli import Parser, bundled_maps, count, names_list, our_planners
-    from sim.outputs import OutputError, check_dir, write_atomic
-
     p = Parser(prog="bench_flight", description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=bundled_maps, default=maps.names(),
                    help="comma list of bundled maps (default: all seven)")

@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 import maps
 from planners import birrt, nearest
+from sim.cli import Parser, count, positive  # noqa: E402
 
 
 def kdtree_buffer(samples, root, step, rebuild=256):
@@ -86,8 +87,6 @@ def linear(samples, root, step):
 
 
 def main(argv=None) -> int:
-    from sim.cli import Parser, count, positive
-
     p = Parser(prog="bench_nn", description=__doc__)
     p.add_argument("--map", default="monza", help="bundled map name or map file (default monza)")
     p.add_argument("--steps", type=count(100, 10_000_000), default=30000,

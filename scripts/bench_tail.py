@@ -20,22 +20,21 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import numpy as np  # noqa: E402
+
+import maps  # noqa: E402
 from maps.bundled import BEST_KNOWN_M  # noqa: E402  (the shortest lengths known for the bundled scenarios)
+from maps.generate import walled_world  # noqa: E402
+from planners.peers import available  # noqa: E402
+from planners.problem import InvalidProblem, Problem  # noqa: E402
+from planners.registry import entry, make_planner  # noqa: E402
+from planners.warmup import warm_up  # noqa: E402
+from sim.bench.tables import markdown_table  # noqa: E402
+from sim.cli import Parser, count, positive  # noqa: E402
+from sim.outputs import OutputError, check_file, write_atomic  # noqa: E402
 
 
-def main(argv=None) -> int:
-    import numpy as np
-
-    import maps
-    from planners.peers import available
-    from planners.problem import Problem
-    from planners.registry import make_planner
-    from planners.warmup import warm_up
-    from sim.bench.tables import markdown_table
-    from sim.outputs import write_atomic
-
-    from sim.cli import Parser, count, positive
-
+def parse_args(argv=None):
     p = Parser(prog="bench_tail", description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=count(1, 100_000), help="seeds per map (default 40) or per world (default 10)")
     p.add_argument("--maps", default=",".join(maps.names()), help="comma list of bundled maps (default: all seven)")
@@ -49,35 +48,42 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.seeds is None:
         args.seeds = 10 if args.worlds else 40
-    if args.seeds < 1 or args.worlds < 0 or not 0 < args.door_min <= args.door_max:
-        print("bench_tail: error: need --seeds >= 1, --worlds >= 0 and 0 < --door-min <= --door-max", file=sys.stderr)
-        return 2
-    from planners.registry import entry
+    return args
 
-    try:   # names first, so a typo costs no benchmark time
+
+def refused(args) -> str | None:
+    """Why the arguments cannot run (checked before any benchmark time is spent), or None."""
+    if args.seeds < 1 or args.worlds < 0 or not 0 < args.door_min <= args.door_max:
+        return "need --seeds >= 1, --worlds >= 0 and 0 < --door-min <= --door-max"
+    try:
         for name in args.planners.split(","):
             entry(name)
         unknown = [n for n in args.maps.split(",") if n not in maps.names()]
         if unknown and not args.worlds:
             raise ValueError(f"unknown map {unknown[0]!r} (bundled: {', '.join(maps.names())})")
-    except ValueError as exc:
-        print(f"bench_tail: error: {exc}", file=sys.stderr)
-        return 2
-    if args.out:
-        from sim.outputs import OutputError, check_file
-
-        try:
-            check_file(args.out, "output file (--out)", make_parents=False)
-        except OutputError as exc:
-            print(f"bench_tail: error: {exc}", file=sys.stderr)
-            return 2
-    warm_up()
-    if args.worlds:
-        table = worlds(args)
-        print(table)
         if args.out:
-            write_atomic(args.out, table + "\n")
-        return 0
+            check_file(args.out, "output file (--out)", make_parents=False)
+    except (ValueError, OutputError) as exc:
+        return str(exc)
+    return None
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if (why := refused(args)) is not None:
+        print(f"bench_tail: error: {why}", file=sys.stderr)
+        return 2
+    warm_up()
+    table = worlds(args) if args.worlds else bundled(args)
+    print(table)
+    if args.out:
+        write_atomic(args.out, table + "\n")
+    return 0
+
+
+def bundled(args) -> str:
+    """The bundled maps' table: per map and planner, lengths over the best known, plan times
+    against OMPL RRTConnect's in the same run."""
     peers = ["ompl_rrtconnect", "ompl_rrtconnect_simplify"] if available().get("ompl") else []
     rows = []
     for name in args.maps.split(","):
@@ -98,23 +104,12 @@ def main(argv=None) -> int:
         for planner, (ls, t) in stats.items():
             rows.append([name, planner, f"{np.median(ls):.3f}", f"{np.percentile(ls, 90):.3f}", f"{ls.max():.3f}",
                          f"{int((ls > 1.10).sum())}/{len(ls)}", f"{t * 1e3:.2f}", f"{t / ref:.2f}"])
-    table = markdown_table(["map", "planner", "median / best", "p90 / best", "worst / best", "seeds > 1.10",
-                            "median plan ms", "time / OMPL RRTConnect"], rows)
-    print(table)
-    if args.out:
-        write_atomic(args.out, table + "\n")
-    return 0
+    return markdown_table(["map", "planner", "median / best", "p90 / best", "worst / best", "seeds > 1.10",
+                           "median plan ms", "time / OMPL RRTConnect"], rows)
 
 
 def worlds(args) -> str:
     """The ``--worlds`` table: per planner, lengths over A*'s on random walled worlds."""
-    import numpy as np
-
-    from maps.generate import walled_world
-    from planners.problem import InvalidProblem, Problem
-    from planners.registry import make_planner
-    from sim.bench.tables import markdown_table
-
     rng = np.random.default_rng(123)
     names = args.planners.split(",")
     ratios = {n: [] for n in names}

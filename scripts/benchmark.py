@@ -12,9 +12,26 @@ import os
 import signal
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from tqdm import tqdm  # noqa: E402
+
+import maps  # noqa: E402
+from planners import registry  # noqa: E402
+from planners.foreign import absolute_spec  # noqa: E402
+from planners.peers import available  # noqa: E402
+from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S  # noqa: E402
+from planners.registry import UnknownPlanner, entry  # noqa: E402
+from sim import bench  # noqa: E402
+from sim.bench.execution import execution_rows, execution_table  # noqa: E402
+from sim.cli import Parser, check_scheduler, count, number, positive, scheduler_address  # noqa: E402
+from sim.options import BadInput, RunOptions  # noqa: E402
+from sim.outputs import OutputError, check_dir, check_distinct, check_file, write_atomic  # noqa: E402
+from sim.stages.load import load_run  # noqa: E402
 
 
 def _list(kind):
@@ -35,10 +52,6 @@ def _list(kind):
 
 
 def parse_args(argv=None):
-    from sim.cli import Parser, count, number, positive, scheduler_address
-    from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
-    from planners.registry import entry
-
     bitstar_s = entry("ompl_bitstar").overrides["time_budget_s"]
     p = Parser(prog="benchmark", description=__doc__)
     p.add_argument("--maps", type=_list(str), default=None, help="comma list (default: the seven bundled maps)")
@@ -73,45 +86,57 @@ def parse_args(argv=None):
 
 
 def validate(args):
-    import maps
-    from planners.peers import available
-    from planners.registry import UnknownPlanner, entry
+    """Everything checked before any run: exit 2 with one line (SystemExit) otherwise."""
+    for why in (_values(args), _problems(args), _outputs(args), _peers(args)):
+        if why:
+            raise SystemExit(_bad(why))
+    if args.scheduler:
+        if (problem := check_scheduler(args.scheduler)):
+            raise SystemExit(_bad(problem))
+        args.planners = [absolute_spec(p) if entry(p).external else p for p in args.planners]
 
+
+def _values(args) -> str | None:
     args.maps = args.maps or maps.names()
     for m in args.maps:
         try:
             maps.load_map(m)
         except maps.MapError as exc:
-            raise SystemExit(_bad(str(exc)))
+            return str(exc)
         if m not in maps.names():
-            raise SystemExit(_bad(f"{m}: map files need a start and goal; the benchmark takes bundled maps"))
+            return f"{m}: map files need a start and goal; the benchmark takes bundled maps"
     for pl in args.planners:
         try:
             entry(pl)
         except UnknownPlanner as exc:
-            raise SystemExit(_bad(str(exc)))
+            return str(exc)
     if any(w < 1 for w in args.weights):
-        raise SystemExit(_bad("weights must be >= 1"))
+        return "weights must be >= 1"
     if any(r <= 0 for r in args.resolutions):
-        raise SystemExit(_bad("resolutions must be > 0"))
+        return "resolutions must be > 0"
     if args.runs < 1 or args.jobs < 1 or args.execution_seeds < 1:
-        raise SystemExit(_bad("--runs, --jobs and --execution-seeds must be >= 1"))
+        return "--runs, --jobs and --execution-seeds must be >= 1"
     if not (args.time_limit > 0 and args.bitstar_time > 0 and args.clearance >= 0):
-        raise SystemExit(_bad("--time-limit and --bitstar-time must be > 0, --clearance >= 0"))
+        return "--time-limit and --bitstar-time must be > 0, --clearance >= 0"
     if not args.out.strip():
-        raise SystemExit(_bad("--out must not be an empty path"))
-    from sim.outputs import OutputError, check_dir, check_distinct, check_file
-    from sim.options import BadInput, RunOptions
-    from sim.stages.load import load_run
+        return "--out must not be an empty path"
+    return None
 
-    for m in args.maps:  # the same validation as run_sim, before any run: exit 2, one line
+
+def _problems(args) -> str | None:
+    """The same checks as run_sim's, for every map and planner, before any run."""
+    for m in args.maps:
         for planner in args.planners:
             try:
                 load_run(RunOptions(map=m, planner=planner, time_limit_s=args.time_limit, clearance=args.clearance,
                                     planner_options={"weight": min(args.weights), "resolution": min(args.resolutions)},
                                     render=False, execute=False, write_report=False))
             except BadInput as exc:
-                raise SystemExit(_bad(f"{m}: {exc}" if not str(exc).startswith(m) else str(exc)))
+                return f"{m}: {exc}" if not str(exc).startswith(m) else str(exc)
+    return None
+
+
+def _outputs(args) -> str | None:
     try:
         out = check_dir(args.out, "output directory (--out)")
         for name in ("results.csv", "summary.md"):
@@ -121,7 +146,11 @@ def validate(args):
             check_distinct({"results page (--results-md)": args.results_md,
                             **{name: out / name for name in ("results.csv", "summary.md", "execution.md")}}, {})
     except OutputError as exc:
-        raise SystemExit(_bad(str(exc)))
+        return str(exc)
+    return None
+
+
+def _peers(args) -> str | None:
     have = available()
     if args.peers is None:
         args.peers = [p for p, ok in have.items() if ok]
@@ -129,18 +158,10 @@ def validate(args):
         args.peers = []
     for peer in args.peers:
         if peer not in have:
-            raise SystemExit(_bad(f"unknown peer {peer!r} (ompl, skimage)"))
+            return f"unknown peer {peer!r} (ompl, skimage)"
         if not have[peer]:
-            raise SystemExit(_bad(f"peer {peer} is not installed: pip install -e '.[peers]'"))
-    if args.scheduler:
-        from sim.cli import check_scheduler
-
-        problem = check_scheduler(args.scheduler)
-        if problem:
-            raise SystemExit(_bad(problem))
-        from planners.foreign import absolute_spec
-
-        args.planners = [absolute_spec(p) if entry(p).external else p for p in args.planners]
+            return f"peer {peer} is not installed: pip install -e '.[peers]'"
+    return None
 
 
 def _bad(msg: str) -> int:
@@ -150,14 +171,11 @@ def _bad(msg: str) -> int:
 
 def make_executor(args):
     if args.scheduler:
-        from distributed import Client
+        from distributed import Client  # the optional [cluster] package
 
         client = Client(args.scheduler)
         return client.get_executor(), client
-    from concurrent.futures import ProcessPoolExecutor
-
-    from sim.bench import worker_init
-    return ProcessPoolExecutor(max_workers=args.jobs, initializer=worker_init), None
+    return ProcessPoolExecutor(max_workers=args.jobs, initializer=bench.worker_init), None
 
 
 def _interrupt(signum, frame):
@@ -169,11 +187,6 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     validate(args)
-    from tqdm import tqdm
-
-    from sim import bench
-    from sim.outputs import write_atomic
-
     out = Path(args.out)
     jobs = bench.make_jobs(args.maps, args.planners, args.weights, args.resolutions, args.runs, args.peers,
                            args.time_limit, args.clearance, args.bitstar_time, raw=args.raw)
@@ -204,10 +217,6 @@ def main(argv=None) -> int:
                                      f"{bench.machine_description()}.\n\n{table}")
     figs = bench.figures(rows, out)
     if not args.no_execution:
-        from sim.bench.execution import execution_rows, execution_table
-
-        from planners import registry
-
         ours = [p for p in args.planners if p in registry.ours() and not registry.entry(p).overrides]
         sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
         seeds = tuple(range(args.execution_seeds))

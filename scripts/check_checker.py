@@ -16,7 +16,12 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sim.cli import Parser, byte_count as _bytes, number as _number  # noqa: E402
+from planners.foreign import SpecError, check_spec, effective_memory_limit  # noqa: E402
+from planners.foreign.audit import AuditError, audit  # noqa: E402
+from sim.cli import Parser  # noqa: E402
+from sim.cli import byte_count as _bytes
+from sim.cli import number as _number
+from sim.outputs import OutputError, check_file, write_atomic  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -44,10 +49,6 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from planners.foreign.audit import AuditError, audit
-    from planners.foreign import SpecError, check_spec, effective_memory_limit
-    from sim.outputs import OutputError, check_file, write_atomic
-
     returns = args.returns or ("free" if "free" in args.function.rpartition(":")[2].lower() else "collides")
     try:
         check_spec(args.function)

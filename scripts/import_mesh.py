@@ -12,6 +12,9 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from maps.format import format_map  # noqa: E402
+from maps.mesh_import import DEFAULT_MAX_VOXELS, MeshImportError, import_mesh  # noqa: E402
+from sim.outputs import OutputError, check_distinct, check_file, write_atomic  # noqa: E402
 
 
 def _number(text: str) -> float:
@@ -28,10 +31,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv=None) -> int:
-    from maps.format import format_map
-    from maps.mesh_import import DEFAULT_MAX_VOXELS, MeshImportError, import_mesh
-    from sim.outputs import OutputError, check_distinct, check_file, write_atomic
-
     p = _Parser(description=__doc__.splitlines()[0])
     p.add_argument("mesh", help="mesh file (anything trimesh reads: STL, OBJ, PLY, glTF/GLB, OFF, ...)")
     p.add_argument("--pitch", type=_number, required=True, help="voxel size in m")

@@ -6,9 +6,15 @@ Start outside the front door at (-1, 4, 1) and go to the back room at (10, 6.5, 
 """
 from __future__ import annotations
 
+import argparse
+import os
 import sys
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from sim.outputs import OutputError, atomic_output, check_file  # noqa: E402
 
 
 def building():
@@ -38,9 +44,6 @@ FORMATS = ("stl", "obj", "ply", "glb", "off")   # what trimesh writes and import
 
 
 def main(argv=None) -> int:
-    import argparse
-    import os
-
     class _Parser(argparse.ArgumentParser):
         def error(self, message):  # one line, exit 2
             sys.stderr.write(f"make_example_mesh: error: {message}\n")
@@ -49,9 +52,6 @@ def main(argv=None) -> int:
     p = _Parser(description=__doc__.strip().splitlines()[0])
     p.add_argument("out", help=f"mesh file to write ({', '.join('.' + f for f in FORMATS)})")
     args = p.parse_args(argv)
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from sim.outputs import OutputError, atomic_output, check_file
-
     kind = os.path.splitext(args.out)[1].lower().lstrip(".")
     try:
         if kind not in FORMATS:

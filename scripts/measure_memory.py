@@ -11,15 +11,14 @@ import resource
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import maps  # noqa: E402
+from planners import registry  # noqa: E402
+from planners.problem import InvalidProblem, Problem  # noqa: E402
+from planners.warmup import warm_up  # noqa: E402
+from sim.cli import Parser, bad_input, number, positive  # noqa: E402
 
 
 def main(argv=None) -> int:
-    import maps
-    from planners import registry
-    from planners.problem import InvalidProblem, Problem
-    from planners.warmup import warm_up
-    from sim.cli import Parser, bad_input, number, positive
-
     p = Parser(prog="measure_memory", description=__doc__)
     p.add_argument("--map", default="maze", choices=maps.names(), help="bundled map (default maze)")
     p.add_argument("--planner", default="astar", help=f"one of {', '.join(registry.ours())}")

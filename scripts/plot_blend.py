@@ -9,20 +9,18 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import maps  # noqa: E402
+from planners import registry  # noqa: E402
+from planners.problem import Problem  # noqa: E402
+from sim.cli import Parser, count  # noqa: E402
+from sim.motion.blend import time_blended  # noqa: E402
+from sim.motion.trajectory import Limits, lower_bound_s  # noqa: E402
+from sim.outputs import OutputError, atomic_output, check_file  # noqa: E402
+from sim.views.plot import plot_blend  # noqa: E402
 
 
 def main(argv=None) -> int:
     import numpy as np
-
-    import maps
-    from planners import registry
-    from planners.problem import Problem
-    from sim.motion.blend import time_blended
-    from sim.outputs import OutputError, atomic_output, check_file
-    from sim.views.plot import plot_blend
-    from sim.motion.trajectory import Limits, lower_bound_s
-
-    from sim.cli import Parser, count
 
     p = Parser(prog="plot_blend", description=__doc__.splitlines()[0])
     p.add_argument("--map", default="flappy_bird", choices=maps.names(), help="bundled map (default flappy_bird)")

@@ -10,14 +10,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from sim.cli import Parser, number  # noqa: E402
+from sim.outputs import OutputError, atomic_output, check_file  # noqa: E402
+from sim.views.browser import find_browser, offline_chromium, open_viewer, screenshot  # noqa: E402
 
 
 def main(argv=None) -> int:
-    from sim.views.browser import find_browser, offline_chromium, open_viewer, screenshot
-    from sim.outputs import OutputError, atomic_output, check_file
-
-    from sim.cli import Parser, number
-
     p = Parser(prog="viewer_screenshot", description=__doc__.splitlines()[0])
     p.add_argument("viewer", type=Path)
     p.add_argument("out", type=Path)

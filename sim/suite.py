@@ -26,7 +26,6 @@ from sim.options import BadInput, RunOptions
 from sim.outputs import OutputError, check_dir, write_atomic
 from sim.run import run
 
-
 MAX_SUITE_BYTES = 16 * 1024 ** 2
 EXECUTION_ALLOWANCE_S = 600.0   # verifying and executing one problem's path, beyond its planning
 
@@ -125,7 +124,7 @@ def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_lim
                 progress(f"{p.name}: planning with {planner} ...")
             rows.append(run_problem(p, *args))
         return rows
-    from distributed import Client, as_completed   # the optional [cluster] package
+    from distributed import Client, as_completed  # the optional [cluster] package
 
     args = (absolute_spec(planner),) + args[1:]   # the workers may run elsewhere in the file system
     each_s = wait_time(time_limit_s) + EXECUTION_ALLOWANCE_S   # the longest one problem can take

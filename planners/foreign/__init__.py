@@ -6,8 +6,17 @@ and ends them all with it (``supervisor``); what it wrote back is untrusted inpu
 What a plug-in can and cannot do is in docs/INTERFACE.md ("What a plug-in can do").
 """
 from planners.foreign.runner import IMPORT_ALLOWANCE_S, LOG_LIMIT_BYTES, ChildOutcome, run_child, wait_time
-from planners.foreign.spec import (DEFAULT_MEMORY_LIMIT_BYTES, MIN_MEMORY_LIMIT_BYTES, SpecError, absolute_spec,
-                                   check_memory_limit, check_spec, effective_memory_limit, gib, is_spec)
+from planners.foreign.spec import (
+                                   DEFAULT_MEMORY_LIMIT_BYTES,
+                                   MIN_MEMORY_LIMIT_BYTES,
+                                   SpecError,
+                                   absolute_spec,
+                                   check_memory_limit,
+                                   check_spec,
+                                   effective_memory_limit,
+                                   gib,
+                                   is_spec,
+)
 
 __all__ = ["ChildOutcome", "DEFAULT_MEMORY_LIMIT_BYTES", "IMPORT_ALLOWANCE_S", "LOG_LIMIT_BYTES",
            "MIN_MEMORY_LIMIT_BYTES", "SpecError", "absolute_spec", "check_memory_limit", "check_spec",

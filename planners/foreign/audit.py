@@ -70,117 +70,180 @@ def _outward(axis, side) -> np.ndarray:
     return n
 
 
-def _gen_case(cat: str, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    box = _dyadic_box(rng)
+def _others(axis: int) -> list[int]:
+    return [k for k in range(3) if k != axis]
+
+
+def _face_touch(rng, box, axis, side, n):
+    """From outside to a point on a face (or just short of it: free)."""
+    p1 = _face_point(rng, box, axis, side)
+    p0 = p1 + n * rng.integers(1, 16) / 8.0 + rng.integers(-4, 5, 3) / 64.0 * (1 - np.abs(n))
+    if rng.random() < 0.3:
+        p1 = p1 + n * 2.0 ** -30
+    return p0, p1, box
+
+
+def _edge_touch(rng, box, axis, side, n):
+    """Through a point of an edge, from outside to outside (or 2^-32 m off it)."""
     lo, hi = box[:3], box[3:]
-    axis, side = int(rng.integers(3)), bool(rng.integers(2))
+    a, b = _others(axis)
+    e = lo + (hi - lo) * (rng.integers(1, 8, 3) / 8.0)
+    sa, sb = bool(rng.integers(2)), bool(rng.integers(2))
+    e[a], e[b] = (hi[a] if sa else lo[a]), (hi[b] if sb else lo[b])
+    w = np.zeros(3)
+    w[axis] = rng.integers(-2, 3) / 4.0
+    w[a], w[b] = (1.0 if sa else -1.0), -(1.0 if sb else -1.0)
+    off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
+    shift = np.zeros(3)
+    shift[a] = off * (1 if sa else -1)
+    shift[b] = off * (1 if sb else -1)
+    return e + w / 2 + shift, e - w / 2 + shift, box
+
+
+def _corner_touch(rng, box, axis, side, n):
+    """Through a corner, from outside to outside (or 2^-32 m off it)."""
+    s = rng.integers(0, 2, 3).astype(bool)
+    c = np.where(s, box[3:], box[:3])
+    sign = np.where(s, 1.0, -1.0)
+    w = sign * np.roll([1.0, -1.0, -1.0], axis)   # outwards along one axis for t > 0, another for t < 0
+    off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
+    return c + w / 4 + sign * off, c - w / 4 + sign * off, box
+
+
+def _in_face_plane(rng, box, axis, side, n):
+    """Lying in a face's plane, over the face or beside it."""
+    p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
+    if rng.random() < 0.4:
+        t = _others(axis)[int(rng.integers(2))]
+        p0[t] = box[t + 3] + rng.integers(1, 8) / 8.0
+        p1[t] = box[t + 3] + rng.integers(1, 8) / 8.0
+    return p0 - (p1 - p0) * rng.integers(0, 3) / 2.0, p1, box
+
+
+def _across_face(rng, box, axis, side):
+    """Two face points stretched across the box along another axis."""
+    p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
+    t = _others(axis)[int(rng.integers(2))]
+    p0[t], p1[t] = box[t] - 0.5, box[t + 3] + 0.5
+    return p0, p1
+
+
+def _parallel_offset(rng, box, axis, side, n):
+    """Parallel to a face at 0 or 1e-12 in or out."""
+    p0, p1 = _across_face(rng, box, axis, side)
+    off = rng.choice([0.0, 1e-12, -1e-12])
+    p0[axis] += n[axis] * off
+    p1[axis] += n[axis] * off
+    return p0, p1, box
+
+
+def _near_parallel(rng, box, axis, side, n):
+    """Moves by < 1e-6 across a face plane while crossing the box: starts just outside, ends just inside."""
+    p0, p1 = _across_face(rng, box, axis, side)
+    d = float(rng.choice([1e-12, 1e-9, 3e-7]))
+    p0[axis] += n[axis] * d * 0.5
+    p1[axis] -= n[axis] * d * 0.5
+    return p0, p1, box
+
+
+def _inside(rng, box, axis, side, n):
+    lo, hi = box[:3], box[3:]
+    return lo + (hi - lo) * rng.uniform(0.05, 0.95, 3), lo + (hi - lo) * rng.uniform(0.05, 0.95, 3), box
+
+
+def _zero_length(rng, box, axis, side, n):
+    """A point: inside, on the surface or outside."""
+    lo, hi = box[:3], box[3:]
+    kind = int(rng.integers(3))
+    p0 = (lo + (hi - lo) * rng.uniform(0.1, 0.9, 3) if kind == 0 else
+          _face_point(rng, box, axis, side) if kind == 1 else hi + rng.uniform(0.01, 1.0, 3))
+    return p0, p0.copy(), box
+
+
+def _endpoint_on_surface(rng, box, axis, side, n):
+    """One end on a face, an edge or a corner; the other anywhere."""
+    p0 = _face_point(rng, box, axis, side)
+    if rng.random() < 0.5:
+        k = (axis + 1) % 3
+        p0[k] = box[k + 3] if rng.random() < 0.5 else box[k]
+    p1 = p0 + rng.integers(-8, 9, 3) / 8.0
+    if not np.any(p1 != p0):
+        p1 = p0 + n
+    return p0, p1, box
+
+
+def _thin_box(rng, box, axis, side, n):
+    """A 1e-3 m plate, crossed or just missed."""
+    box[axis + 3] = box[axis] + 1e-3
+    lo, hi = box[:3], box[3:]
+    p0 = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
+    p1 = p0.copy()
+    p0[axis], p1[axis] = lo[axis] - rng.uniform(0.01, 1), hi[axis] + rng.uniform(0.01, 1)
+    if rng.random() < 0.3:
+        t = (axis + 1) % 3
+        p0[t] = p1[t] = hi[t] + 1e-6
+    return p0, p1, box
+
+
+def _long_segment(rng, box, axis, side, n):
+    """1e6 m long, crossing or passing just by."""
+    lo, hi = box[:3], box[3:]
+    c = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    if rng.random() < 0.4:
+        c = hi + 1e-3 * rng.uniform(0.5, 1.0)
+    return c - 5e5 * u, c + 5e5 * u, box
+
+
+def _short_segment(rng, box, axis, side, n):
+    """1e-9 m across a face, or just outside it."""
+    p = _face_point(rng, box, axis, side)
+    inside = rng.random() < 0.6
+    return p + n * (0.5e-9 if inside else 1.5e-9), p - n * (0.5e-9 if inside else -0.5e-9), box
+
+
+def _float32_box(rng, box, axis, side, n):
+    """Decimal faces float32 moves inwards: touched or crossed by less than the rounding."""
+    for _ in range(100):
+        lo = np.round(rng.uniform(-5, 5, 3), 1)
+        hi = lo + np.round(rng.uniform(0.2, 3, 3), 1)
+        f_lo = np.float32(lo).astype(float) > lo
+        f_hi = np.float32(hi).astype(float) < hi
+        choices = [(k, False) for k in range(3) if f_lo[k]] + [(k, True) for k in range(3) if f_hi[k]]
+        if choices:
+            break
+    box = np.concatenate([lo, hi])
+    axis, side = choices[int(rng.integers(len(choices)))]
     n = _outward(axis, side)
-    if cat == "face_touch":                       # from outside to a point on a face (or just short)
-        p1 = _face_point(rng, box, axis, side)
-        p0 = p1 + n * rng.integers(1, 16) / 8.0 + rng.integers(-4, 5, 3) / 64.0 * (1 - np.abs(n))
-        if rng.random() < 0.3:
-            p1 = p1 + n * 2.0 ** -30              # just short of it: free
-    elif cat == "edge_touch":                     # through a point of an edge, from outside to outside
-        a, b = [k for k in range(3) if k != axis][:2]
-        e = lo + (hi - lo) * (rng.integers(1, 8, 3) / 8.0)
-        sa, sb = bool(rng.integers(2)), bool(rng.integers(2))
-        e[a], e[b] = (hi[a] if sa else lo[a]), (hi[b] if sb else lo[b])
-        w = np.zeros(3)
-        w[axis] = rng.integers(-2, 3) / 4.0
-        w[a], w[b] = (1.0 if sa else -1.0), -(1.0 if sb else -1.0)
-        off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
-        shift = np.zeros(3)
-        shift[a] = off * (1 if sa else -1)
-        shift[b] = off * (1 if sb else -1)
-        p0, p1 = e + w / 2 + shift, e - w / 2 + shift
-    elif cat == "corner_touch":                   # through a corner, from outside to outside
-        s = rng.integers(0, 2, 3).astype(bool)
-        c = np.where(s, hi, lo)
-        sign = np.where(s, 1.0, -1.0)
-        w = sign * np.roll([1.0, -1.0, -1.0], axis)   # outwards along one axis for t > 0, another for t < 0
-        off = 0.0 if rng.random() < 0.7 else 2.0 ** -32
-        p0, p1 = c + w / 4 + sign * off, c - w / 4 + sign * off
-    elif cat == "in_face_plane":                  # lying in a face's plane, over the face or beside it
-        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
-        if rng.random() < 0.4:
-            t = [k for k in range(3) if k != axis][int(rng.integers(2))]
-            p0[t] = hi[t] + rng.integers(1, 8) / 8.0
-            p1[t] = hi[t] + rng.integers(1, 8) / 8.0
-        p0 = p0 - (p1 - p0) * rng.integers(0, 3) / 2.0
-    elif cat == "parallel_offset":                # parallel to a face at 0 or 1e-12 in or out
-        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
-        t = [k for k in range(3) if k != axis][int(rng.integers(2))]
-        p0[t], p1[t] = lo[t] - 0.5, hi[t] + 0.5
-        off = rng.choice([0.0, 1e-12, -1e-12])
-        p0[axis] += n[axis] * off
-        p1[axis] += n[axis] * off
-    elif cat == "near_parallel":                  # moves by < 1e-6 across a face plane while crossing the box
-        p0, p1 = _face_point(rng, box, axis, side), _face_point(rng, box, axis, side)
-        t = [k for k in range(3) if k != axis][int(rng.integers(2))]
-        p0[t], p1[t] = lo[t] - 0.5, hi[t] + 0.5
-        d = float(rng.choice([1e-12, 1e-9, 3e-7]))
-        p0[axis] += n[axis] * d * 0.5             # starts just outside ...
-        p1[axis] -= n[axis] * d * 0.5             # ... ends just inside
-    elif cat == "inside":
-        p0 = lo + (hi - lo) * rng.uniform(0.05, 0.95, 3)
-        p1 = lo + (hi - lo) * rng.uniform(0.05, 0.95, 3)
-    elif cat == "zero_length":
-        kind = int(rng.integers(3))
-        p0 = (lo + (hi - lo) * rng.uniform(0.1, 0.9, 3) if kind == 0 else
-              _face_point(rng, box, axis, side) if kind == 1 else hi + rng.uniform(0.01, 1.0, 3))
-        p1 = p0.copy()
-    elif cat == "endpoint_on_surface":            # one end on a face, an edge or a corner; the other anywhere
-        p0 = _face_point(rng, box, axis, side)
-        if rng.random() < 0.5:
-            k = (axis + 1) % 3
-            p0[k] = hi[k] if rng.random() < 0.5 else lo[k]
-        p1 = p0 + rng.integers(-8, 9, 3) / 8.0
-        if not np.any(p1 != p0):
-            p1 = p0 + n
-    elif cat == "thin_box":                       # a 1e-3 m plate, crossed or just missed
-        box[axis + 3] = box[axis] + 1e-3
-        lo, hi = box[:3], box[3:]
-        p0 = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
-        p1 = p0.copy()
-        p0[axis], p1[axis] = lo[axis] - rng.uniform(0.01, 1), hi[axis] + rng.uniform(0.01, 1)
-        if rng.random() < 0.3:
-            t = (axis + 1) % 3
-            p0[t] = p1[t] = hi[t] + 1e-6
-    elif cat == "long_segment":                   # 1e6 m long, crossing or passing just by
-        c = lo + (hi - lo) * rng.uniform(0.1, 0.9, 3)
-        u = rng.normal(size=3)
-        u /= np.linalg.norm(u)
-        if rng.random() < 0.4:
-            c = hi + 1e-3 * rng.uniform(0.5, 1.0)
-        p0, p1 = c - 5e5 * u, c + 5e5 * u
-    elif cat == "short_segment":                  # 1e-9 m across a face, or just outside it
-        p = _face_point(rng, box, axis, side)
-        inside = rng.random() < 0.6
-        p0 = p + n * (0.5e-9 if inside else 1.5e-9)
-        p1 = p - n * (0.5e-9 if inside else -0.5e-9)
-    elif cat == "float32_box":                    # decimal faces float32 moves inwards: touch or cross by less
-        for _ in range(100):
-            lo = np.round(rng.uniform(-5, 5, 3), 1)
-            hi = lo + np.round(rng.uniform(0.2, 3, 3), 1)
-            f_lo = np.float32(lo).astype(float) > lo
-            f_hi = np.float32(hi).astype(float) < hi
-            choices = [(k, False) for k in range(3) if f_lo[k]] + [(k, True) for k in range(3) if f_hi[k]]
-            if choices:
-                break
-        box = np.concatenate([lo, hi])
-        axis, side = choices[int(rng.integers(len(choices)))]
-        n = _outward(axis, side)
-        face = hi[axis] if side else lo[axis]
-        shift = abs(float(np.float32(face)) - face)
-        p1 = lo + (hi - lo) * rng.uniform(0.2, 0.8, 3)
-        p1[axis] = face - n[axis] * shift * rng.choice([0.0, 0.25, 0.5])
-        p0 = p1 + n * rng.uniform(0.1, 1.0)
-    else:                                         # random segments near random boxes
-        box = np.concatenate([rng.uniform(-2, 2, 3), np.zeros(3)])
-        box[3:] = box[:3] + rng.uniform(0.01, 2, 3)
-        lo, hi = box[:3], box[3:]
-        p0 = rng.uniform(lo - 1, hi + 1)
-        p1 = rng.uniform(lo - 1, hi + 1)
+    face = hi[axis] if side else lo[axis]
+    shift = abs(float(np.float32(face)) - face)
+    p1 = lo + (hi - lo) * rng.uniform(0.2, 0.8, 3)
+    p1[axis] = face - n[axis] * shift * rng.choice([0.0, 0.25, 0.5])
+    return p1 + n * rng.uniform(0.1, 1.0), p1, box
+
+
+def _random(rng, box, axis, side, n):
+    """Random segments near a random box."""
+    box = np.concatenate([rng.uniform(-2, 2, 3), np.zeros(3)])
+    box[3:] = box[:3] + rng.uniform(0.01, 2, 3)
+    lo, hi = box[:3], box[3:]
+    return rng.uniform(lo - 1, hi + 1), rng.uniform(lo - 1, hi + 1), box
+
+
+GENERATORS = {"face_touch": _face_touch, "edge_touch": _edge_touch, "corner_touch": _corner_touch,
+              "in_face_plane": _in_face_plane, "parallel_offset": _parallel_offset, "near_parallel": _near_parallel,
+              "inside": _inside, "zero_length": _zero_length, "endpoint_on_surface": _endpoint_on_surface,
+              "thin_box": _thin_box, "long_segment": _long_segment, "short_segment": _short_segment,
+              "float32_box": _float32_box, "random": _random}
+
+
+def _gen_case(cat: str, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One case of category ``cat``: (p0, p1, box), drawn from ``rng`` (a dyadic box, an axis
+    and a side first, whatever the category, so that every seed gives the same suite)."""
+    box = _dyadic_box(rng)
+    axis, side = int(rng.integers(3)), bool(rng.integers(2))
+    p0, p1, box = GENERATORS[cat](rng, box, axis, side, _outward(axis, side))
     return np.asarray(p0, float), np.asarray(p1, float), np.asarray(box, float)
 
 

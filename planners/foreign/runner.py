@@ -50,14 +50,14 @@ class ChildOutcome:
     status: str
     message: str
     fields: dict = field(default_factory=dict)
-    arrays: dict = field(default_factory=dict)
     wall_s: float = 0.0
-    plan_s: float = 0.0
-    setup_s: float = 0.0
+    arrays: dict = field(default_factory=dict)
     peak_bytes: int = 0
-    left_running: int = 0
-    namespace: bool = False
     partial: np.ndarray | None = None
+    plan_s: float = 0.0
+    namespace: bool = False
+    left_running: int = 0
+    setup_s: float = 0.0
 
 
 def run_child(spec: str, request: dict, time_limit_s: float, memory_limit_bytes: int,

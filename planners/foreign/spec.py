@@ -5,8 +5,8 @@ import numbers
 import os
 import re
 import resource
-from pathlib import Path
 
+from maps.files import UserFileError, check_user_file
 from planners.problem import InvalidProblem
 
 DEFAULT_MEMORY_LIMIT_BYTES = 4 * 1024 ** 3
@@ -32,16 +32,10 @@ def check_spec(spec: str) -> str:
     if not _NAME.match(name):
         raise SpecError(f"{spec!r}: {name!r} is not a Python name")
     if target.endswith(".py"):
-        p = Path(target)
-        if not p.exists():
-            raise SpecError(f"{target}: no such file")
-        if not p.is_file():
-            raise SpecError(f"{target}: not a regular file")
         try:
-            fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)
-            os.close(fd)
-        except OSError as exc:
-            raise SpecError(f"{target}: cannot read: {exc.strerror or exc}") from None
+            check_user_file(target)
+        except UserFileError as exc:
+            raise SpecError(str(exc)) from None
     elif not _MODULE.match(target):
         raise SpecError(f"{spec!r}: {target!r} is neither a .py file nor a dotted module name")
     return str(spec)

@@ -237,16 +237,66 @@ def _await_exit(reaper, status_r, status, maxrss, within_s):
     while status is None and time.monotonic() < end:
         if status_r is not None:
             if select.select([status_r], [], [], 0.01)[0]:
-                try:
-                    status, maxrss = json.loads(os.read(status_r, 256).decode())
-                except ValueError:
-                    return None, maxrss
+                return _status(os.read(status_r, 256))
         else:
             reaper.reap()
             if reaper.status is not None:
                 return reaper.status, reaper.maxrss
             time.sleep(0.005)
     return status, maxrss
+
+
+class Watch:
+    """What the supervisor knows of the child as it runs: its phase (start, ready, plan, done)
+    from its stage bytes, how it ended (None while it runs), its wait status, the deadline, the
+    peaks of its processes' memory and count."""
+
+    def __init__(self, cfg, t0):
+        self.cfg, self.t0 = cfg, t0
+        self.deadline = t0 + float(cfg["import_s"])
+        self.phase, self.ended, self.t_plan, self.t_end = "start", None, None, None
+        self.status = self.maxrss = None
+        self.peak_bytes = self.peak_procs = 0
+
+    def stage(self, chunk: bytes, now: float) -> None:
+        """The child's stage bytes: R imported, P the timed call starts, D its answer is written."""
+        for byte in chunk:
+            if byte == ord("R") and self.phase == "start":
+                self.phase = "ready"
+            elif byte == ord("P") and self.phase in ("start", "ready"):
+                self.phase, self.t_plan = "plan", now
+                self.deadline = now + float(self.cfg["time_s"])
+            elif byte == ord("D") and self.phase != "done":
+                self.phase, self.t_end, self.ended = "done", now, "done"
+
+    def exited(self, status, maxrss) -> None:
+        self.status, self.maxrss = status, maxrss
+        self.ended = self.ended or "exited"
+
+    def scan(self, pid: int, namespace: bool) -> None:
+        """Every process below us, their memory summed: ends the run when over a limit."""
+        procs = [p for p in descendants(os.getpid()) if _alive(p)]
+        if namespace:
+            procs = [p for p in procs if p != pid]   # our namespace's init, not the user's
+        total = sum(_resident(p) for p in procs)
+        self.peak_bytes, self.peak_procs = max(self.peak_bytes, total), max(self.peak_procs, len(procs))
+        if total > int(self.cfg["group_memory_bytes"]):
+            self.ended = "memory"
+        elif len(procs) > int(self.cfg["max_processes"]):
+            self.ended = "processes"
+
+    def outcome(self, namespace: bool, left_running: int) -> dict:
+        exit_code = sig = None
+        if self.status is not None and self.ended in ("exited", "done"):
+            if os.WIFEXITED(self.status):
+                exit_code = os.WEXITSTATUS(self.status)
+            elif os.WIFSIGNALED(self.status):
+                sig = os.WTERMSIG(self.status)
+        return {"ended": self.ended, "phase": self.phase, "exit_code": exit_code, "signal": sig,
+                "namespace": namespace, "wall_s": self.t_end - self.t0,
+                "plan_wall_s": None if self.t_plan is None else self.t_end - self.t_plan,
+                "peak_bytes": max(self.peak_bytes, int(self.maxrss or 0)), "peak_processes": self.peak_procs,
+                "left_running": left_running}
 
 
 def supervise(cfg, log_fd):
@@ -257,85 +307,53 @@ def supervise(cfg, log_fd):
     pid, status_r, namespace = _start(cfg, stage_w, log_fd, reaper)
     os.close(stage_w)
     os.close(log_fd)
-    memory_limit = int(cfg["group_memory_bytes"])
-    max_processes = int(cfg["max_processes"])
+    w = Watch(cfg, t0)
     poll = float(cfg.get("poll_s", 0.05))
-    deadline = t0 + float(cfg["import_s"])
-    phase, ended, t_plan, t_end = "start", None, None, None
-    peak_bytes = peak_procs = 0
-    status = maxrss = None
-    watch = [stage_r] + ([status_r] if status_r is not None else [])
+    fds = [stage_r] + ([status_r] if status_r is not None else [])
     next_scan = t0
-    while ended is None:
-        now = time.monotonic()
+    while w.ended is None:
         try:
-            ready, _, _ = select.select(watch, [], [], max(0.0, min(poll, deadline - now)))
+            ready = select.select(fds, [], [], max(0.0, min(poll, w.deadline - time.monotonic())))[0]
         except InterruptedError:
             ready = []
         now = time.monotonic()
         if stage_r in ready:
             chunk = os.read(stage_r, 64)
             if not chunk:
-                watch.remove(stage_r)
-            for byte in chunk:
-                if byte == ord("R") and phase == "start":
-                    phase = "ready"
-                elif byte == ord("P") and phase in ("start", "ready"):
-                    phase, t_plan = "plan", now
-                    deadline = now + float(cfg["time_s"])
-                elif byte == ord("D") and phase != "done":
-                    phase, t_end, ended = "done", now, "done"
+                fds.remove(stage_r)
+            w.stage(chunk, now)
         if status_r is not None and status_r in ready:
-            raw = os.read(status_r, 256)
-            watch.remove(status_r)
-            try:
-                status, maxrss = json.loads(raw.decode())
-            except ValueError:
-                status = None
-            ended = ended or "exited"
+            fds.remove(status_r)
+            w.exited(*_status(os.read(status_r, 256)))
         reaper.reap()
         if status_r is None and reaper.status is not None:
-            status, maxrss = reaper.status, reaper.maxrss
-            ended = ended or "exited"
-        if ended is not None:
-            break
-        if _stop:
-            ended = "stopped"
-            break
-        if now >= deadline:
-            ended = "timeout"
-            break
-        if now < next_scan:   # a child flooding its stage pipe must not make us scan without pause
-            continue
-        next_scan = now + poll
-        procs = [p for p in descendants(os.getpid()) if _alive(p)]
-        if namespace:
-            procs = [p for p in procs if p != pid]   # our namespace's init, not the user's
-        total = sum(_resident(p) for p in procs)
-        peak_bytes, peak_procs = max(peak_bytes, total), max(peak_procs, len(procs))
-        if total > memory_limit:
-            ended = "memory"
-        elif len(procs) > max_processes:
-            ended = "processes"
-    t_end = t_end or time.monotonic()
+            w.exited(reaper.status, reaper.maxrss)
+        if w.ended is None and _stop:
+            w.ended = "stopped"
+        elif w.ended is None and now >= w.deadline:
+            w.ended = "timeout"
+        elif w.ended is None and now >= next_scan:   # a child flooding its stage pipe must not make us scan without pause
+            next_scan = now + poll
+            w.scan(pid, namespace)
+    w.t_end = w.t_end or time.monotonic()
     others = {p for p in descendants(os.getpid()) if _alive(p)} - {pid}
     if namespace:   # the child itself is process 2 of its namespace
         others = {p for p in others if _namespace_pid(p) != 2}
-    if ended == "done":   # it leaves at once after its answer: give it that moment
-        status, maxrss = _await_exit(reaper, status_r, status, maxrss, 1.0)
+    if w.ended == "done":   # it leaves at once after its answer: give it that moment
+        w.status, w.maxrss = _await_exit(reaper, status_r, w.status, w.maxrss, 1.0)
     kill_all(reaper)
-    if status is None and status_r is None and reaper.status is not None:
-        status, maxrss = reaper.status, reaper.maxrss
-    exit_code = sig = None
-    if status is not None and ended in ("exited", "done"):
-        if os.WIFEXITED(status):
-            exit_code = os.WEXITSTATUS(status)
-        elif os.WIFSIGNALED(status):
-            sig = os.WTERMSIG(status)
-    return {"ended": ended, "phase": phase, "exit_code": exit_code, "signal": sig, "namespace": namespace,
-            "wall_s": t_end - t0, "plan_wall_s": None if t_plan is None else t_end - t_plan,
-            "peak_bytes": max(peak_bytes, int(maxrss or 0)), "peak_processes": peak_procs,
-            "left_running": len(others)}
+    if w.status is None and status_r is None and reaper.status is not None:
+        w.status, w.maxrss = reaper.status, reaper.maxrss
+    return w.outcome(namespace, len(others))
+
+
+def _status(raw: bytes):
+    """(wait status, peak RSS) as our namespace's init reports them, or (None, None)."""
+    try:
+        status, maxrss = json.loads(raw.decode())
+        return status, maxrss
+    except (ValueError, TypeError):
+        return None, None
 
 
 def main():

@@ -10,10 +10,14 @@ import numpy as np
 
 import maps
 from planners import registry
-from planners.problem import Problem
+from planners.collision import segments_free
+from planners.problem import DEFAULT_CLEARANCE_M, Problem
 from sim.bench.tables import markdown_table
-from sim.motion.blend import time_blended
-from sim.motion.trajectory import Limits, TrajectoryError, lower_bound_s
+from sim.motion.blend import BlendParams, _vertex_reach, _visit_length, time_blended
+from sim.motion.flight import fly
+from sim.motion.trajectory import Limits, TrajectoryError, lower_bound_s, ruckig_move
+from sim.motion.vehicle import CRAZYFLIE
+from sim.stages.execute import corners_only
 
 log = logging.getLogger(__name__)
 
@@ -29,11 +33,6 @@ def execution_rows(map_names: list[str], planner_names: list[str], limits: Limit
     time (None without toppra); every blended motion re-checked exactly at 5 ms steps. With
     ``robot`` "quadrotor" the paths keep the Crazyflie's default clearance and each blend is
     also flown (``flight_*`` fields)."""
-    from planners.collision import segments_free
-    from planners.problem import DEFAULT_CLEARANCE_M
-    from sim.motion.flight import fly
-    from sim.motion.vehicle import CRAZYFLIE
-
     flying = robot == "quadrotor"
     clearance = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m if flying else DEFAULT_CLEARANCE_M
     rows = []
@@ -152,8 +151,6 @@ SWEPT_LIMITS = ("v_max", "a_max", "j_max")
 
 def _astar_corners(name: str):
     """(A*'s path on bundled map ``name`` without its collinear vertices, the problem's checker)."""
-    from sim.stages.execute import corners_only
-
     m = maps.load_map(name)
     problem = Problem(m, *maps.scenario(name))
     checker = problem.checker()
@@ -194,9 +191,6 @@ def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octa
     rest-to-rest time, ruckig under all three limits, over the straight start-goal line and
     over the gaps between the balls every motion passes): the plans an exact monotone search in
     all limits could not skip."""
-    from sim.motion.blend import BlendParams, _vertex_reach, _visit_length
-    from sim.motion.trajectory import ruckig_move
-
     body = []
     for name in map_names:
         path, checker = _astar_corners(name)

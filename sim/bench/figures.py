@@ -5,8 +5,11 @@ from pathlib import Path
 
 import numpy as np
 
+import maps
+from planners import registry
 from planners.geometry.polyline import path_length
 from sim.bench.summary import as_number
+from sim.views.plot import plot_map
 
 
 def _plt():
@@ -19,8 +22,6 @@ def _plt():
 
 
 def _map_order(rows: list[dict]) -> list[str]:
-    import maps
-
     order = {m: i for i, m in enumerate(maps.names())}
     return sorted({r["map"] for r in rows}, key=lambda m: (order.get(m, len(order)), m))
 
@@ -31,8 +32,6 @@ def _solved(rows: list[dict]) -> list[dict]:
 
 def weights_figure(rows: list[dict], path: Path) -> bool:
     """Length and plan time against the weight, per map, for the planners with a weight sweep."""
-    from planners import registry
-
     weighted = [n for n in registry.ours() if not registry.entry(n).overrides and "weight" in registry.entry(n).sweep]
     sweep = [r for r in _solved(rows) if r["planner"] in weighted]
     if not sweep:
@@ -60,8 +59,6 @@ def weights_figure(rows: list[dict], path: Path) -> bool:
 def planners_figure(rows: list[dict], path: Path) -> bool:
     """Median plan time and length / best per map, every planner side by side (each at its
     smallest weight where it has one)."""
-    from planners import registry
-
     planners_ = [p for p in registry.names() if any(r["planner"] == p for r in rows)]
     planners_ += sorted({r["planner"] for r in rows if registry.is_spec(r["planner"])})  # users' FILE.py:NAME
     if not planners_:
@@ -97,10 +94,6 @@ def planners_figure(rows: list[dict], path: Path) -> bool:
 
 def path_figure(rows: list[dict], map_name: str, path: Path) -> bool:
     """A 3-D plot of one map with a path of each of our planners (smallest weight, first seed)."""
-    import maps
-    from planners import registry
-    from sim.views.plot import plot_map
-
     paths = {}
     for pl in [n for n in registry.ours() if not registry.entry(n).overrides]:
         rs = [r for r in _solved(rows) if r["map"] == map_name and r["planner"] == pl and r.get("_path")]

@@ -12,10 +12,10 @@ from planners import registry
 from planners.problem import Problem
 from sim.motion.blend import time_blended
 from sim.motion.flight import FlightParams, fly
-from sim.stages.execute import corners_only
-from sim.motion.trajectory import Limits
+from sim.motion.trajectory import Limits, time_polyline
 from sim.motion.vehicle import CRAZYFLIE, Vehicle
 from sim.motion.wind import Wind
+from sim.stages.execute import corners_only
 
 WIND_STEP_M_S = 0.25
 WIND_CAP_M_S = 20.0
@@ -61,8 +61,6 @@ def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",)
                 progress=None) -> list[dict]:
     """One row per map, planner, seed (seeded planners only) and execution mode: calm-air
     flight figures and (``margin``) the wind margin, for the first seed's blend."""
-    from sim.motion.trajectory import time_polyline
-
     clearance = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
     rows = []
     for name in names:

@@ -10,8 +10,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+from planners import registry
 from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
+from planners.warmup import warm_up
 from sim.bench.sink import COLUMNS, CsvSink
+from sim.options import RunOptions
+from sim.run import run
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +35,6 @@ class Job:
 def make_jobs(maps_: list[str], planners_: list[str], weights: list[float], resolutions: list[float],
               runs: int, peers: list[str], time_limit: float, clearance: float, bitstar_time: float,
               raw: bool = False) -> list[Job]:
-    from planners import registry
-
     jobs = []
     if raw:  # our planners with their post-processing off, like for like with the peers
         planners_ = list(planners_) + registry.variants(planners_)
@@ -56,19 +58,12 @@ def worker_init() -> None:
     """Pool workers leave Ctrl-C to the parent (which cancels the sweep) and warm up the kernels."""
     import signal
 
-    from planners.warmup import warm_up
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warm_up()
 
 
 def run_job(job: Job) -> dict:
     """One benchmark row (a dict keyed by COLUMNS). Runs in a worker process."""
-    from planners import registry
-    from planners.warmup import warm_up
-    from sim.options import RunOptions
-    from sim.run import run
-
     warm_up()
     row = {k: "" for k in COLUMNS}
     row.update(map=job.map, planner=job.planner, seed=job.seed,
@@ -103,8 +98,6 @@ def sweep(jobs: list[Job], sink: CsvSink, executor, progress=None, fresh=None) -
     """Run ``jobs`` on a concurrent.futures-style ``executor``; the jobs of planners that need a
     fresh process each (``Entry.fresh_process``) run afterwards on ``fresh`` (made when needed),
     so the two groups never share the machine. Rows go to ``sink`` as they finish."""
-    from planners import registry
-
     later = [j for j in jobs if registry.entry(j.planner).fresh_process]
     rows = _run_on(executor, [j for j in jobs if j not in later], sink, progress)
     if later:

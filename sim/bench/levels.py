@@ -14,6 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+import maps
+from planners.problem import Problem
+from planners.registry import make_planner
+from planners.warmup import warm_up
 from sim.bench.tables import markdown_table
 
 PLANNERS = ("astar", "astar_uniform", "skimage_mcp")
@@ -64,11 +68,6 @@ def compare(names: list[str], rounds: int = 5, planners=PLANNERS, baseline: Path
     """One row per map and planner: median plan time (s), length (m), the lattices searched and
     cells expanded per lattice (ours), and the time ratios to the single-resolution search and
     to the peer (and to the baseline's A*, if given), all from the same rounds."""
-    import maps
-    from planners.problem import Problem
-    from planners.registry import make_planner
-    from planners.warmup import warm_up
-
     warm_up()
     problems = {}
     for name in names:

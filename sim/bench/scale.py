@@ -18,7 +18,17 @@ from pathlib import Path
 
 import numpy as np
 
+import maps
+from maps.generate import random_forest, split_map
+from planners.collision import BoxChecker, segments_free
+from planners.geometry.world import world_tree
+from planners.problem import Problem
+from planners.registry import make_planner
+from planners.warmup import warm_up
 from sim.bench.tables import cell, markdown_table
+from sim.motion.rollout import execute
+from sim.motion.trajectory import Limits, time_polyline
+from sim.world import World
 
 MAZE_SPLITS = (1, 2, 4, 8, 16, 32)
 FOREST_SIZES = (100, 1000, 10_000, 100_000)
@@ -29,9 +39,6 @@ COLUMNS = ["family", "size", "boxes", "parse_s", "astar_plan_s", "astar_length",
 
 
 def _world(family: str, size: int):
-    import maps
-    from maps.generate import random_forest, split_map
-
     if family == "maze":
         m = split_map(maps.load_map("maze"), size)
         start, goal = maps.scenario("maze")
@@ -43,8 +50,6 @@ def _world(family: str, size: int):
 
 def _free_point(m, p, rng):
     """p, or the nearest of random nudges of it, that keeps 0.05 m from every box."""
-    from planners.collision import BoxChecker
-
     checker = BoxChecker(m, 0.05)
     q = np.array(p, dtype=float)
     while not checker.point_free(q):
@@ -68,16 +73,6 @@ def _throughput(checker, m, rng, count: int = 100_000) -> float:
 
 def measure(family: str, size: int) -> dict:
     """One row: parse, plan (A*, Bi-RRT median), checker throughput, PyBullet, peak RSS."""
-    import maps
-    from planners.collision import segments_free
-    from planners.geometry.world import world_tree
-    from planners.problem import Problem
-    from planners.registry import make_planner
-    from planners.warmup import warm_up
-    from sim.motion.rollout import execute
-    from sim.motion.trajectory import Limits, time_polyline
-    from sim.world import World
-
     warm_up()
     m, start, goal, resolution = _world(family, size)
     rng = np.random.default_rng(0)
@@ -201,12 +196,6 @@ def compare_splits(splits=(1, 16, 32), rounds: int = 5, seeds: int = 5, progress
     the machine's load falls on all of them alike; each map's problem index is built first,
     outside the plan time, as run_sim does. One row per map: medians (s), lengths (m) and the
     ratios to the first map."""
-    import maps
-    from maps.generate import split_map
-    from planners.problem import Problem
-    from planners.registry import make_planner
-    from planners.warmup import warm_up
-
     warm_up()
     start, goal = np.array([0.0, 0.0, 1.0]), np.array([12.0, 12.0, 5.0])
     base = maps.load_map("maze")

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+import maps as maps_pkg
+from planners import registry
 from sim.bench.tables import cell, markdown_table
 from sim.outputs import write_atomic
 
@@ -37,10 +39,6 @@ def summarize(rows: list[dict]) -> list[dict]:
         if r["status"] == "solved" and str(r["verified"]) == "True":
             best[r["map"]] = min(best.get(r["map"], math.inf), as_number(r["length"]))
     med_time = {k: float(np.median([as_number(r["plan_time_s"]) for r in v])) for k, v in by_key.items()}
-    import maps as maps_pkg
-
-    from planners import registry
-
     order = {m: i for i, m in enumerate(maps_pkg.names())}
     out = []
     for key in sorted(by_key, key=lambda k: (order.get(k[0], len(order)), k[0], k[1] not in registry.ours(),

@@ -9,7 +9,10 @@ import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from sim.views import palette  # noqa: E402
-
+from sim.views.mesh import (
+    drawn_blocks,
+    surface,  # noqa: E402
+)
 
 MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
 
@@ -29,8 +32,6 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
 
     The boxes are drawn as their visible surface (``sim.views.mesh``); a map whose surface has more
     than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
-    from sim.views.mesh import surface
-
     if error is None:
         fig = plt.figure(figsize=(8, 7))
         ax = fig.add_subplot(projection="3d")
@@ -39,19 +40,7 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
         grid = fig.add_gridspec(2, 1, height_ratios=[4, 1])
         ax = fig.add_subplot(grid[0], projection="3d")
         _error_panel(fig.add_subplot(grid[1]), *error)
-    # the curves are drawn over the boxes (not depth-sorted among them): a path or a colliding
-    # segment inside a box, or behind a wall, must still be seen
-    ax.computed_zorder = False
-    mesh = surface(world_map)
-    rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
-    if 0 < len(mesh) <= MAX_PLOT_FACES:
-        ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=(0.3, 0.3, 0.3, 0.3),
-                                             linewidths=0.3))
-    elif len(mesh):
-        b = np.asarray(world_map.blocks)
-        centre = b[:, :3] * 0.5 + b[:, 3:] * 0.5
-        ax.scatter(centre[:, 0], centre[:, 1], centre[:, 2], s=0.2, c=np.clip(world_map.colors / 255.0, 0, 1),
-                   alpha=0.3, depthshade=False)
+    _draw_boxes(ax, world_map)
     styles = ["-", "--", ":", "-."]
     for k, (label, path) in enumerate(paths.items()):
         path = np.asarray(path).reshape(-1, 3)
@@ -70,7 +59,34 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
         ax.scatter(*start, color=palette.START, s=40, label="start")
     if goal is not None:
         ax.scatter(*goal, color=palette.GOAL, s=40, label="goal")
-    lo, hi = world_map.boundary[:3], world_map.boundary[3:]
+    _frame_axes(ax, world_map.boundary)
+    ax.set_title(plain(title))
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path_file, dpi=110, format="png")
+    plt.close(fig)
+
+
+def _draw_boxes(ax, world_map) -> None:
+    """The boxes' visible surface, translucent; more than MAX_PLOT_FACES quads as one dot per box.
+    The curves are drawn over the boxes (not depth-sorted among them): a path or a colliding
+    segment inside a box, or behind a wall, must still be seen."""
+    ax.computed_zorder = False
+    mesh = surface(world_map)
+    rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
+    if 0 < len(mesh) <= MAX_PLOT_FACES:
+        ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=(0.3, 0.3, 0.3, 0.3),
+                                             linewidths=0.3))
+    elif len(mesh):
+        b = np.asarray(world_map.blocks)
+        centre = b[:, :3] * 0.5 + b[:, 3:] * 0.5
+        ax.scatter(centre[:, 0], centre[:, 1], centre[:, 2], s=0.2, c=np.clip(world_map.colors / 255.0, 0, 1),
+                   alpha=0.3, depthshade=False)
+
+
+def _frame_axes(ax, boundary) -> None:
+    """Axes over the boundary, true to scale, labelled in metres."""
+    lo, hi = boundary[:3], boundary[3:]
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
@@ -78,11 +94,6 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(plain(title))
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path_file, dpi=110, format="png")
-    plt.close(fig)
 
 
 def _error_panel(ax, times, error, bound) -> None:
@@ -107,8 +118,6 @@ def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -
 
     axes = ["xyz".index(c) for c in view]
     fig, ax = plt.subplots(figsize=(9, 5))
-    from sim.views.mesh import drawn_blocks
-
     for b in drawn_blocks(world_map):
         lo, hi = b[axes], b[[a + 3 for a in axes]]
         ax.add_patch(Rectangle(lo, *(hi - lo), facecolor=(0.6, 0.6, 0.6, 0.35), edgecolor=(0.3, 0.3, 0.3, 0.5), lw=0.5))

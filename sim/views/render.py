@@ -12,6 +12,8 @@ import os
 import numpy as np
 
 from sim.views import palette
+from sim.views.mesh import surface
+from sim.world import SCALE
 
 log = logging.getLogger(__name__)
 
@@ -134,8 +136,6 @@ class OSMesaRenderer:
     def _draw_static(self) -> None:
         """The map's visible surface (``sim.views.mesh``: shared faces dropped, coplanar ones merged)
         as one vertex array, so a large map costs one call, not one per box."""
-        from sim.views.mesh import surface
-
         GL = self.GL
         mesh = surface(self.map)
         if len(mesh):
@@ -222,8 +222,6 @@ class TinyRenderer:
     def __init__(self, world, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None,
                  reference=None):
         import pybullet
-        from sim.world import SCALE
-
         self.world, self.width, self.height = world, width, height
         self._pb = pybullet
         eye, target, up, dist, radius = camera_for(world.map.boundary)

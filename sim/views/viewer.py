@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from maps.format import Map
+from planners.geometry.exact import segment_box_distance
 from sim.views import palette
 from sim.views.mesh import surface
 from sim.views.palette import hex_colour
@@ -35,8 +37,6 @@ def _evenly(n: int, count: int) -> np.ndarray:
 def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
     """Indices of the ``count`` blocks nearest the planned path (its polyline thinned to at most
     200 segments: this only chooses what to draw)."""
-    from planners.geometry.exact import segment_box_distance
-
     blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
     pts = np.asarray(planned, dtype=float).reshape(-1, 3)
     pts = pts[_evenly(len(pts), 201)]
@@ -49,8 +49,6 @@ def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
 def _box_traces(world_map, planned: np.ndarray) -> list[dict]:
     """The boxes as one mesh, or for a map whose surface is too large for a page, the boxes
     nearest the path as a mesh and the others as points at their centres."""
-    from maps.format import Map
-
     blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
     if len(blocks) * 6 <= MAX_QUADS:
         return [_mesh_trace(world_map)]

@@ -1,10 +1,13 @@
 """maps.pathfile: every format reads the same points; every defect is a named error."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from maps.pathfile import PathFileError, load_path
+
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 PTS = np.array([[1.0, 5.0, 1.5], [0.1 + 0.2, 7.25, 1.5], [9.0, 7.0, 1.5]])
 
@@ -34,21 +37,11 @@ def test_every_format_reads_the_same_doubles(tmp_path):
         assert got.dtype == np.float64 and np.array_equal(got, PTS), kind
 
 
-@pytest.mark.parametrize("name, content, needle", [
-    ("nan.txt", "1 2 3\n1 nan 3\n", "nan.txt:2: not a finite number"),
-    ("inf.csv", "1,2,3\ninf,2,3\n", "inf.csv:2: not a finite number"),
-    ("two.txt", "1 2\n3 4\n", "two.txt:1: 2 columns"),
-    ("ragged.txt", "1 2 3\n4 5 6 7\n", "ragged.txt:2: 4 columns, expected 3"),
-    ("empty.txt", "", "empty file"),
-    ("comments.txt", "# nothing\n\n", "no points"),
-    ("words.csv", "1,2,3\nfoo,bar,baz\n", "words.csv:2: not a row of numbers"),
-    ("header.csv", "a,b\n1,2\n", "header.csv:1: a header must name columns x, y and z"),
-    ("bad.json", "[[1, 2, 3], [4, 5]]", "point 1 is not a triple"),
-    ("broken.json", "[[1, 2, 3],", "broken.json:1: not valid JSON"),
-    ("nopath.json", '{"map": "room"}', 'must have a "path"'),
-    ("nanjson.json", '[[1, 2, NaN]]', "point 0 is not finite"),
-    ("bin.txt", b"\xff\xfe\x00\x01", "undecodable bytes"),
-])
+BAD_FILES = [(name, content.encode("latin-1") if binary else content, needle)
+             for name, content, binary, needle in json.loads((DATA / "bad_path_files.json").read_text())]
+
+
+@pytest.mark.parametrize("name, content, needle", BAD_FILES)
 def test_bad_files_are_named_errors(tmp_path, name, content, needle):
     f = tmp_path / name
     f.write_bytes(content if isinstance(content, bytes) else content.encode())

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 import maps
 from planners import collision
@@ -17,55 +19,35 @@ RAW = SmoothingParams(enabled=False)
 
 
 def dijkstra_cost(checker, lat, start, goal, r):
-    """Plain Dijkstra over the same lattice, edges checked with planners.collision (independent loop)."""
-    axes = lat.axes
-    shape = lat.shape
+    """scipy's Dijkstra over the same lattice, every edge checked with planners.collision: an
+    oracle that shares no search code with ours."""
+    axes, shape = lat.axes, lat.shape
     blocked = lat.blocked.reshape(shape)
-    def coord(i, j, k):
-        return np.array([axes[0][i], axes[1][j], axes[2][k]])
     free_nodes = [(i, j, k) for i in range(1, shape[0] - 1) for j in range(1, shape[1] - 1)
                   for k in range(1, shape[2] - 1) if not blocked[i, j, k]]
-    # The graph: start and goal join the free lattice points of the 3x3x3 block around them
-    # (indices within 1 of the first lattice coordinate >= theirs) that they see.
-    def block(p):
-        idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(axes, p)]
-        return {n for n in free_nodes if all(abs(n[a] - idx[a]) <= 1 for a in range(3))}
-    start_block, goal_block = block(start), block(goal)
-    dist = {}
-    heap = []
-    for n in start_block:
-        p = coord(*n)
-        if checker.segment_free(start, p):
-            d = float(np.linalg.norm(p - start))
-            if d < dist.get(n, math.inf):
-                dist[n] = d
-                heapq.heappush(heap, (d, n))
-    best = math.inf
-    done = set()
-    while heap:
-        d, n = heapq.heappop(heap)
-        if n in done:
-            continue
-        done.add(n)
-        if d >= best:
-            break
-        p = coord(*n)
-        if n in goal_block and checker.segment_free(p, goal):
-            best = min(best, d + float(np.linalg.norm(goal - p)))
-        for dx, dy, dz in itertools.product((-1, 0, 1), repeat=3):
-            if (dx, dy, dz) == (0, 0, 0):
-                continue
-            m = (n[0] + dx, n[1] + dy, n[2] + dz)
-            if blocked[m]:
-                continue
-            q = coord(*m)
-            if not checker.segment_free(p, q):
-                continue
-            nd = d + float(np.linalg.norm(q - p))
-            if nd < dist.get(m, math.inf):
-                dist[m] = nd
-                heapq.heappush(heap, (nd, m))
-    return best
+    index = {n: i for i, n in enumerate(free_nodes)}
+    points = np.array([[axes[0][i], axes[1][j], axes[2][k]] for i, j, k in free_nodes]).reshape(-1, 3)
+    s_id, g_id = len(free_nodes), len(free_nodes) + 1
+    rows, cols, weights = [], [], []
+
+    def edge(a, b, pa, pb):
+        if checker.segment_free(pa, pb):
+            rows.append(a), cols.append(b), weights.append(float(np.linalg.norm(pb - pa)))
+
+    for n, a in index.items():
+        for d in itertools.product((-1, 0, 1), repeat=3):
+            m = (n[0] + d[0], n[1] + d[1], n[2] + d[2])
+            if d != (0, 0, 0) and m in index:
+                edge(a, index[m], points[a], points[index[m]])
+    # start and goal join the free lattice points of the 3x3x3 block around them (indices within
+    # 1 of the first lattice coordinate >= theirs) that they see
+    for end, e_id in ((start, s_id), (goal, g_id)):
+        idx = [int(np.clip(np.searchsorted(ax, c), 1, len(ax) - 2)) for ax, c in zip(axes, end)]
+        for n, a in index.items():
+            if all(abs(n[k] - idx[k]) <= 1 for k in range(3)):
+                edge(e_id, a, end, points[a]) if e_id == s_id else edge(a, e_id, points[a], end)
+    graph = csr_matrix((weights, (rows, cols)), shape=(len(free_nodes) + 2,) * 2)
+    return float(dijkstra(graph, directed=True, indices=s_id)[g_id])
 
 
 def small_maps():

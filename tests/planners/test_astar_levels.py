@@ -2,7 +2,8 @@
 search at 0.1 m solves, and reports no_path only where that search does too."""
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import maps
 from maps.generate import walled_world
@@ -129,4 +130,9 @@ def test_random_walled_worlds_same_verdict_as_the_fine_lattice(seed, door_a, doo
         multi, uniform = _pair(m, start, goal)
     except InvalidProblem:
         return   # start or goal in a box: refused, as it should be
-    assert multi.ok == uniform.ok, (multi.status, uniform.status)
+    # complete at the resolution: never no_path where the even lattice has a route; and where it
+    # finds one the even lattice has not, it went through an opening narrower than the spacing
+    # (a wall's end crossing another's door), through a gap plane: an uneven lattice
+    assert multi.ok or not uniform.ok, (multi.status, uniform.status)
+    if multi.ok and not uniform.ok:
+        assert multi.stats.extra["lattice_planes"] > 0, multi.stats.extra

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import maps
+from fakes import ConstantChecker
 from planners import collision, registry
 from planners.geometry.polyline import path_length
 from planners.peers import available
@@ -31,24 +32,10 @@ def make(name: str):
     return registry.make_planner(name, **fast)
 
 
-class RejectsEverything:
-    """A checker that blocks every segment: no planner may return a path through it."""
-
-    def __init__(self, problem):
-        inner = problem.checker()
-        self.boundary, self.boxes, self.clearance, self.checks = inner.boundary, inner.boxes, inner.clearance, 0
-        self.tree = inner.tree
-
-    def segments_free(self, p0, p1):
-        self.checks += len(np.atleast_2d(p0))
-        return np.zeros(len(np.atleast_2d(p0)), dtype=bool)
-
-    def segment_free(self, a, b):
-        self.checks += 1
-        return False
-
-    def point_free(self, p):
-        return False
+def RejectsEverything(problem):
+    """A checker that blocks every segment (with the problem's real boxes and tree, so that a
+    planner's own kernels still run): no planner may return a path through it."""
+    return ConstantChecker(problem.map.boundary, free=False, inner=problem.checker())
 
 
 def assert_result_is_honest(problem: Problem, res, limit_s: float) -> None:

@@ -12,6 +12,7 @@ import pytest
 
 import maps
 from cli import assert_bad_input, benchmark, error_lines, interrupt_when, run_sim
+from fakes import ConstantChecker
 from planners.problem import InvalidProblem, Problem
 from planners.registry import make_planner
 
@@ -356,24 +357,9 @@ def test_map_like_objects_are_validated_as_maps():
 # honest statuses
 
 
-class LyingChecker:
+def LyingChecker(m):
     """Calls every segment free and knows no boxes: a planner given it walks through walls."""
-
-    def __init__(self, m):
-        self.boundary = np.asarray(m.boundary, dtype=float)
-        self.boxes = np.zeros((0, 6))
-        self.checks = 0
-
-    def segments_free(self, p0, p1):
-        self.checks += len(np.atleast_2d(p0))
-        return np.ones(len(np.atleast_2d(p0)), dtype=bool)
-
-    def segment_free(self, a, b):
-        self.checks += 1
-        return True
-
-    def point_free(self, p):
-        return True
+    return ConstantChecker(m.boundary, free=True)
 
 
 @pytest.mark.parametrize("name", ["astar", "birrt"])
@@ -389,7 +375,7 @@ def test_a_path_through_a_wall_is_invalid_not_solved(name, caplog):
 
 def test_smoothing_cut_short_by_the_deadline_keeps_the_path():
     from planners.pipeline import finish
-    from planners.problem import Deadline, Result, Status
+    from planners.problem import Deadline, Status
     from planners.smoothing import SmoothingParams
 
     problem = Problem(ROOM, START, GOAL, time_limit_s=10)
