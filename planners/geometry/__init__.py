@@ -6,3 +6,5 @@ box merging, lattices, polyline lengths, and the exact verdict on anyone's path.
 ``lattice`` (even lattices and gap planes), ``polyline`` (lengths), ``exact`` (verdicts exact on
 the doubles, rational arithmetic near the boundary). Nothing here knows a planner.
 """
+
+__all__ = ["kernels", "grid", "boxtree", "merge", "world", "lattice", "polyline", "exact"]

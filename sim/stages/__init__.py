@@ -8,3 +8,5 @@ PyBullet's physics, for a flown robot) -> ``render`` (frames, animations, plot, 
 ``report`` (the JSON, the CSVs). ``sim.pipeline`` runs them in that order for ``sim.run``
 (a planner) and ``sim.validate`` (a path from a file).
 """
+
+__all__ = ["load", "plan", "verify", "execute", "fly", "render", "report"]

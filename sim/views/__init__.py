@@ -1,1 +1,3 @@
 """How things look: offscreen frames, the browser viewer, surface meshes and plots."""
+
+__all__ = ["render", "viewer", "plot", "mesh", "palette"]
