@@ -36,7 +36,7 @@ def _open_regular(path: str | os.PathLike, what: str) -> tuple[int, os.stat_resu
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
     except FileNotFoundError:
-        raise UserFileError(f"{shown}: no such {what}") from None
+        raise UserFileError(f"{shown}: no such file") from None
     except IsADirectoryError:
         raise UserFileError(f"{shown}: is a directory, not a regular file ({what})") from None
     except OSError as exc:

@@ -164,7 +164,7 @@ def _outcome(sup: dict, answer: str, partial: str, partial_limit: int, log_path,
         message = (message + "; " if message else "") + \
             f"{common['left_running']} process{'es' if common['left_running'] > 1 else ''} it started still ran " \
             "when it was done: ended"
-    return ChildOutcome(status, message, fields, arrays, plan_s=time_field(fields, "plan_time_s", plan_wall),
+    return ChildOutcome(status, message, fields, arrays=arrays, plan_s=time_field(fields, "plan_time_s", plan_wall),
                         setup_s=time_field(fields, "setup_time_s", plan_wall), **common)
 
 
