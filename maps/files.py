@@ -22,6 +22,10 @@ class UserFileError(ValueError):
     """A file that cannot be read, or is not what it must be (the message is one line)."""
 
 
+class MissingFileError(UserFileError):
+    """The file named does not exist."""
+
+
 def _kind(mode: int) -> str:
     for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
                        (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
@@ -36,7 +40,7 @@ def _open_regular(path: str | os.PathLike, what: str) -> tuple[int, os.stat_resu
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
     except FileNotFoundError:
-        raise UserFileError(f"{shown}: no such file") from None
+        raise MissingFileError(f"{shown}: no such file") from None
     except IsADirectoryError:
         raise UserFileError(f"{shown}: is a directory, not a regular file ({what})") from None
     except OSError as exc:

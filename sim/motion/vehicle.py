@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from maps.files import UserFileError, parse_json, read_user_text
+from maps.files import MissingFileError, UserFileError, parse_json, read_user_text
 from sim.motion.frames import frames
 
 GRAVITY_M_S2 = 9.81
@@ -215,6 +215,8 @@ def load_vehicle(path: str | Path) -> Multirotor:
     Raises VehicleError with one line for anything else."""
     try:
         data = parse_json(read_user_text(path, MAX_VEHICLE_BYTES, "vehicle file"), str(path))
+    except MissingFileError:
+        raise VehicleError(f"{path}: no such vehicle file") from None
     except UserFileError as exc:
         raise VehicleError(str(exc)) from None
     if not isinstance(data, dict):
