@@ -1,20 +1,23 @@
 """Matplotlib 3-D plots of a map with paths (headless, Agg backend)."""
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-
-from sim.views import palette  # noqa: E402
-from sim.views.mesh import (
-    drawn_blocks,
-    surface,  # noqa: E402
-)
+from sim.views import palette
+from sim.views.mesh import drawn_blocks, surface
 
 MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
+
+
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported on first use: a run that draws no plot
+    (``--no-render``, ``--help``) does not pay the 0.4-0.9 s it takes to import."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def plain(text: str) -> str:
@@ -32,6 +35,7 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
 
     The boxes are drawn as their visible surface (``sim.views.mesh``); a map whose surface has more
     than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
+    plt = _pyplot()
     if error is None:
         fig = plt.figure(figsize=(8, 7))
         ax = fig.add_subplot(projection="3d")
@@ -75,6 +79,8 @@ def _draw_boxes(ax, world_map) -> None:
     mesh = surface(world_map)
     rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
     if 0 < len(mesh) <= MAX_PLOT_FACES:
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
         ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=(0.3, 0.3, 0.3, 0.3),
                                              linewidths=0.3))
     elif len(mesh):
@@ -116,6 +122,7 @@ def plot_blend(world_map, blend, path_file, view: str = "xy", title: str = "") -
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Rectangle
 
+    plt = _pyplot()
     axes = ["xyz".index(c) for c in view]
     fig, ax = plt.subplots(figsize=(9, 5))
     for b in drawn_blocks(world_map):
