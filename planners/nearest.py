@@ -87,7 +87,7 @@ def insert(t, x, y, z, parent, P, PAR, NXT, HEAD, N, origin, inv_cell, dims):
     return n
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _scan(t, c, q, P, NXT, HEAD, best, best_d):
     """The vertices of tree t hashed into cell c against the best so far."""
     v = HEAD[t, c]

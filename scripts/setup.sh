@@ -52,7 +52,7 @@ fi
 # the compiled sources change.
 kernels=".venv/.kernels-$(cat planners/*.py | sha1sum | cut -c1-12)"
 if [ ! -f "$kernels" ]; then
-    echo "setup: compiling the planning kernels with numba, one trial run per planner (once, one to three minutes) ..." >&2
+    echo "setup: compiling the planning kernels with numba, one trial run per planner (once, about a minute) ..." >&2
     tmp=$(mktemp -d)
     n=0
     for planner in astar birrt; do

@@ -66,7 +66,7 @@ class BoxTree(NamedTuple):
         return self.ints[7:7 + int(self.ints[0])]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def tree_box(tree, r):
     """Row r of a tree's boxes (xmin..zmax), inside compiled code."""
     return tree.geo[1 + int(tree.geo[0, 4]) + r]
@@ -207,7 +207,7 @@ def build_tree(boxes, order: np.ndarray | None = None) -> BoxTree:
     return BoxTree(geo, ints)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _next_subtree(i):
     """The node after the subtree of node i in a stackless walk of a heap-ordered tree: up while
     i is a right child, then over to its right sibling; 0 when the walk is over."""
@@ -216,7 +216,7 @@ def _next_subtree(i):
     return i + 1 if i > 0 else 0
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
     """True when the closed segment a-b touches any box of ``tree`` (guarded, as ``hits_box``).
 
@@ -287,7 +287,7 @@ def tree_hits(tree, ax, ay, az, bx, by, bz) -> bool:
             return False
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _gap2(p, lo0, lo1, lo2, hi0, hi1, hi2) -> float:
     """Squared distance from point p to a closed box (0 inside)."""
     g0 = max(lo0 - p[0], p[0] - hi0, 0.0)

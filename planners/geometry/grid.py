@@ -21,7 +21,7 @@ GRID_QUERY_CELLS = 8      # segments whose bounding box covers more cells use th
 GRID_MAX_TESTS = 24       # ... and so do those whose cells hold more boxes than this (clustered worlds)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _grid_cell(x, lo, inv, dim):
     """Cell of coordinate x along one axis, clamped to 0..dim-1 (monotone in x)."""
     f = (x - lo) * inv

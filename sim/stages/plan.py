@@ -63,7 +63,7 @@ def warm_kernels(progress=None) -> None:
     """Compile or load the planners' kernels before anything is timed, saying so when it is slow
     (loading the cache takes a second; only an empty or stale cache takes longer)."""
     slow = threading.Timer(COMPILE_NOTICE_S, lambda: progress("compiling the planning kernels (the first run after "
-                                                              "an install or a change: one to two minutes) ..."))
+                                                              "an install or a change: about a minute) ..."))
     if progress is not None and warm_up.cache_info().currsize == 0:
         slow.start()
     try:
