@@ -48,10 +48,28 @@ import numpy as np
 
 from planners.collision import segments_free_tree
 from planners.corridor import CorridorParams, grow_box, outside_distance
-from sim.motion.fillet import (MAX_TURN_RAD, MIN_TURN_RAD, Fillet, certified_boxes, fitting_speed, merged_boxes, place,
-                        placed, turn_angle)
-from sim.motion.trajectory import (LIMIT_RANGE, Limits, TrajectoryError, line_states, lower_bound_s, ruckig_move,
-                            sample_times, time_polyline)
+from sim.motion.fillet import (
+    MAX_TURN_RAD,
+    MIN_TURN_RAD,
+    Fillet,
+    certified_boxes,
+    fitting_speed,
+    merged_boxes,
+    place,
+    placed,
+    turn_angle,
+)
+from sim.motion.trajectory import (
+    LIMIT_RANGE,
+    Limits,
+    TrajectoryError,
+    grouped,
+    line_states,
+    lower_bound_s,
+    ruckig_move,
+    sample_times,
+    time_polyline,
+)
 
 log = logging.getLogger(__name__)
 
@@ -153,12 +171,9 @@ class BlendedTrajectory:
         if not self.pieces:
             pos[:] = self.points[0]
             return pos, vel, acc
-        which = self.piece_of(t)
         planned = t * self.pace          # slowed by pace: v scales by pace, a by pace^2
-        for i, piece in enumerate(self.pieces):
-            sel = np.flatnonzero(which == i)
-            if not len(sel):
-                continue
+        for i, sel in grouped(self.piece_of(t)):
+            piece = self.pieces[i]
             local = np.clip(planned[sel] - piece.t0, 0.0, piece.duration)
             if piece.kind == "curve":
                 pos[sel], vel[sel], acc[sel] = piece.traj.states(local)
@@ -179,11 +194,8 @@ class BlendedTrajectory:
         curve."""
         t = np.asarray(times, dtype=float)
         out = np.zeros(len(t))
-        which = self.piece_of(t)
-        for i, piece in enumerate(self.pieces):
-            sel = np.flatnonzero(which == i)
-            if not len(sel):
-                continue
+        for i, sel in grouped(self.piece_of(t)):
+            piece = self.pieces[i]
             if piece.kind == "curve":
                 out[sel] = np.min([outside_distance(positions[sel], b) for b in piece.boxes], axis=0)
             else:

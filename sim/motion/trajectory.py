@@ -7,6 +7,7 @@ community ruckig's ``intermediate_positions`` (a cloud API) is never touched.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -18,6 +19,7 @@ class TrajectoryError(ValueError):
     """Invalid limits or a polyline ruckig cannot time."""
 
 
+DEVIATION_PAIRS = 1 << 21   # (sample, polyline piece) pairs measured at once: about 150 MB of work arrays
 LIMIT_RANGE = (1e-6, 1e6)   # each of v, a, j (SI units); ruckig's profiles fail far outside it
 _UNITS = {"v_max": "m/s", "a_max": "m/s^2", "j_max": "m/s^3"}
 
@@ -76,10 +78,8 @@ class PolylineTrajectory:
             pos[:] = self.points[0]
             return pos, vel, acc
         which = np.clip(np.searchsorted(self.t0, times, side="right") - 1, 0, len(self.segments) - 1)
-        for i, (a, b, length, traj) in enumerate(self.segments):
-            sel = np.flatnonzero(which == i)
-            if not len(sel):
-                continue
+        for i, sel in grouped(which):
+            a, b, length, traj = self.segments[i]
             local = np.clip(times[sel] - self.t0[i], 0.0, self.durations[i])
             q = line_states(traj, local)
             u = (b - a) / length
@@ -90,6 +90,15 @@ class PolylineTrajectory:
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Positions (T, 3) at ``times`` (s)."""
         return self.states(times)[0]
+
+
+def grouped(which: np.ndarray):
+    """(value, indices where ``which`` has it) for each value present: one stable sort, not a
+    pass over all samples per piece (a path of 20,000 vertices has 20,000 pieces)."""
+    order = np.argsort(which, kind="stable")
+    for sel in np.split(order, np.flatnonzero(np.diff(which[order])) + 1):
+        if len(sel):
+            yield int(which[sel[0]]), sel
 
 
 def line_states(traj, times) -> np.ndarray:
@@ -197,6 +206,19 @@ def _segment_distances(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarra
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
+def _batches(counts: np.ndarray, limit: int) -> list[tuple[int, int]]:
+    """Consecutive [start, end) ranges whose ``counts`` sum to at most ``limit`` (one item at
+    least), so that a sample far from a long polyline cannot make the pairs exhaust memory."""
+    csum = np.cumsum(counts)
+    out, start = [], 0
+    while start < len(counts):
+        base = int(csum[start - 1]) if start else 0
+        end = max(int(np.searchsorted(csum, base + limit, side="right")), start + 1)
+        out.append((start, end))
+        start = end
+    return out
+
+
 def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """Distance (m) of each sample (T, 3) to the nearest point of the polyline (K, 3), exact.
 
@@ -228,8 +250,13 @@ def polyline_deviation(samples: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     half = float(np.max(np.linalg.norm(b - a, axis=1))) / 2
     tree = cKDTree(mids)
     upper, _ = tree.query(samples)
+    reach = upper + half * (1 + 1e-9) + 1e-12
+    counts = np.asarray(tree.query_ball_point(samples, reach, return_length=True), dtype=np.int64)
     out = np.empty(len(samples))
-    for i, near in enumerate(tree.query_ball_point(samples, upper + half * (1 + 1e-9) + 1e-12)):
-        idx = np.asarray(near, dtype=np.int64)
-        out[i] = float(np.min(_segment_distances(samples[i], a[idx], b[idx])))
+    for start, end in _batches(counts, DEVIATION_PAIRS):
+        near = tree.query_ball_point(samples[start:end], reach[start:end], return_sorted=False)
+        n = counts[start:end]
+        idx = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(n.sum()))
+        d = _segment_distances(samples[np.repeat(np.arange(start, end), n)], a[idx], b[idx])
+        out[start:end] = np.minimum.reduceat(d, np.cumsum(n) - n)   # every sample has a piece in reach
     return out
