@@ -1,11 +1,17 @@
 """Running the command-line scripts from the tests."""
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import os
+import runpy
 import signal
 import subprocess
 import sys
+import tempfile
 import time
+import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,6 +30,59 @@ def run(script: Path, *args, cwd=None, timeout: float = 600, prefix: tuple = (),
             os.umask(umask)
     return subprocess.run([*prefix, sys.executable, str(script), *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, env=env(), timeout=timeout, preexec_fn=preexec if umask is not None else None)
+
+
+def run_here(script: Path, *args, cwd=None) -> subprocess.CompletedProcess:
+    """Run a script as ``__main__`` in this process, its file descriptors 1 and 2 captured: the
+    same code as ``run`` without an interpreter's start-up (for cases that end in a second, such
+    as bad input). What the script changes in the process (argv, path, cwd, signal handlers,
+    logging) is put back; an exception that escapes it is written to its stderr as a traceback."""
+    argv, path, old_cwd = sys.argv[:], sys.path[:], os.getcwd()
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    root = logging.getLogger()
+    log_state = (root.handlers[:], root.level)
+    streams = sys.stdout, sys.stderr
+    saved = [os.dup(1), os.dup(2)]
+    code = 0
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        try:
+            for s in streams:
+                s.flush()
+            os.dup2(out.fileno(), 1)
+            os.dup2(err.fileno(), 2)
+            sys.stdout, sys.stderr = (io.TextIOWrapper(io.FileIO(fd, "w", closefd=False), write_through=True)
+                                      for fd in (1, 2))
+            root.handlers = []
+            sys.argv = [str(script), *map(str, args)]
+            if cwd is not None:
+                os.chdir(cwd)
+            try:
+                runpy.run_path(str(script), run_name="__main__")
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+                if isinstance(exc.code, str):
+                    sys.stderr.write(exc.code + "\n")
+            except BaseException:
+                sys.stderr.write(traceback.format_exc())
+                code = 1
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            sys.stdout, sys.stderr = streams
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            os.chdir(old_cwd)
+            sys.argv[:], sys.path[:] = argv, path
+            for s, h in handlers.items():
+                signal.signal(s, h)
+            root.handlers, root.level = log_state
+        out.seek(0)
+        err.seek(0)
+        text = out.read().decode(errors="replace"), err.read().decode(errors="replace")
+    return subprocess.CompletedProcess([str(script), *map(str, args)], code, *text)
 
 
 def run_sim(*args, **kw):

@@ -1,11 +1,12 @@
 """Every script answers bad command-line input with one line on stderr and exit 2, within a few
-seconds, and never a traceback."""
+seconds, and never a traceback. The table runs in this process (``run_here``: the scripts'
+own code, no interpreter start-up); the first row of each script also runs as a process."""
 import shlex
 import time
 
 import pytest
 
-from cli import ROOT, assert_bad_input, run
+from cli import ROOT, assert_bad_input, run, run_here
 
 S = ROOT / "scripts"
 PLUGIN = f"{ROOT / 'tests' / 'plugins' / 'straight.py'}:StraightLine"
@@ -25,18 +26,32 @@ def _cases() -> list[tuple[str, list[str], str]]:
 CASES = _cases()
 
 
-@pytest.mark.parametrize("script, args, needle", CASES, ids=[f"{c[0]}:{' '.join(c[1])[:40]}" for c in CASES])
-def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, needle):
+FIRST_OF_EACH = [c for k, c in enumerate(CASES) if c[0] not in {d[0] for d in CASES[:k]}]
+
+
+def _names(tmp_path) -> dict:
     (tmp_path / "page.html").write_text("<html><body>hello</body></html>")
     import shutil
 
     shutil.copy(ROOT / "tests" / "plugins" / "checkers.py", tmp_path / "mine.py")
-    names = {"notviewer": tmp_path / "page.html", "plugin": PLUGIN, "checker": f"{tmp_path / 'mine.py'}:correct",
-             "checkerfile": tmp_path / "mine.py"}
+    return {"notviewer": tmp_path / "page.html", "plugin": PLUGIN, "checker": f"{tmp_path / 'mine.py'}:correct",
+            "checkerfile": tmp_path / "mine.py"}
+
+
+@pytest.mark.parametrize("script, args, needle", CASES, ids=[f"{c[0]}:{' '.join(c[1])[:40]}" for c in CASES])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, needle):
+    names = _names(tmp_path)
     t0 = time.perf_counter()
-    r = run(S / script, *[a.format(**names) for a in args], cwd=tmp_path, timeout=60)
+    r = run_here(S / script, *[a.format(**names) for a in args], cwd=tmp_path)
     assert_bad_input(r, needle)
     assert time.perf_counter() - t0 < 30
+
+
+@pytest.mark.parametrize("script, args, needle", FIRST_OF_EACH, ids=[c[0] for c in FIRST_OF_EACH])
+def test_bad_input_as_a_process_too(tmp_path, script, args, needle):
+    names = _names(tmp_path)
+    r = run(S / script, *[a.format(**names) for a in args], cwd=tmp_path, timeout=60)
+    assert_bad_input(r, needle)
 
 
 def test_bench_scale_children_ignore_a_maps_folder_in_the_working_directory(tmp_path):

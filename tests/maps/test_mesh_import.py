@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from cli import ROOT, run_sim
+from cli import ROOT, run_here, run_sim
 from maps.voxels import greedy_boxes, rasterize, to_metres
 
 IMPORT = str(ROOT / "scripts" / "import_mesh.py")
@@ -167,7 +167,7 @@ def test_bad_meshes_and_pitches_are_one_line_errors(building, tmp_path, content,
         mesh = tmp_path / ("bad.obj" if content.startswith((b"#", b"v")) else "bad.stl")
         mesh.write_bytes(content)
     out = tmp_path / "m.txt"
-    r = _import(mesh, "--pitch", pitch, "--out", out)
+    r = run_here(IMPORT, mesh, "--pitch", pitch, "--out", out)
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in r.stderr, r.stderr

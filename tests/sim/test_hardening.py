@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import maps
-from cli import assert_bad_input, benchmark, error_lines, interrupt_when, run_sim
+from cli import RUN_SIM, assert_bad_input, benchmark, error_lines, interrupt_when, run_here, run_sim
 from fakes import ConstantChecker
 from planners.problem import InvalidProblem, Problem
 from planners.registry import make_planner
@@ -108,7 +108,7 @@ def test_bad_output_paths_exit_2_before_planning(tmp_path, read_only_dir):
         (["--out", tmp_path / "o3", "--report", ""], "must not be an empty path"),
     ]
     for args, needle in cases:
-        r = run_sim("--map", "room", *args)
+        r = run_here(RUN_SIM, "--map", "room", *args)
         assert_bad_input(r, needle)
         assert "planning" not in r.stderr
     assert existing_file.read_text() == "keep me"

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import maps
-from cli import ROOT, assert_bad_input, env, run, run_sim
+from cli import ROOT, assert_bad_input, env, run, run_here, run_sim
 from planners.problem import Problem, Status
 from planners.registry import make_planner
 
@@ -527,8 +527,8 @@ def test_every_option_of_every_script_says_what_it_is():
     import re
 
     for script in sorted((ROOT / "scripts").glob("*.py")):
-        r = run(script, "--help", timeout=120)
-        assert r.returncode == 0, (script, r.stderr)
+        r = run_here(script, "--help")
+        assert r.returncode == 0 and r.stdout.startswith("usage:"), (script, r.stderr)
         lines = r.stdout.splitlines()
         for i, line in enumerate(lines):
             m = re.match(r"^  (-\S.*?)(\s{2,}(\S.*))?$", line)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from cli import ROOT, RUN_SIM as SCRIPT, assert_bad_input
+from cli import ROOT, RUN_SIM as SCRIPT, assert_bad_input, run_here
 from cli import run_sim as run
 
 
@@ -117,7 +117,7 @@ def test_no_path_exits_1_with_report(tmp_path):
     (["--map", "room", "--start", "1", "5", "1"], "both --start and --goal"),
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, needle):
-    r = run(*args, "--out", str(tmp_path / "o"))
+    r = run_here(SCRIPT, *args, "--out", str(tmp_path / "o"))
     assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
 
@@ -131,7 +131,7 @@ def test_map_file_problems_exit_2(tmp_path):
     nostart.write_text("boundary 0 0 0 1 1 1\n")
     for path, needle in [(empty, "empty file"), (binary, "binary"), (nostart, "needs --start"),
                          (tmp_path / "missing.txt", "no such file")]:
-        r = run("--map", str(path), "--out", str(tmp_path / "o"))
+        r = run_here(SCRIPT, "--map", str(path), "--out", str(tmp_path / "o"))
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import maps
-from cli import ROOT, assert_bad_input, run
+from cli import ROOT, assert_bad_input, run, run_here
 from planners import registry
 from planners.problem import Problem
 from reference import _sat_hit, reference_entry, reference_free
@@ -231,7 +231,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, needle):
     np.save(tmp_path / "huge.npy", np.tile([1.0, 5.0, 1.5], (100_001, 1)))
     names = {"nan": tmp_path / "nan.txt", "missing": tmp_path / "none.csv", "good": tmp_path / "good.npy",
              "huge": tmp_path / "huge.npy", "plugin": ROOT / "tests" / "plugins" / "straight.py"}
-    r = run(VALIDATE, *[a.format(**names) for a in args], "--out", tmp_path / "o", cwd=tmp_path)
+    r = run_here(VALIDATE, *[a.format(**names) for a in args], "--out", tmp_path / "o", cwd=tmp_path)
     assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
 
