@@ -43,4 +43,4 @@ def _run(opts: RunOptions, progress) -> tuple[int, str]:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli.leave(main())

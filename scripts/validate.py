@@ -98,4 +98,4 @@ def _suite(args):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli.leave(main())

@@ -4,6 +4,7 @@ map or planner names, malformed scheduler addresses) before any work starts."""
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import importlib.util
 import json
@@ -25,6 +26,25 @@ from planners.problem import InvalidProblem
 from planners.registry import UnknownPlanner, entry, ours, planner_flags
 from sim.options import BadInput, options_of
 from sim.outputs import Staging
+
+
+FAST_EXIT = True   # off where a script runs inside another program (the tests' in-process runner)
+
+
+def leave(code: int) -> None:
+    """End the script with ``code`` once its work is written and closed: stdout and stderr
+    flushed, logging shut down and the exit handlers run, then ``os._exit``, which skips the
+    interpreter's teardown of the compiled kernels (0.3-0.5 s of every run, for nothing).
+    With ``FAST_EXIT`` off, or a non-daemon thread still running, a plain ``sys.exit``."""
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if not FAST_EXIT or others:
+        sys.exit(code)
+    atexit._run_exitfuncs()   # what sys.exit would run (e.g. temporary directories' finalizers)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 class Parser(argparse.ArgumentParser):

@@ -43,6 +43,9 @@ def run_here(script: Path, *args, cwd=None) -> subprocess.CompletedProcess:
     log_state = (root.handlers[:], root.level)
     streams = sys.stdout, sys.stderr
     saved = [os.dup(1), os.dup(2)]
+    import sim.cli
+
+    sim.cli.FAST_EXIT = False   # a script's os._exit would end this process
     code = 0
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         try:
@@ -79,6 +82,7 @@ def run_here(script: Path, *args, cwd=None) -> subprocess.CompletedProcess:
             for s, h in handlers.items():
                 signal.signal(s, h)
             root.handlers, root.level = log_state
+            sim.cli.FAST_EXIT = True
         out.seek(0)
         err.seek(0)
         text = out.read().decode(errors="replace"), err.read().decode(errors="replace")

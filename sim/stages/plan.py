@@ -59,7 +59,7 @@ class Planned:
         return out
 
 
-def warm_kernels(progress=None) -> None:
+def warm_kernels(name: str | None = None, progress=None) -> None:
     """Compile or load the planners' kernels before anything is timed, saying so when it is slow
     (loading the cache takes a second; only an empty or stale cache takes longer)."""
     slow = threading.Timer(COMPILE_NOTICE_S, lambda: progress("compiling the planning kernels (the first run after "
@@ -67,7 +67,7 @@ def warm_kernels(progress=None) -> None:
     if progress is not None and warm_up.cache_info().currsize == 0:
         slow.start()
     try:
-        warm_up()
+        warm_up(name)
     finally:
         slow.cancel()
 
@@ -98,7 +98,7 @@ def plan(loaded: Loaded, progress=None) -> Planned:
     time is planning alone); a plug-in's output goes to a temporary log."""
     opts, planner = loaded.opts, loaded.planner
     seed = opts.seed if opts.seed is not None else 0
-    warm_kernels(progress)
+    warm_kernels(opts.planner, progress)
     params = dict(planner.describe())
     if registry.entry(opts.planner).seeded:
         params["seed"] = seed
