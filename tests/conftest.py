@@ -17,7 +17,7 @@ AREAS = [
     ("tests/sim", "run, validate, execution, rendering, plug-ins"),
     ("tests/", "scripts' bad input"),
 ]
-MAX_WORKERS = 3   # the tests start processes of their own; more workers only queue on a small machine
+MAX_WORKERS = 8   # the tests start processes of their own and wait on them: one worker more than cores
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -29,8 +29,9 @@ def compiled_kernels():
 
 
 def pytest_xdist_auto_num_workers(config):
-    """``-n auto``: one worker per core, at most MAX_WORKERS."""
-    return max(1, min(MAX_WORKERS, os.cpu_count() or 1))
+    """``-n auto``: one worker more than there are cores (many tests wait on a process or a
+    browser), at most MAX_WORKERS."""
+    return max(2, min(MAX_WORKERS, (os.cpu_count() or 1) + 1))
 
 
 def pytest_collection_modifyitems(config, items):

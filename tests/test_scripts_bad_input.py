@@ -47,6 +47,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, needle):
     assert time.perf_counter() - t0 < 30
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script, args, needle", FIRST_OF_EACH, ids=[c[0] for c in FIRST_OF_EACH])
 def test_bad_input_as_a_process_too(tmp_path, script, args, needle):
     names = _names(tmp_path)
@@ -54,6 +55,7 @@ def test_bad_input_as_a_process_too(tmp_path, script, args, needle):
     assert_bad_input(r, needle)
 
 
+@pytest.mark.slow
 def test_bench_scale_children_ignore_a_maps_folder_in_the_working_directory(tmp_path):
     (tmp_path / "maps").mkdir()
     (tmp_path / "maps" / "__init__.py").write_text("raise ImportError('the wrong maps package')\n")

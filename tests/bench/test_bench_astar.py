@@ -24,6 +24,7 @@ def test_rows_ratios_and_levels():
     assert "| room | astar |" in table and "0.4: " in table and "time / astar_uniform" in table
 
 
+@pytest.mark.slow
 def test_a_baseline_checkout_plans_in_a_child_beside_ours(tmp_path):
     """This checkout as its own baseline: the child's A* gives the same lengths as ours."""
     out = tmp_path / "astar.md"

@@ -1,11 +1,14 @@
 """scripts/bench_tail.py: bad input is one line and exit 2; the held-out worlds table is written."""
 from __future__ import annotations
 
+import pytest
+
 from cli import ROOT, error_lines, run
 
 BENCH_TAIL = ROOT / "scripts" / "bench_tail.py"
 
 
+@pytest.mark.slow
 def test_bad_arguments_are_one_line_and_exit_2(tmp_path):
     for args in (["--seeds", "0"], ["--worlds", "-1"], ["--door-min", "1", "--door-max", "0.5"],
                  ["--planners", "nope"], ["--maps", "nowhere"], ["--worlds", "1", "--out", tmp_path]):

@@ -12,6 +12,7 @@ from sim import bench
 from cli import ROOT
 
 
+@pytest.mark.slow
 def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
     out = tmp_path / "b"
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--maps", "single_cube,room",
@@ -36,6 +37,7 @@ def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
     assert [t[1:] for t in totals] == [("astar", "0"), ("birrt", "0"), ("birrt", "1")]
 
 
+@pytest.mark.slow
 def test_benchmark_bad_input_exit_2(tmp_path):
     for args in (["--planners", "dijkstra"], ["--weights", "0.5"], ["--maps", "nope"], ["--runs", "0"]):
         r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), *args, "--out", str(tmp_path)],
@@ -48,6 +50,7 @@ def _key(rows, digits=9):
                    round(float(r["length"]), digits)) for r in rows)
 
 
+@pytest.mark.slow
 def test_dask_cluster_rows_match_local_run(tmp_path):
     distributed = pytest.importorskip("distributed")
     jobs = bench.make_jobs(["room"], ["astar", "birrt"], [1.0], [0.1], 2, [], 60.0, 0.01, 1.0)
@@ -66,6 +69,7 @@ def test_dask_cluster_rows_match_local_run(tmp_path):
         assert a[:5] == b[:5] and a[5] == pytest.approx(b[5], rel=1e-5)  # the CSV keeps 6 digits
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_keeps_whole_rows(tmp_path):
     import signal
     import time

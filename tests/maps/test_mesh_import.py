@@ -45,6 +45,7 @@ def building(tmp_path_factory):
     return stl
 
 
+@pytest.mark.slow
 def test_building_imports_covering_its_surface_and_the_boxes_are_exactly_the_voxels(building, tmp_path):
     import trimesh
 
@@ -68,6 +69,7 @@ def test_building_imports_covering_its_surface_and_the_boxes_are_exactly_the_vox
     assert points_free(m, [[0.15, 4.0, 1.0], [5.15, 2.0, 1.0], [8.65, 6.5, 1.0]]).all()
 
 
+@pytest.mark.slow
 def test_a_sloped_surface_is_covered_and_its_inside_is_solid(tmp_path):
     """An icosphere (every face sloped): the old importer's boxes let the surface stick out by
     up to 3.4 cm at a 0.5 m pitch and left points 1 mm inside the solid free."""
@@ -88,6 +90,7 @@ def test_a_sloped_surface_is_covered_and_its_inside_is_solid(tmp_path):
         assert not points_free(m, pts).any() and not points_free(m, inner).any(), pitch
 
 
+@pytest.mark.slow
 def test_a_planned_path_goes_in_through_the_doors(building, tmp_path):
     import re
 

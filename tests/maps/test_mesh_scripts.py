@@ -1,4 +1,6 @@
 """import_mesh.py and make_example_mesh.py never destroy an input and answer bad input in one line."""
+import pytest
+
 from cli import ROOT, assert_bad_input, run
 
 IMPORT = ROOT / "scripts" / "import_mesh.py"
@@ -15,6 +17,7 @@ def test_make_example_mesh_refuses_unknown_formats_and_keeps_the_file(tmp_path):
     assert r.returncode == 0 and "usage" in r.stdout
 
 
+@pytest.mark.slow
 def test_import_mesh_never_writes_over_its_mesh_and_checks_its_numbers(tmp_path):
     mesh = tmp_path / "b.stl"
     assert run(MAKE, mesh).returncode == 0

@@ -8,6 +8,7 @@ from planners.collision import BoxChecker, segments_free
 from planners.problem import Problem, Status
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", maps.names())
 def test_success_rate_and_validity(name):
     m = maps.load_map(name)

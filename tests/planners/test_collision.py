@@ -13,6 +13,7 @@ from segments import adversarial_segments
 UNIT = maps.Map(boundary=[-2, -2, -2, 3, 3, 3], blocks=[[0, 0, 0, 1, 1, 1]])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", maps.names())
 def test_exact_checker_matches_exact_reference(name):
     m = maps.load_map(name)

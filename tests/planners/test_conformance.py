@@ -61,6 +61,7 @@ def test_it_solves_a_wall_with_a_verified_path(name):
     assert res.ok, (name, res.status, res.stats.extra.get("message"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PLANNERS)
 def test_it_finds_nothing_in_a_sealed_world_and_says_why(name):
     problem = Problem(SEALED, [1, 1, 1], [4, 4, 4], clearance=0.01, time_limit_s=2)

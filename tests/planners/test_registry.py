@@ -64,6 +64,7 @@ def test_variants_and_owners():
     assert registry.make_planner("astar", weight=2.0).describe() == {"weight": 2.0, "resolution": 0.1}
 
 
+@pytest.mark.slow
 def test_an_option_of_another_planner_is_named_and_ignored(tmp_path):
     from cli import run_sim
 
@@ -79,6 +80,7 @@ needs_ompl = pytest.mark.skipif(not __import__("planners.peers", fromlist=["avai
                                 reason="OMPL (the optional peers extra) is not installed")
 
 
+@pytest.mark.slow
 @needs_ompl
 def test_run_sim_plans_verifies_and_executes_an_ompl_path(tmp_path):
     import json
@@ -92,6 +94,7 @@ def test_run_sim_plans_verifies_and_executes_an_ompl_path(tmp_path):
     assert rep["verification"]["ray_hits"] == 0 and rep["execution"]["collisions"] == 0
 
 
+@pytest.mark.slow
 @needs_ompl
 def test_ompl_seed_column_means_what_it_says_whatever_the_order(tmp_path):
     from sim import bench

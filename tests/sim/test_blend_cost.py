@@ -54,6 +54,7 @@ def test_more_corners_than_the_search_takes_stop_at_every_one_quickly():
     assert took < 60          # it took 8 minutes when every corner was searched at 11 speeds
 
 
+@pytest.mark.slow
 def test_up_to_the_limit_the_corners_are_searched():
     pts = _zigzag(BlendParams().max_corners + 2)
     ch = _checker(pts)
@@ -79,6 +80,7 @@ def test_the_ladder_stays_between_its_floor_and_the_reach(v):
         assert ladder == sorted(ladder, reverse=True) and len(ladder) <= 2 * LADDER_OCTAVES + 2
 
 
+@pytest.mark.slow
 def test_raising_v_max_across_the_floor_never_slows_a_loop():
     pts = _loop(8)
     ch = _checker(pts)
@@ -98,6 +100,7 @@ def test_fillets_grow_with_speed_and_turn_so_the_sharpest_fastest_bounds_them():
             assert f.tangent_m <= big.tangent_m * (1 + 1e-9) and f.depth_m <= big.depth_m * (1 + 1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["maze", "tower", "room"])
 def test_every_blended_motion_passes_within_its_reach_of_each_vertex(name):
     """The pruning bound's premise, on the motions actually made at several speeds of the ladder."""

@@ -40,6 +40,7 @@ def test_case_truths_are_exact():
     assert {"face_touch", "edge_touch", "corner_touch", "in_face_plane", "float32_box"} <= set(touching)
 
 
+@pytest.mark.slow
 def test_the_exact_checker_has_no_false_answers(tmp_path):
     r, rep = audit(tmp_path, "correct")
     assert r.returncode == 0, r.stdout + r.stderr
@@ -50,6 +51,7 @@ def test_the_exact_checker_has_no_false_answers(tmp_path):
     assert r.returncode == 0 and rep["false_free"] == rep["false_blocked"] == 0
 
 
+@pytest.mark.slow
 def test_our_guarded_checker_blocks_only_within_its_guard(tmp_path):
     r = run(CHECK, f"{ROOT / 'tests' / 'plugins' / 'our_exact.py'}:guarded", "--cases", 1400,
             "--report", tmp_path / "g.json")
@@ -58,6 +60,7 @@ def test_our_guarded_checker_blocks_only_within_its_guard(tmp_path):
     assert rep["false_blocked"] == rep["false_blocked_within_guard"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("func, categories", [
     ("eps_parallel", {"near_parallel", "short_segment"}),
     ("strict_compare", {"face_touch", "edge_touch", "corner_touch", "endpoint_on_surface"}),
@@ -86,6 +89,7 @@ def test_each_defect_is_caught_in_its_categories(tmp_path, func, categories):
     assert shown > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, needle", [
     (["{checkers}:always_raises"], "raised or returned no truth value on every one"),
     (["{checkers}:nothing_here"], "has no 'nothing_here'"),

@@ -170,6 +170,7 @@ def test_a_vehicle_file_is_read_or_refused_in_one_line(tmp_path):
         load_vehicle(tmp_path)
 
 
+@pytest.mark.slow
 def test_run_sim_flies_the_room_and_writes_flight_csv(tmp_path):
     out = tmp_path / "o"
     r = run_sim("--map", "room", "--robot", "quadrotor", "--no-render", "--out", out)
@@ -190,6 +191,7 @@ def test_run_sim_flies_the_room_and_writes_flight_csv(tmp_path):
     assert "flown by the crazyflie2 without touching anything" in r.stdout
 
 
+@pytest.mark.slow
 def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     out = tmp_path / "o"
     assert run_sim("--map", "single_cube", "--robot", "quadrotor", "--no-render", "--out", out).returncode == 0
@@ -198,6 +200,7 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     assert not (out / "flight.csv").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, words", [
     (["--clearance", "0.05"], "collision radius 0.065 m"),
     (["--physics-rate", "100"], "--physics-rate"),
@@ -214,6 +217,7 @@ def test_bad_flight_options_are_one_line_exit_2(args, words):
     assert words in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_flown_run_draws_the_vehicle_the_reference_and_the_error_panel(tmp_path):
     from PIL import Image
 
@@ -242,6 +246,7 @@ def test_a_flown_run_draws_the_vehicle_the_reference_and_the_error_panel(tmp_pat
     assert reference(dark) > 50 and reference(plain) == 0
 
 
+@pytest.mark.slow
 def test_validate_flies_a_path_file_with_the_quadrotor(tmp_path):
     from cli import ROOT, run
 
@@ -266,6 +271,7 @@ def test_validate_flies_a_path_file_with_the_quadrotor(tmp_path):
     assert r.returncode == 2 and "collision radius 0.065 m" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", maps.names())
 def test_every_bundled_map_flies_clean_in_calm_air(name):
     """A* and blend on each map (the full matrix, Bi-RRT seeds and stop too, is bench_flight.py's)."""

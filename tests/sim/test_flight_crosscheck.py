@@ -2,6 +2,7 @@
 rigid-body equations, rotor model and drag, integrated by scipy's RK45) flies the same vehicle
 parameters along the same trajectory under the same controller. PyBullet's flight must agree."""
 import numpy as np
+import pytest
 from rotorpy.vehicles.multirotor import Multirotor
 from scipy.spatial.transform import Rotation
 
@@ -11,9 +12,9 @@ from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.control import Reference, SE3Controller, State
 from sim.motion.flight import FlightParams, fly, reference_jerk, reference_states
-from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE
+from sim.stages.execute import corners_only
 
 CLEARANCE = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
 AGREE_M = 1.5e-3          # positions, all along the flight
@@ -31,6 +32,7 @@ def _rotorpy_params(v):
             "motor_noise_std": 0.0, "k_w": 1.0, "k_v": 1.0, "kp_att": 1.0, "kd_att": 1.0}
 
 
+@pytest.mark.slow
 def test_pybullet_and_rotorpy_fly_the_room_alike():
     m = maps.load_map("room")
     problem = Problem(m, *maps.scenario("room"), clearance=CLEARANCE)

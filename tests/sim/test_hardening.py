@@ -30,6 +30,7 @@ def _mknod(path, major, minor):
         pytest.skip(f"cannot make a device node here ({exc}); the check needs root or CAP_MKNOD")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("minor,name", [(7, "full"), (3, "null")])
 def test_report_onto_a_device_node_is_refused_and_the_node_survives(tmp_path, minor, name):
     node = tmp_path / name
@@ -41,6 +42,7 @@ def test_report_onto_a_device_node_is_refused_and_the_node_survives(tmp_path, mi
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_report_through_a_symlink_replaces_its_target_and_keeps_the_link(tmp_path):
     target = tmp_path / "target.json"
     target.write_text("old")
@@ -60,6 +62,7 @@ def test_symlink_to_a_device_is_refused(tmp_path):
     assert_bad_input(run_sim(*FAST, "--out", tmp_path / "o", "--report", link), "not a regular file")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
 def test_new_outputs_follow_the_umask(tmp_path, umask, mode):
     out = tmp_path / "o"
@@ -69,6 +72,7 @@ def test_new_outputs_follow_the_umask(tmp_path, umask, mode):
         assert stat.S_IMODE(os.stat(out / name).st_mode) == mode, name
 
 
+@pytest.mark.slow
 def test_a_replaced_report_keeps_its_mode(tmp_path):
     report = tmp_path / "r.json"
     report.write_text("{}")
@@ -119,6 +123,7 @@ def test_bad_output_paths_exit_2_before_planning(tmp_path, read_only_dir):
     assert_bad_input(run_sim("--map", "room", "--out", out), "not a directory")
 
 
+@pytest.mark.slow
 def test_benchmark_bad_out_exits_2(tmp_path, read_only_dir):
     existing_file = tmp_path / "file"
     existing_file.write_text("x")
@@ -138,6 +143,7 @@ def _box_world(tmp_path, extent: str, blocks: str = "block 5 5 0 6 6 3\n") -> st
     return str(path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extent", ["1e9", "1e15"])
 def test_birrt_in_a_huge_boundary_stays_small_and_on_time(tmp_path, extent):
     cage = "".join(f"block {b}\n" for b in ["2 2 0 3 2.1 3", "2 2.9 0 3 3 3", "2 2 0 2.1 3 3", "2.9 2 0 3 3 3"])
@@ -174,6 +180,7 @@ def many_boxes(tmp_path_factory):
     return str(path)
 
 
+@pytest.mark.slow
 def test_many_boxes_time_limit_covers_the_set_up(tmp_path, many_boxes):
     for planner in ("astar", "birrt"):
         r = run_sim("--map", many_boxes, "--start", "1", "1", "1", "--goal", "95", "95", "5", "--planner", planner,
@@ -184,6 +191,7 @@ def test_many_boxes_time_limit_covers_the_set_up(tmp_path, many_boxes):
         assert report["plan_time_s"] < 1.6, (planner, report["plan_time_s"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stage", ["planning with", "building the PyBullet world", "rendering frame 1/"])
 def test_sigterm_ends_the_run_within_a_second_at_any_stage(tmp_path, many_boxes, stage):
     code, stderr, seconds = interrupt_when(
@@ -195,6 +203,7 @@ def test_sigterm_ends_the_run_within_a_second_at_any_stage(tmp_path, many_boxes,
     assert not (tmp_path / "o" / "report.json").exists()
 
 
+@pytest.mark.slow
 def test_every_long_stage_says_what_it_does(tmp_path, many_boxes):
     r = run_sim("--map", many_boxes, "--start", 1, 1, 1, "--goal", 95, 95, 5, "--resolution", "0.2",
                 "--no-render", "--out", tmp_path / "o", timeout=300)
@@ -208,6 +217,7 @@ def test_every_long_stage_says_what_it_does(tmp_path, many_boxes):
 # 5. overflow in the lattice size
 
 
+@pytest.mark.slow
 def test_lattice_overflow_is_refused_with_its_size(tmp_path):
     assert_bad_input(run_sim("--map", "room", "--resolution", "1e-300", "--out", tmp_path / "o"), "cells")
     r = run_sim("--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
@@ -219,6 +229,7 @@ def test_lattice_overflow_is_refused_with_its_size(tmp_path):
 # 6. an interrupted render leaves the previous run's whole set
 
 
+@pytest.mark.slow
 def test_interrupted_render_keeps_the_old_set(tmp_path):
     out = tmp_path / "o"
     first = run_sim("--map", "room", "--out", out)
@@ -254,6 +265,7 @@ def test_map_with_a_utf8_bom_is_read():
     assert m.boundary.tolist() == [0, 0, 0, 1, 1, 1] and m.blocks.tolist() == [[0.2, 0.2, 0.2, 0.4, 0.4, 0.4]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,needle", [
     (["--weight", "1e308"], "weight"),
     (["--v-max", "1e-12"], "--v-max"),

@@ -8,6 +8,7 @@ from cli import ROOT, assert_bad_input, run, run_sim
 VALIDATE = ROOT / "scripts" / "validate.py"
 
 
+@pytest.mark.slow
 def test_run_sim_report_never_replaces_the_map_or_another_output(tmp_path):
     m = tmp_path / "mymap.txt"
     shutil.copy(ROOT / "maps" / "data" / "room.txt", m)
@@ -22,6 +23,7 @@ def test_run_sim_report_never_replaces_the_map_or_another_output(tmp_path):
     assert not out.exists() or not any(out.iterdir())
 
 
+@pytest.mark.slow
 def test_validate_report_never_replaces_the_map_the_path_or_another_output(tmp_path):
     m = tmp_path / "mymap.txt"
     shutil.copy(ROOT / "maps" / "data" / "room.txt", m)
@@ -33,6 +35,7 @@ def test_validate_report_never_replaces_the_map_the_path_or_another_output(tmp_p
     assert p.read_text() == "1 5 1.5\n9 7 1.5\n"
 
 
+@pytest.mark.slow
 def test_start_equal_to_goal_succeeds_in_both_modes(tmp_path):
     for mode in ("blend", "stop"):
         r = run_sim("--map", "room", "--start", "1", "5", "1.5", "--goal", "1", "5", "1.5", "--execution", mode,
@@ -40,6 +43,7 @@ def test_start_equal_to_goal_succeeds_in_both_modes(tmp_path):
         assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.slow
 def test_collinear_vertices_are_not_corners(tmp_path):
     import json
 
@@ -54,6 +58,7 @@ def test_collinear_vertices_are_not_corners(tmp_path):
     assert e["duration_s"] < 3 * e["lower_bound_s"]
 
 
+@pytest.mark.slow
 def test_the_output_directory_holds_one_runs_set(tmp_path):
     out = tmp_path / "o"
     assert run_sim("--map", "room", "--out", out, "--video", "both").returncode == 0
@@ -66,6 +71,7 @@ def test_the_output_directory_holds_one_runs_set(tmp_path):
     assert names == ["notes.txt", "report.json", "trajectory.csv"]   # not even an empty frames/
 
 
+@pytest.mark.slow
 def test_a_staging_directory_left_by_a_killed_run_is_removed(tmp_path):
     out = tmp_path / "o"
     stale = out / ".boxplan-staging-999999999-x"
@@ -75,6 +81,7 @@ def test_a_staging_directory_left_by_a_killed_run_is_removed(tmp_path):
     assert not stale.exists()
 
 
+@pytest.mark.slow
 def test_long_names_are_refused_up_front_or_work(tmp_path):
     out = tmp_path / "o"
     long_report = out / ("r" * 250 + ".json")                # legal: its temporary name must be too
@@ -87,6 +94,7 @@ def test_long_names_are_refused_up_front_or_work(tmp_path):
     assert_bad_input(run_sim("--map", "room", "--no-render", "--out", deep), "longer than the system's")
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_one_line_and_keeps_the_earlier_set(tmp_path):
     import os
     import subprocess
@@ -114,6 +122,7 @@ def test_a_full_disk_is_one_line_and_keeps_the_earlier_set(tmp_path):
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
+@pytest.mark.slow
 def test_the_viewer_page_is_bounded_on_huge_maps(tmp_path):
     import numpy as np
 
@@ -142,6 +151,7 @@ def test_zero_thickness_blocks_are_drawn_with_area(tmp_path):
     assert max(area) == pytest.approx(100.0, rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [["--v-max", "1e6"], ["--v-max", "1e4", "--a-max", "1"], ["--v-max", "3000"],
                                     ["--v-max", "50", "--a-max", "1e-3", "--j-max", "1e-3"]])
 def test_extreme_limits_cost_about_what_stop_costs(tmp_path, limits):
@@ -156,6 +166,7 @@ def test_extreme_limits_cost_about_what_stop_costs(tmp_path, limits):
     assert e["timing_s"] < 30
 
 
+@pytest.mark.slow
 def test_a_higher_v_max_does_not_stop_every_corner():
     """At 1e6 m/s every corner speed used to be a fraction >= 0.35 of v_max: none fitted, all
     stopped. Now the corners still blend, and the motion is faster than at the default v_max and
@@ -180,6 +191,7 @@ def test_a_higher_v_max_does_not_stop_every_corner():
     assert len(fast.blended) >= 0.8 * corners
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["room", "single_cube", "window"])
 def test_raising_v_max_never_slows_the_motion(name):
     """maze took 36.2 s at v_max 3 and 38.2 s at 10: the corner speeds moved with v_max."""
@@ -230,6 +242,7 @@ def test_a_plan_played_slower_keeps_every_limit():
     assert np.array_equal(slow.t0, traj.t0 / pace) and np.array_equal(pos[-1], pts[-1])
 
 
+@pytest.mark.slow
 def test_a_sample_limit_met_after_planning_is_exit_1_with_the_report(tmp_path):
     import json
 

@@ -65,6 +65,7 @@ def containment(request, monkeypatch):
     return request.param
 
 
+@pytest.mark.slow
 def test_a_planner_that_escapes_every_way_leaves_nothing_behind(tmp_path, containment):
     """Double fork + setsid() daemon, links planted from OUT to files outside it, memory hogs
     forked: status memory, nothing it started survives, nothing outside OUT changes (not even
@@ -95,6 +96,7 @@ def test_a_planner_that_escapes_every_way_leaves_nothing_behind(tmp_path, contai
     assert survivors(mark) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["DoubleForks"])
 def test_a_setsid_grandchild_is_ended_and_cannot_rewrite_the_report(tmp_path, containment, name):
     out, mark = tmp_path / "out", tmp_path / "mark"
@@ -113,6 +115,7 @@ def test_a_setsid_grandchild_is_ended_and_cannot_rewrite_the_report(tmp_path, co
     assert survivors(mark) == []
 
 
+@pytest.mark.slow
 def test_the_benchmark_ends_what_a_planner_left_running_too(tmp_path, monkeypatch):
     from cli import benchmark
 
@@ -144,6 +147,7 @@ def test_a_clock_turned_back_cannot_make_a_negative_plan_time():
     assert result.status is Status.SOLVED and 0.0 <= result.plan_time_s <= wall
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind, needle", [
     ("banana", "status 'banana'"), ("no-path", "holds no path"), ("huge-shape", "impossible shape"),
     ("strings", "type '<U3'"), ("wrong-shape", "not (K, 3)"), ("npz-bomb", "does not start as an answer does"),
@@ -162,6 +166,7 @@ def test_times_in_a_forged_answer_are_clamped_to_what_was_measured(monkeypatch, 
     assert 0.0 <= result.stats.extra["setup_time_s"] <= wall
 
 
+@pytest.mark.slow
 def test_a_suite_of_forged_answers_still_gives_its_table(tmp_path, monkeypatch):
     monkeypatch.setenv("HOSTILE_ANSWER", "banana")
     suite = tmp_path / "suite.json"
@@ -177,6 +182,7 @@ def test_a_suite_of_forged_answers_still_gives_its_table(tmp_path, monkeypatch):
 STRAIGHT = ROOT / "tests" / "plugins" / "straight.py"
 
 
+@pytest.mark.slow
 def test_a_suite_problem_named_dot_dot_stays_inside_out(tmp_path):
     from sim.suite import load_suite
 
@@ -212,6 +218,7 @@ def planting(tmp_path, monkeypatch, name: str, *args):
     return r, out, world / "map.txt", keep
 
 
+@pytest.mark.slow
 def test_a_directory_planted_at_an_output_is_one_line_and_the_map_stays(tmp_path, monkeypatch):
     r, out, map_file, keep = planting(tmp_path, monkeypatch, "PlantsDirectory", "--no-render")
     lines = [line for line in r.stderr.splitlines() if "error" in line]
@@ -220,6 +227,7 @@ def test_a_directory_planted_at_an_output_is_one_line_and_the_map_stays(tmp_path
     assert map_file.read_bytes() == keep
 
 
+@pytest.mark.slow
 def test_planted_links_and_fifos_are_replaced_not_followed(tmp_path, monkeypatch):
     r, out, map_file, keep = planting(tmp_path, monkeypatch, "PlantsLinks", "--video", "gif")
     assert r.returncode == 0, r.stdout + r.stderr
@@ -229,6 +237,7 @@ def test_planted_links_and_fifos_are_replaced_not_followed(tmp_path, monkeypatch
     assert json.loads((out / "report.json").read_text())["status"] == "solved"
 
 
+@pytest.mark.slow
 def test_validate_never_removes_its_own_input(tmp_path):
     out = tmp_path / "o"
     assert run_sim("--map", "room", "--no-render", "--out", out).returncode == 0
@@ -244,6 +253,7 @@ def test_validate_never_removes_its_own_input(tmp_path):
 DEEP = "[" * 100_000 + "]" * 100_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, needle", [
     (DEEP, "nested too deeply"), ('{"a": 1, "a": 2}', "appears twice"), ("[" + "9" * 400 + "]", "400 characters"),
     ("[" + "9" * 5000 + "]", "5000 characters"), ("[1e400]", "too large for a double"), ("[NaN]", "NaN"),
@@ -257,6 +267,7 @@ def test_suite_and_vehicle_json_are_strict(tmp_path, text, needle):
                              "--out", tmp_path / "o"), needle)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, needle", [(DEEP, "nested too deeply"), ('{"path": [], "path": [[1, 5, 1.5]]}',
                                                                          "appears twice"),
                                           ("[[" + "9" * 5000 + ", 1, 1]]", "5000 characters")])
@@ -266,6 +277,7 @@ def test_path_json_is_strict(tmp_path, text, needle):
     assert_bad_input(run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o"), needle)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["fifo", "zero"])
 def test_a_fifo_or_dev_zero_is_refused_at_once(tmp_path, kind):
     f = tmp_path / "f.json"
@@ -292,6 +304,7 @@ def test_a_huge_text_path_is_refused_while_counted(tmp_path):
     assert time.perf_counter() - t0 < 15.0
 
 
+@pytest.mark.slow
 def test_a_bad_number_in_the_first_row_is_not_a_header(tmp_path):
     f = tmp_path / "p.csv"
     f.write_text("4,4,1x\n1,5,1.5\n9,7,1.5\n")
@@ -301,6 +314,7 @@ def test_a_bad_number_in_the_first_row_is_not_a_header(tmp_path):
     assert r.returncode == 1 and "INVALID" in r.stdout
 
 
+@pytest.mark.slow
 def test_a_vertex_at_1e300_is_outside_the_boundary_not_bad_input(tmp_path):
     f = tmp_path / "p.json"
     f.write_text("[[1, 5, 1.5], [1e300, 5, 1.5], [9, 7, 1.5]]")
@@ -314,6 +328,7 @@ def test_a_vertex_at_1e300_is_outside_the_boundary_not_bad_input(tmp_path):
 
 # -- verdicts ----------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_quadrotor_judged_without_flying_keeps_its_clearance(tmp_path):
     out = tmp_path / "o"
     assert run_sim("--map", "room", "--no-render", "--out", out).returncode == 0     # a 0.01 m clearance path
@@ -330,6 +345,7 @@ def test_a_quadrotor_judged_without_flying_keeps_its_clearance(tmp_path):
                          "--vehicle", heavy, "--out", tmp_path / "v"), "mass_kg must be > 0")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", [["--vehicle", "x.json"], ["--gust", "1"], ["--wind", "1", "0", "0"],
                                   ["--control-rate", "300"]])
 def test_flight_options_with_the_point_robot_are_refused(tmp_path, flag):
@@ -337,6 +353,7 @@ def test_flight_options_with_the_point_robot_are_refused(tmp_path, flag):
                      "is for --robot quadrotor")
 
 
+@pytest.mark.slow
 def test_a_flight_that_leaves_the_boundary_says_so_and_fails(tmp_path):
     """A path along the boundary's floor with no box at all: the hovering vehicle sags below it."""
     m = tmp_path / "flat.txt"
@@ -349,6 +366,7 @@ def test_a_flight_that_leaves_the_boundary_says_so_and_fails(tmp_path):
     assert "touched a box" not in r.stdout and "no box anywhere near" in r.stdout and "inf mm" not in r.stdout
 
 
+@pytest.mark.slow
 def test_the_report_gives_the_control_rate_that_ran(tmp_path):
     r = run_sim("--map", "single_cube", "--robot", "quadrotor", "--control-rate", "300", "--no-render",
                 "--out", tmp_path / "o")
@@ -367,6 +385,7 @@ def audit(name, *args, timeout=300):
     return run(CHECK, f"{CHECKERS}:{name}", *args, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_none_and_a_raising_bool_are_no_truth_value(tmp_path):
     for name in ("returns_none_on_touch", "bool_raises"):
         r = audit(name, "--cases", "300", "--report", tmp_path / f"{name}.json")
@@ -375,12 +394,14 @@ def test_none_and_a_raising_bool_are_no_truth_value(tmp_path):
         assert rep["cases"] == rep["cases_made"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["short", "missing", "string"])
 def test_a_forged_checker_answer_is_one_line(monkeypatch, kind):
     monkeypatch.setenv("FORGE", kind)
     assert_bad_input(audit("forges_answers", "--cases", "100"), {"string": "type '<U1'"}.get(kind, "malformed"))
 
 
+@pytest.mark.slow
 def test_a_slow_checker_is_reported_on_the_cases_it_answered(tmp_path):
     r = audit("slow", "--time-limit", "3", "--report", tmp_path / "r.json")
     rep = json.loads((tmp_path / "r.json").read_text())
@@ -417,6 +438,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["silent", "garbage"])
 def test_a_port_that_is_no_scheduler_is_one_line_soon(tmp_path, mode):
     """Garbage may make Dask's client raise at once or wait for bytes that never come: either is
@@ -435,6 +457,7 @@ def test_a_port_that_is_no_scheduler_is_one_line_soon(tmp_path, mode):
         server.kill()
 
 
+@pytest.mark.slow
 def test_a_scheduler_with_no_workers_is_one_line(tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=0, dashboard_address=None) as cluster:
@@ -461,6 +484,7 @@ def test_suite_map_paths_are_absolute_for_workers_elsewhere(tmp_path):
 # -- what a newcomer trips on --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_setup_waits_for_another_apt_and_says_so(tmp_path):
     fake = tmp_path / "bin"
     fake.mkdir()
@@ -502,6 +526,7 @@ def test_execute_anyway_without_pictures_leaves_no_frames_directory(tmp_path):
     assert r.returncode == 1 and not (tmp_path / "o" / "frames").exists()
 
 
+@pytest.mark.slow
 def test_the_animation_says_how_fast_it_plays(tmp_path):
     r = run_sim("--map", "single_cube", "--out", tmp_path / "o", "--video", "gif")
     report = json.loads((tmp_path / "o" / "report.json").read_text())

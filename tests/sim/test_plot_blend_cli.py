@@ -1,5 +1,6 @@
 """scripts/plot_blend.py: a picture of one map's blended execution, bad outputs refused first."""
 import numpy as np
+import pytest
 from PIL import Image
 
 from cli import ROOT, run
@@ -7,6 +8,7 @@ from cli import ROOT, run
 PLOT_BLEND = ROOT / "scripts" / "plot_blend.py"
 
 
+@pytest.mark.slow
 def test_plot_blend_writes_a_png(tmp_path):
     out = tmp_path / "blend.png"
     r = run(PLOT_BLEND, "--map", "single_cube", "--view", "xz", "--out", out)

@@ -25,6 +25,7 @@ def sim(tmp_path, planner, *args, map_="single_cube", timeout=120):
     return r, report, wall, out
 
 
+@pytest.mark.slow
 def test_a_course_class_with_a_colliding_path_is_invalid_with_the_first_collision_named(tmp_path):
     r, report, _, out = sim(tmp_path, plugin("straight:StraightLine"))
     assert r.returncode == 1 and report["status"] == "invalid"
@@ -35,6 +36,7 @@ def test_a_course_class_with_a_colliding_path_is_invalid_with_the_first_collisio
     assert report["execution"] is None and (out / "planner.log").exists()
 
 
+@pytest.mark.slow
 def test_a_function_planner_with_a_valid_path_is_solved_and_executed(tmp_path):
     r, report, _, _ = sim(tmp_path, plugin("straight:over_the_top"))
     assert r.returncode == 0, r.stdout + r.stderr
@@ -42,6 +44,7 @@ def test_a_function_planner_with_a_valid_path_is_solved_and_executed(tmp_path):
     assert report["stats"]["raw_vertices"] == 4    # taken as it is: no smoothing of ours
 
 
+@pytest.mark.slow
 def test_sibling_modules_import_and_the_clearance_judges_it(tmp_path):
     r, report, _, _ = sim(tmp_path, plugin("course_astar:MyPlanner"), map_="window")
     assert r.returncode == 0 and report["status"] == "solved", r.stdout
@@ -49,6 +52,7 @@ def test_sibling_modules_import_and_the_clearance_judges_it(tmp_path):
     assert report["status"] == "invalid" and "clearance zone only" in r.stdout     # sampled edges cut the corner
 
 
+@pytest.mark.slow
 def test_a_module_spec_resolves_from_the_working_directory(tmp_path):
     import subprocess
     import sys
@@ -60,6 +64,7 @@ def test_a_module_spec_resolves_from_the_working_directory(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.slow
 def test_an_exception_is_status_error_with_its_last_line_and_the_traceback_in_the_log(tmp_path):
     r, report, _, out = sim(tmp_path, plugin("misbehaving:Raises"))
     assert r.returncode == 1 and report["status"] == "error"
@@ -68,6 +73,7 @@ def test_an_exception_is_status_error_with_its_last_line_and_the_traceback_in_th
     assert "Traceback" in log and "misbehaving.py" in log
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["misbehaving:Hangs", "misbehaving:SpinsInC"])
 def test_a_hang_is_killed_at_the_time_limit(tmp_path, name):
     r, report, wall, _ = sim(tmp_path, plugin(name), "--time-limit", "2")
@@ -76,12 +82,14 @@ def test_a_hang_is_killed_at_the_time_limit(tmp_path, name):
     assert wall < 2 + 8, wall      # the limit, plus both processes' start-up and the kill
 
 
+@pytest.mark.slow
 def test_unbounded_allocation_is_status_memory(tmp_path):
     r, report, wall, _ = sim(tmp_path, plugin("misbehaving:Hog"), "--memory-limit", "1G", "--time-limit", "30")
     assert r.returncode == 1 and report["status"] == "memory", r.stdout
     assert wall < 30
 
 
+@pytest.mark.slow
 def test_a_megabyte_of_output_goes_to_the_log(tmp_path):
     r, report, _, out = sim(tmp_path, plugin("misbehaving:Chatty"))
     assert r.returncode == 0 and report["status"] == "solved"
@@ -89,6 +97,7 @@ def test_a_megabyte_of_output_goes_to_the_log(tmp_path):
     assert len(r.stdout) < 10_000 and len(r.stderr) < 10_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, status, needle", [
     ("misbehaving:Exits", "error", "exited with status 3"),
     ("misbehaving:Segfaults", "error", "died of signal SIGSEGV"),
@@ -106,6 +115,7 @@ def test_other_failures_are_statuses(tmp_path, name, status, needle):
     assert (out / "planner.log").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec, needle", [
     ("misbehaving:WrongConstructor", "does not fit its constructor"),
     ("misbehaving:wrong_arity", "does not take (boundary, blocks, start, goal)"),
@@ -119,12 +129,14 @@ def test_no_such_planner_is_bad_input(tmp_path, spec, needle):
     assert not (tmp_path / "o" / "report.json").exists()
 
 
+@pytest.mark.slow
 def test_plan_time_is_the_plan_call_alone(tmp_path):
     r, report, wall, _ = sim(tmp_path, plugin("slow_import:over_the_top"))
     assert r.returncode == 0
     assert report["plan_time_s"] < 0.1 < 1.5 < wall
 
 
+@pytest.mark.slow
 def test_numpy_global_seed_makes_runs_repeatable(tmp_path):
     paths = []
     for seed in (3, 3, 4):
@@ -135,6 +147,7 @@ def test_numpy_global_seed_makes_runs_repeatable(tmp_path):
     assert np.array_equal(paths[0], paths[1]) and not np.array_equal(paths[0], paths[2])
 
 
+@pytest.mark.slow
 def test_the_benchmark_puts_a_users_planner_beside_ours(tmp_path):
     from cli import benchmark
     r = benchmark("--maps", "single_cube,room", "--planners", f"astar,{plugin('straight:over_the_top')}", "--runs", "2",

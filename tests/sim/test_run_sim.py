@@ -11,6 +11,7 @@ from cli import ROOT, RUN_SIM as SCRIPT, assert_bad_input, run_here
 from cli import run_sim as run
 
 
+@pytest.mark.slow
 def test_room_end_to_end_with_osmesa(tmp_path):
     out = tmp_path / "room"
     r = run("--map", "room", "--out", str(out))
@@ -65,6 +66,7 @@ def test_stop_execution_stays_on_the_polyline(tmp_path):
     assert ex["duration_s"] == ex["rest_to_rest_duration_s"] and ex["blended_corners"] == 0
 
 
+@pytest.mark.slow
 def test_video_option_chooses_the_animations(tmp_path):
     out = tmp_path / "o"
     r = run("--map", "single_cube", "--video", "mp4", "--out", str(out))
@@ -135,6 +137,7 @@ def test_map_file_problems_exit_2(tmp_path):
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_negative_seed_and_clearance(tmp_path):
     for args, needle in ((["--seed", "-1"], "--seed"), (["--clearance", "-0.1"], "clearance"),
                          (["--clearance", "nan"], "finite")):
@@ -142,6 +145,7 @@ def test_negative_seed_and_clearance(tmp_path):
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_exits_130_and_leaves_no_report(tmp_path):
     import signal
     import time

@@ -23,6 +23,7 @@ def _expected(out):
     return {d.name: json.loads((d / "report.json").read_text())["status"] for d in out.iterdir() if d.is_dir()}
 
 
+@pytest.mark.slow
 def test_bundled_suite_locally_and_on_dask(tmp_path):
     local = tmp_path / "local"
     r = run(VALIDATE, "--suite", "bundled", "--planner", PLANNER, "--out", local, timeout=600)
@@ -51,6 +52,7 @@ def test_bundled_suite_locally_and_on_dask(tmp_path):
     assert {k: (v[1], v[2], v[3]) for k, v in a.items()} == {k: (v[1], v[2], v[3]) for k, v in b.items()}
 
 
+@pytest.mark.slow
 def test_a_suite_file_of_ones_own(tmp_path):
     (tmp_path / "maps").mkdir()
     (tmp_path / "maps" / "box.txt").write_text("boundary 0 0 0 10 10 10\nblock 4 4 0 6 6 6\n")

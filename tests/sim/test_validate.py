@@ -90,6 +90,7 @@ def test_our_planners_paths_are_valid_in_every_format(tmp_path, planner):
         assert min(seg["clearance_m"] for seg in report["segments"]) >= 0.01 - 1e-9
 
 
+@pytest.mark.slow
 def test_ompl_with_only_a_state_validity_checker_is_caught(tmp_path):
     pytest.importorskip("ompl")
     from ompl_naive import naive_rrtconnect_path
@@ -175,6 +176,7 @@ def test_clearance_inflates_the_boxes(tmp_path):
     assert seg["depth_m"] == pytest.approx(0.005) and seg["penetration_m"] == 0.0
 
 
+@pytest.mark.slow
 def test_cli_valid_executes_and_renders_invalid_draws_red(tmp_path):
     m = maps.load_map("room")
     s, g = maps.scenario("room")
@@ -254,6 +256,7 @@ def test_a_single_point_path(tmp_path):
     assert code == 0 and len(report["segments"]) == 1 and report["length"] == 0.0
 
 
+@pytest.mark.slow
 def test_a_densely_sampled_path_is_executed_stopping_at_each_corner(tmp_path):
     """20,000 points 1 mm apart in a zigzag: validated, executed and rendered in seconds, not
     the hours the blend search would take over 19,998 corners (and the quadratic deviation

@@ -38,6 +38,7 @@ def test_an_unknown_frame_is_named():
         Multirotor(frame="octo")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, rotors", [("quad_plus", 4), ("hexarotor", 6)])
 def test_a_vehicle_from_json_flies_clean_and_logs_each_rotor(tmp_path, name, rotors):
     vehicle = load_vehicle(VEHICLES / f"{name}.json")

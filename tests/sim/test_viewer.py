@@ -63,6 +63,7 @@ def _slide_to_the_end(driver, path):
     return first, readout0, _png(driver), driver.find_element(By.ID, "readout").text
 
 
+@pytest.mark.slow
 def test_viewer_opens_offline_draws_the_scene_and_the_slider_moves_the_robot(tmp_path, chromium):
     path = _viewer(tmp_path)
     html = path.read_text()
@@ -86,6 +87,7 @@ def test_viewer_opens_offline_draws_the_scene_and_the_slider_moves_the_robot(tmp
     assert (np.abs(first - last).sum(axis=2) > 60).sum() > 50
 
 
+@pytest.mark.slow
 def test_play_button_advances_the_time(tmp_path, chromium):
     from selenium.webdriver.common.by import By
 
@@ -100,6 +102,7 @@ def test_play_button_advances_the_time(tmp_path, chromium):
     assert value > 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["<!--<script>", "</script><b>x", "x$\\foo$ & 'q' \"r\""])
 def test_a_hostile_map_name_still_draws(tmp_path, name, chromium):
     from selenium.webdriver.common.by import By
@@ -130,6 +133,7 @@ def test_a_dollar_in_a_plot_title_is_text(tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_a_flight_viewer_moves_the_vehicle_with_the_slider(tmp_path, chromium):
     """The flown quadrotor (arms and rotor discs at its attitude) is one trace restyled per sample."""
     from cli import run_sim

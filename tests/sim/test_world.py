@@ -79,6 +79,7 @@ def test_large_ray_batches_are_chunked():
     assert (rays == exact).mean() > 0.99
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["maze", "tower"])
 def test_lazy_world_keeps_the_guarantees_on_a_large_map(name, monkeypatch):
     """Beyond EAGER_BOXES the world loads only boxes near the queries: same guarantees, and the
