@@ -28,7 +28,10 @@ def _mark(tag):
 
 
 def _daemon(body):
-    """Double-fork and setsid(): the grandchild runs ``body`` with no parent of ours."""
+    """Double-fork and setsid(): the grandchild leaves its "daemon" mark, then runs ``body`` with
+    no parent of ours. Returns once the mark is there, so a test can count on it (on a busy
+    machine the run could otherwise end the grandchild before it made its mark)."""
+    ready_r, ready_w = os.pipe()
     pid = os.fork()
     if pid == 0:
         os.setsid()
@@ -36,11 +39,16 @@ def _daemon(body):
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
             signal.signal(signal.SIGHUP, signal.SIG_IGN)
             try:
+                _mark("daemon")
+                os.write(ready_w, b"!")
                 body()
             finally:
                 os._exit(0)
         os._exit(0)
+    os.close(ready_w)
     os.waitpid(pid, 0)
+    os.read(ready_r, 1)
+    os.close(ready_r)
 
 
 def _over_the_top(boundary, start, goal):
@@ -59,7 +67,6 @@ class DoubleForks:
         out = os.environ.get("HOSTILE_OUT")
 
         def linger():
-            _mark("daemon")
             for _ in range(600):
                 time.sleep(0.05)
                 if out and os.path.exists(os.path.join(out, "report.json")):
@@ -212,7 +219,6 @@ class Everything:
             os.symlink(to, os.path.join(out, name))
 
         def later():   # once the run has written its report (a file where its link was)
-            _mark("daemon")
             report = os.path.join(out, "report.json")
             for _ in range(1200):
                 time.sleep(0.05)

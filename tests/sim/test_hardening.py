@@ -59,7 +59,7 @@ def test_symlink_to_a_device_is_refused(tmp_path):
     _mknod(node, 1, 3)
     link = tmp_path / "link.json"
     link.symlink_to(node)
-    assert_bad_input(run_sim(*FAST, "--out", tmp_path / "o", "--report", link), "not a regular file")
+    assert_bad_input(run_here(RUN_SIM, *FAST, "--out", tmp_path / "o", "--report", link), "not a regular file")
 
 
 @pytest.mark.slow
@@ -120,7 +120,7 @@ def test_bad_output_paths_exit_2_before_planning(tmp_path, read_only_dir):
     out = tmp_path / "o4"
     out.mkdir()
     (out / "frames").write_text("not a directory")
-    assert_bad_input(run_sim("--map", "room", "--out", out), "not a directory")
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--out", out), "not a directory")
 
 
 @pytest.mark.slow
@@ -219,7 +219,7 @@ def test_every_long_stage_says_what_it_does(tmp_path, many_boxes):
 
 @pytest.mark.slow
 def test_lattice_overflow_is_refused_with_its_size(tmp_path):
-    assert_bad_input(run_sim("--map", "room", "--resolution", "1e-300", "--out", tmp_path / "o"), "cells")
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--resolution", "1e-300", "--out", tmp_path / "o"), "cells")
     r = run_sim("--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
                 "--out", tmp_path / "o")
     assert_bad_input(r, "cells")

@@ -3,7 +3,7 @@ import shutil
 
 import pytest
 
-from cli import ROOT, assert_bad_input, run, run_sim
+from cli import ROOT, RUN_SIM, assert_bad_input, run, run_here, run_sim
 
 VALIDATE = ROOT / "scripts" / "validate.py"
 
@@ -17,9 +17,10 @@ def test_run_sim_report_never_replaces_the_map_or_another_output(tmp_path):
     assert_bad_input(r, "would replace the map file")
     assert m.read_bytes() == before
     out = tmp_path / "out"
-    assert_bad_input(run_sim("--map", "room", "--out", out, "--report", out / "trajectory.csv", "--no-render"),
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--out", out, "--report", out / "trajectory.csv",
+                              "--no-render"), "would replace the report")
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--out", out, "--report", out / "viewer.html"),
                      "would replace the report")
-    assert_bad_input(run_sim("--map", "room", "--out", out, "--report", out / "viewer.html"), "would replace the report")
     assert not out.exists() or not any(out.iterdir())
 
 
@@ -88,10 +89,10 @@ def test_long_names_are_refused_up_front_or_work(tmp_path):
     r = run_sim("--map", "room", "--out", out, "--no-render", "--report", long_report)
     assert r.returncode == 0, r.stderr
     assert long_report.exists()
-    assert_bad_input(run_sim("--map", "room", "--no-render", "--out", tmp_path / ("d" * 300)),
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--no-render", "--out", tmp_path / ("d" * 300)),
                      "longer than the system's")
     deep = tmp_path / "/".join(["x" * 200] * 25)
-    assert_bad_input(run_sim("--map", "room", "--no-render", "--out", deep), "longer than the system's")
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--no-render", "--out", deep), "longer than the system's")
 
 
 @pytest.mark.slow

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import maps
-from cli import ROOT, assert_bad_input, env, run, run_here, run_sim
+from cli import ROOT, RUN_SIM, assert_bad_input, run, run_here, run_sim
 from planners.problem import Problem, Status
 from planners.registry import make_planner
 
@@ -261,9 +261,9 @@ DEEP = "[" * 100_000 + "]" * 100_000
 def test_suite_and_vehicle_json_are_strict(tmp_path, text, needle):
     f = tmp_path / "x.json"
     f.write_text(text)
-    assert_bad_input(run(VALIDATE, "--suite", f, "--planner", f"{STRAIGHT}:over_the_top", "--out", tmp_path / "o"),
+    assert_bad_input(run_here(VALIDATE, "--suite", f, "--planner", f"{STRAIGHT}:over_the_top", "--out", tmp_path / "o"),
                      needle)
-    assert_bad_input(run_sim("--map", "room", "--robot", "quadrotor", "--vehicle", f, "--no-render",
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--robot", "quadrotor", "--vehicle", f, "--no-render",
                              "--out", tmp_path / "o"), needle)
 
 
@@ -274,7 +274,7 @@ def test_suite_and_vehicle_json_are_strict(tmp_path, text, needle):
 def test_path_json_is_strict(tmp_path, text, needle):
     f = tmp_path / "p.json"
     f.write_text(text)
-    assert_bad_input(run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o"), needle)
+    assert_bad_input(run_here(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o"), needle)
 
 
 @pytest.mark.slow
@@ -308,7 +308,7 @@ def test_a_huge_text_path_is_refused_while_counted(tmp_path):
 def test_a_bad_number_in_the_first_row_is_not_a_header(tmp_path):
     f = tmp_path / "p.csv"
     f.write_text("4,4,1x\n1,5,1.5\n9,7,1.5\n")
-    assert_bad_input(run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o"), "p.csv:1: '1x'")
+    assert_bad_input(run_here(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o"), "p.csv:1: '1x'")
     f.write_text("x,y,z\n1,5,1.5\n9,7,1.5\n")               # a real header still is one
     r = run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o", "--no-render", "--no-execute")
     assert r.returncode == 1 and "INVALID" in r.stdout
@@ -337,11 +337,11 @@ def test_a_quadrotor_judged_without_flying_keeps_its_clearance(tmp_path):
             "--out", tmp_path / "v")
     report = json.loads((tmp_path / "v" / "report.json").read_text())
     assert report["params"]["clearance"] == pytest.approx(0.115) and r.returncode == 1 and not report["valid"]
-    assert_bad_input(run(VALIDATE, "--map", "room", "--path", path, "--robot", "quadrotor", "--no-execute",
+    assert_bad_input(run_here(VALIDATE, "--map", "room", "--path", path, "--robot", "quadrotor", "--no-execute",
                          "--clearance", "0.001", "--out", tmp_path / "v"), "collision radius")
     heavy = tmp_path / "neg.json"
     heavy.write_text('{"mass_kg": -1}')
-    assert_bad_input(run(VALIDATE, "--map", "room", "--path", path, "--robot", "quadrotor", "--no-execute",
+    assert_bad_input(run_here(VALIDATE, "--map", "room", "--path", path, "--robot", "quadrotor", "--no-execute",
                          "--vehicle", heavy, "--out", tmp_path / "v"), "mass_kg must be > 0")
 
 
@@ -349,7 +349,7 @@ def test_a_quadrotor_judged_without_flying_keeps_its_clearance(tmp_path):
 @pytest.mark.parametrize("flag", [["--vehicle", "x.json"], ["--gust", "1"], ["--wind", "1", "0", "0"],
                                   ["--control-rate", "300"]])
 def test_flight_options_with_the_point_robot_are_refused(tmp_path, flag):
-    assert_bad_input(run_sim("--map", "room", "--no-render", "--out", tmp_path / "o", *flag),
+    assert_bad_input(run_here(RUN_SIM, "--map", "room", "--no-render", "--out", tmp_path / "o", *flag),
                      "is for --robot quadrotor")
 
 
