@@ -329,12 +329,13 @@ class AStar(Planner):
         moves = Moves(offset, cell_offset, step_len, DIRS)
         open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
-        _seed(p.weight, grid, moves, open_set, links, start_nodes, start_costs)
+        weight = float(p.weight)   # an int weight would compile a second copy of both kernels
+        _seed(weight, grid, moves, open_set, links, start_nodes, start_costs)
         outcome = _SEARCHING
         while outcome == _SEARCHING:
             if deadline.expired():
                 break
-            outcome = _search(p.expansions_per_slice, p.weight, grid, moves, open_set, links, tree)
+            outcome = _search(int(p.expansions_per_slice), weight, grid, moves, open_set, links, tree)
         stats.expansions = int(state[1])
         stats.collision_checks += int(state[2])
         if outcome == _EXHAUSTED:
