@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
-from scipy.special import fresnel
 
 from planners.corridor import boxes_all_free
 from sim.motion.trajectory import Limits
@@ -28,6 +27,14 @@ MAX_TURN_RAD = math.radians(170.0)   # sharper bends (near reversals) are stoppe
 MIN_TURN_RAD = 1e-9
 CHORD_STEPS_M = (0.2, 0.05, 0.0125)  # chord lengths of a certificate, tried in turn
 MAX_CHORDS = 4096   # a fillet needing more chords is not certified (that corner stops): bounded cost at any limits
+
+
+def _fresnel(x):
+    """scipy's Fresnel integrals (S, C), imported on first use: a run that blends no corner (bad
+    input, --execution stop, --help) does not pay the 0.12 s scipy.special takes to import."""
+    from scipy.special import fresnel
+
+    return fresnel(x)
 
 
 @dataclass(frozen=True)
@@ -73,12 +80,12 @@ class Fillet:
         scale = math.sqrt(math.pi / self.rate)
         on_c = sig <= self.clothoid_m
         sc = np.minimum(sig, self.clothoid_m)
-        s_, c_ = fresnel(sc / scale)
+        s_, c_ = _fresnel(sc / scale)
         pos = np.stack([scale * c_, scale * s_], axis=-1)
         head = self.rate * sc * sc / 2.0
         curv = self.rate * sc
         if self.arc_m > 0.0 and not np.all(on_c):
-            s1, c1 = fresnel(self.clothoid_m / scale)
+            s1, c1 = _fresnel(self.clothoid_m / scale)
             p1 = np.array([scale * c1, scale * s1])
             h1 = self.rate * self.clothoid_m ** 2 / 2.0
             centre = p1 + np.array([-math.sin(h1), math.cos(h1)]) / self.kappa
