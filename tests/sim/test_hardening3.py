@@ -142,6 +142,31 @@ def test_a_planner_that_returned_is_done_whatever_it_left_running(name):
     assert result.status is Status.SOLVED and wall < 15.0, (result.status, result.stats.extra, wall)
 
 
+@pytest.mark.slow
+def test_a_ulimit_below_the_memory_limit_is_clamped_to_with_one_line(tmp_path):
+    """Under a shell's ulimit -v of 3 GiB (the default --memory-limit is 4 GiB) a plug-in still
+    runs: its child gets the limit in force, and one warning line says so."""
+    out = tmp_path / "o"
+    r = run_sim("--map", "single_cube", "--planner", f"{STRAIGHT}:over_the_top", "--no-render", "--out", out,
+                prefix=("prlimit", f"--as={3 * 1024 ** 3}"), timeout=120)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    notes = [line for line in r.stderr.splitlines() if "address-space limit in force" in line]
+    assert len(notes) == 1 and "the default memory limit" in notes[0] and "the child gets 3 GiB" in notes[0], notes
+    assert json.loads((out / "report.json").read_text())["status"] == "solved"
+
+
+def test_the_memory_limit_follows_the_ulimit_in_force(monkeypatch):
+    from planners.foreign import spec
+
+    monkeypatch.setattr(spec, "address_space_in_force", lambda: 2 * 1024 ** 3)
+    limit, note = spec.effective_memory_limit(3 * 1024 ** 3)
+    assert limit == 2 * 1024 ** 3 and "--memory-limit 3 GiB" in note and "the child gets 2 GiB" in note
+    assert spec.effective_memory_limit(1024 ** 3) == (1024 ** 3, None)      # below the limit in force: as asked
+    monkeypatch.setattr(spec, "address_space_in_force", lambda: 100 * 1024 ** 2)
+    with pytest.raises(spec.SpecError, match="ulimit -v.* is 100 MiB, below the 256 MiB .*raise it"):
+        spec.effective_memory_limit()
+
+
 def test_a_clock_turned_back_cannot_make_a_negative_plan_time():
     result, wall = solve(hostile("TurnsClockBack"))
     assert result.status is Status.SOLVED and 0.0 <= result.plan_time_s <= wall
