@@ -123,6 +123,17 @@ def ours() -> list[str]:
     return [e.name for e in PLANNERS.values() if not e.peer]
 
 
+def bases() -> list[str]:
+    """Our own planners without their variants: each planner class once, at its defaults."""
+    return [e.name for e in PLANNERS.values() if not e.peer and not e.overrides]
+
+
+def base_of(name: str) -> str:
+    """The planner of ours that ``name`` (one of ours) is a variant of; itself when it is none."""
+    planner = entry(name).planner
+    return next(b for b in bases() if PLANNERS[b].planner is planner)
+
+
 def variants(names_: list[str]) -> list[str]:
     """The registered variants (same planner class, other defaults) of our planners named."""
     chosen = [entry(n) for n in names_]

@@ -17,13 +17,12 @@ def warm_up(name: str | None = None) -> None:
     ``name`` None: every one of ours. A peer's or a user's planner plans in its own process:
     nothing of ours to warm here."""
     if name is None:
-        chosen = [n for n in registry.ours() if not registry.entry(n).overrides]
+        chosen = registry.bases()
     else:
         e = registry.entry(name)
         if e.peer or e.external:
             return
-        chosen = [n for n in registry.ours() if registry.entry(n).planner is e.planner
-                  and not registry.entry(n).overrides][:1]
+        chosen = [registry.base_of(name)]
     tiny = maps.Map(boundary=[0, 0, 0, 2, 2, 2], blocks=[[0.9, -1, -1, 1.1, 1.5, 3]], name="warmup")
     # the tiny world leaves some kernels to compile on the first real map (measured: 5 s of the
     # room's first plan_time_s with an empty cache); one default plan on the room covers them

@@ -217,7 +217,7 @@ def main(argv=None) -> int:
                                      f"{bench.machine_description()}.\n\n{table}")
     figs = bench.figures(rows, out)
     if not args.no_execution:
-        ours = [p for p in args.planners if p in registry.ours() and not registry.entry(p).overrides]
+        ours = [p for p in args.planners if p in registry.bases()]
         sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
         seeds = tuple(range(args.execution_seeds))
         exe = execution_table(execution_rows(args.maps, ours, seeds=seeds)) if ours else ""

@@ -32,7 +32,7 @@ def _solved(rows: list[dict]) -> list[dict]:
 
 def weights_figure(rows: list[dict], path: Path) -> bool:
     """Length and plan time against the weight, per map, for the planners with a weight sweep."""
-    weighted = [n for n in registry.ours() if not registry.entry(n).overrides and "weight" in registry.entry(n).sweep]
+    weighted = [n for n in registry.bases() if "weight" in registry.entry(n).sweep]
     sweep = [r for r in _solved(rows) if r["planner"] in weighted]
     if not sweep:
         return False
@@ -95,7 +95,7 @@ def planners_figure(rows: list[dict], path: Path) -> bool:
 def path_figure(rows: list[dict], map_name: str, path: Path) -> bool:
     """A 3-D plot of one map with a path of each of our planners (smallest weight, first seed)."""
     paths = {}
-    for pl in [n for n in registry.ours() if not registry.entry(n).overrides]:
+    for pl in registry.bases():
         rs = [r for r in _solved(rows) if r["map"] == map_name and r["planner"] == pl and r.get("_path")]
         if rs:
             r = min(rs, key=lambda r: (as_number(r["weight"]) if r["weight"] != "" else 0, int(r["seed"])))
