@@ -67,3 +67,102 @@ def walled_world(rng: np.random.Generator, side_m: float = 20.0, height_m: float
         half = rng.uniform(0.5, 2.5, 3) / 2
         blocks.append(list(np.concatenate([c - half, c + half])))
     return Map([0, 0, 0, side_m, side_m, height_m], np.array(blocks, dtype=float).reshape(-1, 6), name="walled")
+
+
+# ----------------------------------------------------------------------------------------
+# held-out worlds: kinds unlike the bundled maps, where a shortest path bends round box edges
+# between lattice planes. Each returns (map, start, goal), seeded by ``rng``.
+
+def _wall_x(x: float, thick: float, y0: float, y1: float, z0: float, z1: float) -> list:
+    return [x, y0, z0, x + thick, y1, z1]
+
+
+def thin_walls(rng: np.random.Generator, walls: int = 5, gap_m: float = 1.6) -> tuple[Map, np.ndarray, np.ndarray]:
+    """Walls 5 cm thick across x, each with one door (0.6-1.2 m wide) near alternating sides."""
+    side_y, height = 8.0, 3.0
+    blocks = []
+    for i in range(walls):
+        x = 1.5 + i * gap_m + rng.uniform(-0.2, 0.2)
+        w = rng.uniform(0.6, 1.2)
+        y = rng.uniform(0.3, 2.5) if i % 2 == 0 else rng.uniform(side_y - 2.5 - w, side_y - 0.3 - w)
+        blocks += [_wall_x(x, 0.05, 0, y, 0, height), _wall_x(x, 0.05, y + w, side_y, 0, height)]
+    x_end = 1.5 + walls * gap_m + 0.5
+    start = np.array([0.5, rng.uniform(2, 6), rng.uniform(0.5, 2.5)])
+    goal = np.array([x_end - 0.4, rng.uniform(2, 6), rng.uniform(0.5, 2.5)])
+    return Map([0, 0, 0, x_end, side_y, height], np.array(blocks), name="thin_walls"), start, goal
+
+
+def slit_walls(rng: np.random.Generator, walls: int = 4) -> tuple[Map, np.ndarray, np.ndarray]:
+    """Walls 10-20 cm thick across x, each with one vertical slit 8-20 cm wide at a random y."""
+    side_y, height = 6.0, 3.0
+    blocks = []
+    x = 1.0
+    for _ in range(walls):
+        thick, w = rng.uniform(0.1, 0.2), rng.uniform(0.08, 0.2)
+        y = rng.uniform(0.5, side_y - 0.5 - w)
+        blocks += [_wall_x(x, thick, 0, y, 0, height), _wall_x(x, thick, y + w, side_y, 0, height)]
+        x += thick + rng.uniform(0.8, 2.0)
+    start = np.array([0.4, rng.uniform(1, 5), rng.uniform(0.5, 2.5)])
+    goal = np.array([x + 0.4, rng.uniform(1, 5), rng.uniform(0.5, 2.5)])
+    return Map([0, 0, 0, x + 0.8, side_y, height], np.array(blocks), name="slit_walls"), start, goal
+
+
+def bug_trap(rng: np.random.Generator) -> tuple[Map, np.ndarray, np.ndarray]:
+    """A cage open on the side away from the goal, the start inside it, the goal behind it."""
+    s = rng.uniform(1.5, 2.5)        # cage side
+    t = 0.1                          # wall thickness
+    cx, cy, cz = 4.0, 4.0, 2.0
+    lo, hi = np.array([cx - s / 2, cy - s / 2, cz - s / 2]), np.array([cx + s / 2, cy + s / 2, cz + s / 2])
+    blocks = [
+        [hi[0], lo[1], lo[2], hi[0] + t, hi[1], hi[2]],            # the wall facing the goal (+x)
+        [lo[0], lo[1] - t, lo[2], hi[0] + t, lo[1], hi[2]],        # -y
+        [lo[0], hi[1], lo[2], hi[0] + t, hi[1] + t, hi[2]],        # +y
+        [lo[0], lo[1] - t, lo[2] - t, hi[0] + t, hi[1] + t, lo[2]],   # floor
+        [lo[0], lo[1] - t, hi[2], hi[0] + t, hi[1] + t, hi[2] + t],   # roof
+    ]
+    start = np.array([hi[0] - 0.3, cy + rng.uniform(-0.3, 0.3), cz + rng.uniform(-0.3, 0.3)])
+    goal = np.array([hi[0] + rng.uniform(1.0, 2.5), cy + rng.uniform(-1, 1), cz + rng.uniform(-1, 1)])
+    return Map([0, 0, 0, 9, 8, 4.5], np.array(blocks), name="bug_trap"), start, goal
+
+
+def pillar_forest(rng: np.random.Generator, pillars: int = 30) -> tuple[Map, np.ndarray, np.ndarray]:
+    """Upright pillars 0.1-0.5 m wide and 1.5-3 m tall (some not reaching the 3 m roof)."""
+    side = 8.0
+    xy = rng.uniform(1.0, side - 1.0, (pillars, 2))
+    half = rng.uniform(0.05, 0.25, (pillars, 2))
+    top = np.where(rng.random(pillars) < 0.7, 3.0, rng.uniform(1.5, 2.8, pillars))
+    blocks = np.column_stack([xy - half, np.zeros(pillars), xy + half, top])
+    start = np.array([0.3, rng.uniform(0.5, side - 0.5), rng.uniform(0.5, 2.5)])
+    goal = np.array([side - 0.3, rng.uniform(0.5, side - 0.5), rng.uniform(0.5, 2.5)])
+    blocks = blocks[[_keeps_clear(b, start, goal) for b in blocks]]
+    return Map([0, 0, 0, side, side, 3.0], blocks, name="pillars"), start, goal
+
+
+def shelves(rng: np.random.Generator, units: int = 3) -> tuple[Map, np.ndarray, np.ndarray]:
+    """A room of shelving units: posts and 2 cm boards at random heights, aisles between them;
+    the start under a board of the first unit, the goal above a board of the last."""
+    depth, length, height = 0.6, 4.0, 3.0
+    blocks = []
+    boards = []
+    for u in range(units):
+        x = 1.0 + u * 1.6
+        for y in (0.5, 0.5 + length - 0.05):
+            blocks.append([x, y, 0, x + depth, y + 0.05, height])           # posts
+        levels = np.sort(rng.uniform(0.4, height - 0.3, 3))
+        for z in levels:
+            y0 = rng.uniform(0.5, 1.5)
+            blocks.append([x, y0, z, x + depth, 0.5 + length, z + 0.02])  # boards, some short
+        boards.append((x, levels))
+    (x0, lv0), (x1, lv1) = boards[0], boards[-1]
+    start = np.array([x0 + depth / 2, 3.5, lv0[1] - 0.15])
+    goal = np.array([x1 + depth / 2, 2.5, lv1[1] + 0.15])
+    m = Map([0, 0, 0, 1.0 + units * 1.6 + 0.5, length + 1.0, height], np.array(blocks), name="shelves")
+    return m, start, goal
+
+
+def _keeps_clear(box, *points, margin: float = 0.1) -> bool:
+    return all(np.any(p < box[:3] - margin) or np.any(p > box[3:] + margin) for p in points)
+
+
+HELD_OUT = {"thin_walls": thin_walls, "slit_walls": slit_walls, "bug_trap": bug_trap,
+            "pillars": pillar_forest, "shelves": shelves}

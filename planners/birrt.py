@@ -72,7 +72,9 @@ class BiRRTParams:
     ``lead_box_cells``: that roadmap also holds a coarse lattice route (``planners.astar`` on a
     lattice of the larger of this many points per iteration of the first search and per box,
     the latter up to ``lead_box_cells``, at least ``lead_cells`` and at most
-    ``lead_max_cells``; ``lead_cells`` 0 = none; see ``BiRRT._lead``). Only without a lattice
+    ``lead_max_cells``; ``lead_cells`` 0 = none; see ``BiRRT._lead``);
+    ``lead_alternative_factor``: that route and one on a lattice of this many times the points
+    are alternatives the pipeline tautens too (the shortest wins; 0 = none). Only without a lattice
     route: ``explore_factor`` /
     ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
@@ -96,6 +98,7 @@ class BiRRTParams:
     lead_cells_per_box: float = 64.0
     lead_box_cells: int = 4096
     lead_max_cells: int = 65536
+    lead_alternative_factor: float = 4.0
     searches: int = 3
     search_budget_factor: float = 1.5
     search_carry: float = 0.75
@@ -116,6 +119,7 @@ class BiRRTParams:
         check_number(self.lead_cells_per_box, "lead cells per box", minimum=0)
         check_number(self.lead_box_cells, "lead box cells", minimum=0, integer=True)
         check_number(self.lead_max_cells, "lead max cells", minimum=0, integer=True)
+        check_number(self.lead_alternative_factor, "lead alternative factor", minimum=0)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
         check_number(self.search_carry, "search carry", minimum=0, maximum=1)
@@ -475,8 +479,9 @@ class BiRRT(Planner):
         code, used = forest[0].grow(p.max_iterations, False, p, boundary, tree, rng, deadline, stats)
         stats.expansions = used
         path = None
+        alternatives: list = []
         if code == _FOUND:
-            path = self._post_join(forest, used, problem, checker, boundary, tree, rng, deadline, stats)
+            path = self._post_join(forest, used, problem, checker, boundary, tree, rng, deadline, stats, alternatives)
         stats.nodes = int(sum(t.N.sum() for t in forest))
         checker.checks += int(sum(t.state[4] for t in forest))
         stats.collision_checks = checker.checks - checks0
@@ -487,10 +492,10 @@ class BiRRT(Planner):
                                       f"{stats.nodes} nodes): there may be no path, or a narrow one")
             return Result(Status.TIMEOUT, stats=stats)
         path[0], path[-1] = problem.start, problem.goal
-        return Result(Status.SOLVED, path, stats=stats)
+        return Result(Status.SOLVED, path, stats=stats, alternatives=alternatives)
 
     def _post_join(self, forest: list, used: int, problem: Problem, checker, boundary, tree, rng,
-                   deadline: Deadline, stats: Stats) -> np.ndarray:
+                   deadline: Deadline, stats: Stats, alternatives: list) -> np.ndarray:
         """The first trees' path, improved through a roadmap of everything known: with a coarse
         lattice route (``_lead``), the first trees and that route; without one, the first trees
         grown further and more independent searches while each finds a shorter way.
@@ -502,7 +507,9 @@ class BiRRT(Planner):
         opinion: they find the other corridor with the same odds as any seed. The second search
         always runs; a further one only when the newest search carried most of the re-routed
         path, because then the searches disagreed and another opinion pays. One re-route per
-        search, over the union of all trees so far."""
+        search, over the union of all trees so far. The lattice routes (this one and a finer one)
+        go into ``alternatives``: where two ways round are close, the coarse lattice may prefer
+        the one that tightens to the longer path."""
         p = self.params
         first = forest[0]
         path = first.path()
@@ -513,6 +520,11 @@ class BiRRT(Planner):
         if lead is not None:
             forest.append(lead)
             allowed = 1
+            if p.lead_alternative_factor > 0:
+                alternatives.append(lead.P[0].copy())
+                finer = self._lead(problem, checker, used, deadline, Stats(), p.lead_alternative_factor)
+                if finer is not None:
+                    alternatives.append(finer.P[0].copy())
         else:
             allowed = p.searches
             if p.explore_factor > 0:
@@ -547,7 +559,7 @@ class BiRRT(Planner):
             return path
         return best
 
-    def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats):
+    def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats, factor: float = 1.0):
         """A coarse lattice route from start to goal as a chain for the roadmap, or None.
 
         Why a lattice: a bad seed's trees never enter the shorter corridor, and more random
@@ -570,7 +582,8 @@ class BiRRT(Planner):
         if p.lead_cells <= 0 or deadline.expired():
             return None
         by_boxes = min(p.lead_cells_per_box * len(checker.boxes), p.lead_box_cells)
-        cells = min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells), max(p.lead_max_cells, p.lead_cells))
+        cells = factor * min(max(p.lead_cells_per_iteration * used, by_boxes, p.lead_cells),
+                             max(p.lead_max_cells, p.lead_cells))
         boundary, _ = checker_arrays(checker)
         r = lead_spacing(boundary[3:] - boundary[:3], cells)
         lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, face_orders_of(checker))

@@ -9,6 +9,7 @@ import numpy as np
 from planners.collision import segments_free
 from planners.problem import Deadline, Problem, Result, Status
 from planners.smoothing import SmoothingParams, smooth_path
+from planners.taut import tighten
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,7 @@ class Planner:
 def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing: SmoothingParams) -> Result:
     """Smooth a raw result's path and re-check it exactly before anyone sees it.
 
-    ``plan_time_s`` covers the search and the smoothing. Smoothing stops at the deadline and
+    ``plan_time_s`` covers the search, the smoothing and the taut stage. Smoothing stops at the deadline and
     keeps the best valid path it has (every path it holds is valid), so a path found inside the
     limit is returned even when smoothing is cut short (``stats.smoothing_cut_short``). A
     path that fails the exact closed-box re-check on the original map is never returned: the
@@ -66,10 +67,48 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     if not raw.ok:
         return Result(raw.status, plan_time_s=deadline.elapsed(), stats=stats)
     before = checker.checks
-    path = smooth_path(raw.path, checker, smoothing, deadline, stats)
+    path = _post_process(raw.path, checker, smoothing, deadline, stats)
+    # another way round may tighten to a shorter path than the one the search preferred
+    for other in raw.alternatives if smoothing.enabled else ():
+        if deadline.expired():
+            break
+        trial = dataclasses.replace(stats, extra={})
+        candidate = _post_process(other, checker, smoothing, deadline, trial)
+        if trial.final_length < stats.final_length and not trial.smoothing_cut_short:
+            path = candidate
+            for name in _POST_FIELDS:
+                setattr(stats, name, getattr(trial, name))
+            stats.extra["alternative_chosen"] = True
     stats.smoothing_checks = checker.checks - before
     stats.collision_checks += stats.smoothing_checks
     return recheck(problem, checker, Result(Status.SOLVED, path, plan_time_s=deadline.elapsed(), stats=stats))
+
+
+# what smoothing and the taut stage write into Stats (taken from a chosen alternative)
+_POST_FIELDS = ("raw_length", "raw_vertices", "shortcut_length", "final_length", "final_vertices",
+                "smoothing_rounds", "smoothing_cut_short", "taut_length_before", "taut_rounds",
+                "bends_on_edges", "taut_residual")
+
+
+def _post_process(path: np.ndarray, checker, smoothing: SmoothingParams, deadline: Deadline, stats) -> np.ndarray:
+    path = smooth_path(path, checker, smoothing, deadline, stats)
+    if smoothing.enabled and smoothing.taut:
+        path = taut_path(path, checker, smoothing.taut_rounds, deadline, stats)
+    return path
+
+
+def taut_path(path: np.ndarray, checker, rounds: int, deadline: Deadline | None, stats) -> np.ndarray:
+    """The taut stage on a free path; fills the taut fields of ``stats``; the deadline cuts it
+    short between rounds (``stats.smoothing_cut_short``) with the path it holds, still free."""
+    path, taut = tighten(path, checker, deadline=deadline, max_rounds=rounds)
+    stats.taut_length_before = taut["length_before_m"]
+    stats.taut_rounds = taut["rounds"]
+    stats.bends_on_edges = taut["bends_on_edges"]
+    stats.taut_residual = taut["residual"]
+    stats.smoothing_cut_short = stats.smoothing_cut_short or taut["cut_short"]
+    stats.final_length = taut["length_after_m"]
+    stats.final_vertices = int(len(path))
+    return path
 
 
 def recheck(problem: Problem, checker, result: Result) -> Result:

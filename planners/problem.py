@@ -153,6 +153,10 @@ class Stats:
     smoothing_rounds: int = 0
     smoothing_checks: int = 0        # part of collision_checks
     smoothing_cut_short: bool = False  # the deadline stopped smoothing; the path is still valid
+    taut_length_before: float = 0.0  # m, the smoothed path the taut stage started from
+    taut_rounds: int = 0
+    bends_on_edges: int = 0          # bends of the returned path resting on an edge of an inflated box
+    taut_residual: float = 0.0       # largest first-order length decrease per metre moved at any bend (0: taut)
     rejected_path: bool = False      # the final exact re-check failed (status invalid)
     extra: dict = field(default_factory=dict)  # planner-specific, e.g. Bi-RRT's ``rerouted``
 
@@ -176,12 +180,15 @@ class Stats:
 class Result:
     """What every planner returns. ``path`` is (K, 3), start first and goal last, when solved.
 
-    ``stats`` may be given as a dict (known keys become fields, the rest ``extra``)."""
+    ``stats`` may be given as a dict (known keys become fields, the rest ``extra``).
+    ``alternatives``: other free start-goal paths a search found (perhaps round other sides of
+    the boxes); the pipeline smooths and tautens each too and returns the shortest."""
 
     status: Status
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     plan_time_s: float = 0.0
     stats: Stats = field(default_factory=Stats)
+    alternatives: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if isinstance(self.stats, dict):

@@ -30,7 +30,8 @@ class SmoothingParams:
     ``tolerance``: a refinement stops when a sweep shortens the path by less than this fraction;
     ``steps``: step sizes tried per move (halving from the distance to the chord);
     ``max_rounds`` / ``round_tolerance``: subdivide-refine-shortcut rounds, stopped when a round
-    gains less than this fraction of the length (the time limit is checked between rounds)."""
+    gains less than this fraction of the length (the time limit is checked between rounds);
+    ``taut``: then the taut stage (``planners.taut``), at most ``taut_rounds`` rounds."""
 
     enabled: bool = True
     max_sweeps: int = 50
@@ -38,9 +39,11 @@ class SmoothingParams:
     steps: int = 10
     max_rounds: int = 10
     round_tolerance: float = 1e-4
+    taut: bool = True
+    taut_rounds: int = 50
 
     def __post_init__(self) -> None:
-        for name in ("max_sweeps", "steps", "max_rounds"):
+        for name in ("max_sweeps", "steps", "max_rounds", "taut_rounds"):
             check_number(getattr(self, name), f"smoothing {name}", minimum=1, integer=True)
         for name in ("tolerance", "round_tolerance"):
             check_number(getattr(self, name), f"smoothing {name}", minimum=0)

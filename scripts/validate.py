@@ -21,7 +21,7 @@ from sim.stages.report import path_summary  # noqa: E402
 from sim.suite import SuiteRun, grade  # noqa: E402
 from sim.validate import validate  # noqa: E402
 
-SHARED = ("clearance", "goal_tolerance_m", "out", "seed")   # options of both forms, given at the top
+SHARED = ("clearance", "goal_tolerance_m", "out", "seed", "shorten")   # options of both forms, given at the top
 
 
 def parse_args(argv=None):
@@ -93,7 +93,7 @@ def _one(args):
 
 def _suite(args):
     run = SuiteRun(args.suite, args.planner, args.out, args.time_limit, args.clearance, args.goal_tolerance,
-                   args.memory_limit, args.seed, args.scheduler)
+                   args.memory_limit, args.seed, args.scheduler, args.shorten)
     return lambda progress: grade(run, progress)
 
 

@@ -70,19 +70,22 @@ def drawn(written: list[str]) -> list[str]:
 @dataclass(frozen=True)
 class OutputPlan:
     """Where a run writes: ``out`` (directory), ``report`` (file, None: none), ``report_in_out``
-    (it is ``out/report.json``), ``files`` (the artifacts' names this run writes)."""
+    (it is ``out/report.json``), ``files`` (the artifacts' names this run writes), ``shorten``
+    (``validate.py --shorten``'s CSV, None: none)."""
 
     out: Path
     report: Path | None
     report_in_out: bool
     files: tuple
+    shorten: Path | None = None
 
 
 def check_outputs(opts, out: Path, inputs: dict, foreign: bool = False) -> OutputPlan:
     """Check every path the run will write, before any work: raises OutputError (one line).
 
     ``inputs``: description -> path of the run's input files, none of which an output may be."""
-    for flag, value in (("--out", opts.out), ("--report", opts.report)):
+    shorten = getattr(opts, "shorten", None)
+    for flag, value in (("--out", opts.out), ("--report", opts.report), ("--shorten", shorten)):
         if value is not None and not str(value).strip():
             raise OutputError(f"{flag} must not be an empty path")
     report = (Path(opts.report) if opts.report else out / "report.json") if opts.write_report else None
@@ -91,10 +94,16 @@ def check_outputs(opts, out: Path, inputs: dict, foreign: bool = False) -> Outpu
         check_dir(out, "output directory (--out)")
     for a in mine:
         (check_dir if a.directory else check_file)(out / a.name, a.what if a.directory else "output file")
+    written = {}
+    if shorten is not None:
+        check_file(Path(shorten), "shortened path (--shorten)")
+        written["shortened path (--shorten)"] = Path(shorten)
     if report is not None:
         what = "report (--report)" if opts.report else "report"
         check_file(report, what)
-        written = {what: report, **{a.what: out / a.name for a in mine if not a.directory and a.name != "report.json"}}
+        written = {what: report, **written,
+                   **{a.what: out / a.name for a in mine if not a.directory and a.name != "report.json"}}
+    if written:
         check_distinct(written, inputs)
     return OutputPlan(out, report, report is not None and not opts.report,
-                      tuple(a.name for a in mine if not a.directory))
+                      tuple(a.name for a in mine if not a.directory), Path(shorten) if shorten is not None else None)

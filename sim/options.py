@@ -171,6 +171,9 @@ class ValidateOptions(CommonOptions):
                        "triples, or an object with \"path\", e.g. a report.json)", kind="text", cli=False)
     execute_anyway: bool = option(False, "--execute-anyway", "execute an invalid path too (reports the first contact)",
                                   kind="on")
+    shorten: str | None = option(None, "--shorten", "write the path, taut in its own corridor (deformed continuously, "
+                                 "kept free at --clearance), to this CSV (x,y,z); with --suite: this file name in "
+                                 "each problem's folder", kind="text")
 
 
 CLEARANCE_HELP = {

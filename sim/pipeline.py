@@ -9,6 +9,8 @@ executed (``validate.py --execute-anyway``).
 """
 from __future__ import annotations
 
+import dataclasses
+
 from sim.artifacts import directories, names
 from sim.outputs import Staging
 from sim.stages.execute import ExecutionRefused, run_execution
@@ -17,6 +19,7 @@ from sim.stages.load import Loaded
 from sim.stages.plan import Planned, discard_log
 from sim.stages.render import make_scene, render
 from sim.stages.report import Outcome, commit, keep_log, passed, path_report, run_report, write_motion
+from sim.stages.shorten import shorten_stage
 from sim.stages.verify import verify
 from sim.world import World
 
@@ -24,7 +27,8 @@ from sim.world import World
 def staged(loaded: Loaded) -> Staging:
     """The run's staging, made before any work (what stands at each output path is noted now)."""
     o = loaded.outputs
-    externals = () if o.report_in_out or o.report is None else (o.report,)
+    externals = (() if o.report_in_out or o.report is None else (o.report,)) + \
+        ((o.shorten,) if o.shorten is not None else ())
     inputs = (loaded.opts.map, getattr(loaded.opts, "path", None), loaded.opts.vehicle)
     return Staging(o.out, names=names(), dirs=directories(), inputs=inputs, externals=externals)
 
@@ -37,6 +41,11 @@ def finish(loaded: Loaded, planned: Planned, staging: Staging, progress, given: 
         log = keep_log(planned, loaded, staging)
         out = _stages(loaded, planned, staging, progress, execute_invalid=given and opts.execute_anyway) \
             if planned.has_path else Outcome()
+        if given and loaded.outputs.shorten is not None and out.verified is not None and out.verified.valid:
+            progress(f"shortening the path in its own corridor ({len(planned.path)} points) ...")
+            out = dataclasses.replace(out, shortened=shorten_stage(
+                loaded.map, planned.path, loaded.start, loaded.goal, loaded.clearance, opts.goal_tolerance_m,
+                str(loaded.outputs.shorten), staging))
         report = path_report(loaded, planned, out) if given else run_report(loaded, planned, out, log)
         return commit(report, loaded.outputs, staging), 0 if passed(planned, out, strict_rays=not given) else 1
     finally:

@@ -15,16 +15,21 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 import maps
 from maps.bundled import BEST_KNOWN_M
 from maps.files import UserFileError, parse_json, read_user_text
 from planners import registry
 from planners.foreign import absolute_spec, effective_memory_limit, wait_time
+from planners.geometry.exact import judge_path
 from planners.problem import DEFAULT_CLEARANCE_M
+from planners.taut import shorten_path
 from sim.cli import check_scheduler
 from sim.options import BadInput, RunOptions
 from sim.outputs import OutputError, check_dir, write_atomic
 from sim.run import run
+from sim.stages.shorten import csv_text
 
 MAX_SUITE_BYTES = 16 * 1024 ** 2
 EXECUTION_ALLOWANCE_S = 600.0   # verifying and executing one problem's path, beyond its planning
@@ -86,8 +91,10 @@ def safe_name(value, fallback: str) -> str:
 
 
 def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s: float, clearance: float,
-                goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int) -> dict:
-    """One problem: a row of the suite's table (runs wherever it is called: here or a Dask worker)."""
+                goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int, shorten: str | None = None) -> dict:
+    """One problem: a row of the suite's table (runs wherever it is called: here or a Dask worker);
+    ``shorten``: a valid path is also written taut in its own corridor as this CSV in the
+    problem's folder (``shortened``: its length, m)."""
     opts = RunOptions(map=problem.map, start=problem.start, goal=problem.goal, planner=planner, seed=seed,
                       time_limit_s=time_limit_s, clearance=clearance, goal_tolerance_m=goal_tolerance_m,
                       planner_options={"memory-limit": memory_limit_bytes}, out=str(Path(out_dir) / problem.name),
@@ -109,14 +116,28 @@ def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s:
                length=report["length"] if len(report.get("path", [])) else None,
                best=best, plan_time_s=report["plan_time_s"], executed_s=e.get("duration_s"),
                report=report.get("report_path"))
+    if shorten is not None:
+        row["shortened"] = _shortened(problem, report, opts, shorten) if code == 0 else None
     return row
+
+
+def _shortened(problem: SuiteProblem, report: dict, opts: RunOptions, name: str) -> float | None:
+    """A valid problem's path, taut in its own corridor, as ``name`` in its folder: its length (m)."""
+    world = maps.load_map(problem.map)
+    path = np.asarray(report["path"], dtype=float)
+    short, st = shorten_path(world, path, opts.clearance)
+    if not judge_path(world, short, path[0], path[-1], opts.clearance, opts.goal_tolerance_m).valid:
+        return None   # never happens; a path we cannot re-check is not written
+    write_atomic(Path(opts.out) / name, csv_text(short))
+    return st["length_after_m"]
 
 
 def run_suite(problems: list[SuiteProblem], planner: str, out_dir: str, time_limit_s: float, clearance: float,
               goal_tolerance_m: float, memory_limit_bytes: int | None, seed: int = 0, scheduler: str | None = None,
-              progress=None) -> list[dict]:
+              progress=None, shorten: str | None = None) -> list[dict]:
     """Every problem's row, in the suite's order; on a Dask scheduler when ``scheduler`` is given."""
-    args = (planner, str(Path(out_dir).resolve()), time_limit_s, clearance, goal_tolerance_m, memory_limit_bytes, seed)
+    args = (planner, str(Path(out_dir).resolve()), time_limit_s, clearance, goal_tolerance_m, memory_limit_bytes, seed,
+            shorten)
     if scheduler is None:
         rows = []
         for p in problems:
@@ -170,14 +191,17 @@ def suite_table(rows: list[dict]) -> str:
     def num(v, fmt):
         return "–" if v is None else format(v, fmt)
 
-    head = "| problem | status | verdict | length m | × best known | plan time s | executed s |\n" \
-           "| --- | --- | --- | --- | --- | --- | --- |"
+    short = any("shortened" in r for r in rows)
+    extra = " shortened m |" if short else ""
+    head = f"| problem | status | verdict | length m | × best known | plan time s | executed s |{extra}\n" \
+           + "| --- " * (7 + short) + "|"
     lines = [head]
     for r in rows:
         ratio = r["length"] / r["best"] if r.get("length") and r.get("best") and r["status"] == "solved" else None
         verdict = clip_words(str(r.get("verdict", "")).replace("|", "/"), VERDICT_CHARS)
         lines.append(f"| {r['problem']} | {r['status']} | {verdict} | {num(r.get('length'), '.3f')} | "
-                     f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |")
+                     f"{num(ratio, '.3f')} | {num(r.get('plan_time_s'), '.4f')} | {num(r.get('executed_s'), '.2f')} |"
+                     + (f" {num(r.get('shortened'), '.3f')} |" if short else ""))
     return "\n".join(lines)
 
 
@@ -195,6 +219,7 @@ class SuiteRun:
     memory_limit_bytes: int | None = None
     seed: int = 0
     scheduler: str | None = None
+    shorten: str | None = None
 
 
 def grade(s: SuiteRun, progress=None) -> tuple[int, str]:
@@ -209,6 +234,10 @@ def grade(s: SuiteRun, progress=None) -> tuple[int, str]:
     if s.clearance is not None and s.clearance < 0:
         raise BadInput(f"--clearance must be >= 0 m, got {s.clearance}")
     effective_memory_limit(s.memory_limit_bytes)   # a bad limit, or a ulimit -v too small: InvalidProblem
+    if s.shorten is not None and (safe_name(s.shorten, "") != s.shorten or s.shorten in ("report.json",
+                                                                                         "trajectory.csv")):
+        raise BadInput(f"--shorten {s.shorten!r}: with --suite, a file name for each problem's folder "
+                       "(letters, digits, _ - .; not report.json or trajectory.csv)")
     problems = load_suite(s.suite)
     stem = s.planner.rpartition(":")[0].rsplit("/", 1)[-1].removesuffix(".py")
     out = s.out or os.path.join("runs", f"suite-{stem}-{s.planner.rpartition(':')[2]}")
@@ -220,7 +249,7 @@ def grade(s: SuiteRun, progress=None) -> tuple[int, str]:
         raise BadInput(problem)
     clearance = DEFAULT_CLEARANCE_M if s.clearance is None else s.clearance
     rows = run_suite(problems, s.planner, out, s.time_limit_s, clearance, s.goal_tolerance_m, s.memory_limit_bytes,
-                     s.seed, s.scheduler, progress)
+                     s.seed, s.scheduler, progress, s.shorten)
     table = suite_table(rows)
     os.makedirs(out, exist_ok=True)
     write_atomic(os.path.join(out, "suite.md"), f"# {s.planner} on {s.suite}\n\n{table}\n")

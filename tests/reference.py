@@ -87,3 +87,28 @@ def reference_entry(p0, p1, box, grow=0.0):
         ends = sorted([(lo - a) / (b - a), (hi - a) / (b - a)])
         lo_t, hi_t = max(lo_t, ends[0]), min(hi_t, ends[1])
     return lo_t if lo_t <= hi_t else None
+
+
+def reference_triangle_hits(a, b, c, box, grow=0.0):
+    """Triangle a, b, c meets the closed box (grown by ``grow``), exactly: the triangle clipped by
+    the box's six closed half-spaces (Sutherland-Hodgman in rational arithmetic) is not empty."""
+    poly = [[Fraction(float(v)) for v in p] for p in (a, b, c)]
+    g = Fraction(grow)
+    for d in range(3):
+        for lo_side in (True, False):
+            bound = Fraction(float(box[d])) - g if lo_side else Fraction(float(box[d + 3])) + g
+
+            def inside(p):
+                return p[d] >= bound if lo_side else p[d] <= bound
+            out = []
+            for i, p in enumerate(poly):
+                q = poly[(i + 1) % len(poly)]
+                if inside(p):
+                    out.append(p)
+                if inside(p) != inside(q):
+                    t = (bound - p[d]) / (q[d] - p[d])
+                    out.append([p[k] + t * (q[k] - p[k]) for k in range(3)])
+            poly = out
+            if not poly:
+                return False
+    return True

@@ -18,6 +18,7 @@ from sim.stages.fly import Flown, closest
 from sim.stages.load import Loaded
 from sim.stages.plan import Planned
 from sim.stages.render import Rendered
+from sim.stages.shorten import Shortened
 from sim.stages.verify import Verified
 
 
@@ -32,6 +33,7 @@ class Outcome:
     rendered: Rendered | None = None
     refused: str = ""
     refused_what: str = ""
+    shortened: Shortened | None = None
 
 
 def passed(planned: Planned, out: Outcome, strict_rays: bool) -> bool:
@@ -123,6 +125,8 @@ def path_report(loaded: Loaded, planned: Planned, out: Outcome) -> dict:
     report["renderer"], report["frames"] = "none", []
     if out.rendered is not None:
         report.update(out.rendered.report())
+    if opts.shorten is not None:
+        report["shortened"] = out.shortened.report() if out.shortened is not None else None
     return report
 
 
@@ -236,6 +240,18 @@ def run_verdict(report: dict, status: int) -> str:
     return verdict
 
 
+def shortened_line(report: dict) -> str:
+    """``--shorten``'s line: how much shorter, how taut, where; or why not."""
+    sh = report.get("shortened")
+    if sh is None:
+        first = report.get("first_collision")
+        why = f" (first collision: segment {first})" if first is not None else ""
+        return f"not shortened: the path is invalid{why}"
+    return (f"shortened: {sh['length_before_m']:.3f} m; taut in its own corridor {sh['length_m']:.3f} m, "
+            f"{100 * sh['shorter_by']:.1f} % shorter ({sh['vertices']} points, {sh['bends_on_edges']} bends on box "
+            f"edges, residual {sh['residual']:.1e}): {sh['file']}")
+
+
 def path_summary(report: dict) -> str:
     """validate.py's printed summary."""
     n = len(report["segments"])
@@ -261,6 +277,8 @@ def path_summary(report: dict) -> str:
             lines.append(f"  blend: {e['blend_note']}")
     if report["frames"]:
         lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), plot.png, viewer.html")
+    if "shortened" in report:
+        lines.append("  " + shortened_line(report))
     lines.append(f"  report: {report['report_path']}")
     verdict = report["verdict"]
     if report["valid"] and e and e["collisions"]:
