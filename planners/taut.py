@@ -287,12 +287,13 @@ def _attach(path, boundary, tree, homotopy, rows):
     for i in range(1, n - 1):
         a, p, b = out[m - 1], path[i], path[i + 1]
         current = point_distance(p, a) + point_distance(p, b)
-        # deleting the bend is the shortest change of all (and drops points on a straight line);
+        # deleting the bend is the shortest change of all (and drops points on a straight line,
+        # whose chord round-off may make a hair longer);
         # a bend on an edge stays unless that gains something (else a graze is undone and redone)
         # or it all but repeats the bend before it (two bends slid to one point of an edge)
         chord = point_distance(a, b)
         if (chord < current - ATTACH_GAIN_M or point_distance(a, p) <= ATTACH_GAIN_M
-                or (chord <= current and not _on_edge(p, tree, near, near_d))):
+                or (chord <= current + 1e-12 and not _on_edge(p, tree, near, near_d))):
             checks += 1
             if _free(boundary, tree, a, b) and (not homotopy or triangle_free(boundary, tree, a, p, b, rows)):
                 continue
@@ -363,6 +364,7 @@ def _support(path, i, tree, near, near_d, base) -> int:
     current = point_distance(p, a) + point_distance(p, b)
     q = p.copy()
     axis = -1
+    own = -1
     best = -np.inf
     for r in range(touching):
         box = tree_box(tree, near[r])
@@ -384,10 +386,22 @@ def _support(path, i, tree, near, near_d, base) -> int:
             gain = current - point_distance(q, a) - point_distance(q, b) - (np.inf if blocked else 0.0)
             q[d] = p[d]
             if axis < 0 or gain > best:
-                best, axis = gain, d
+                best, axis, own = gain, d, r
                 base[3], base[4] = box[d], box[d + 3]
     for d in range(3):
         base[d] = p[d]
+    for r in range(touching if axis >= 0 else 0):
+        if r == own:
+            continue
+        # another box whose face the bend touches across its edge's axis ends the edge there
+        box = tree_box(tree, near[r])
+        side = _face(p, box, axis)
+        if side < 0:
+            base[4] = min(base[4], box[axis] - EDGE_OFFSET_M)
+        elif side > 0:
+            base[3] = max(base[3], box[axis + 3] + EDGE_OFFSET_M)
+    if axis >= 0 and base[3] > base[4]:
+        return -1
     return axis
 
 

@@ -161,8 +161,13 @@ def _search_line(st: dict) -> str:
     levels = st.get("level_spacings_m") or []
     where = (" (" + ", ".join(f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", [])))
              + ")") if levels else ""
-    return (f"  search: {st.get('expansions', 0)} expansions{where}, {st.get('nodes', 0)} nodes, "
+    line = (f"  search: {st.get('expansions', 0)} expansions{where}, {st.get('nodes', 0)} nodes, "
             f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
+    if st.get("taut_rounds"):
+        line += (f"\n  taut: {st['taut_length_before']:.3f} -> {st['final_length']:.3f} m in {st['taut_rounds']} rounds, "
+                 f"{st['bends_on_edges']} of {max(st['final_vertices'] - 2, 0)} bends on box edges, residual "
+                 f"{st['taut_residual']:.1e}")
+    return line
 
 
 def _execution_lines(e: dict) -> list[str]:

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from cli import ROOT, run
+from cli import ROOT, run, run_here
 
 VALIDATE = ROOT / "scripts" / "validate.py"
 PLANNER = f"{ROOT / 'tests' / 'plugins' / 'course_astar.py'}:Coarse"
@@ -73,3 +73,25 @@ def test_a_suite_file_of_ones_own(tmp_path):
     bad.write_text(json.dumps([{"map": "maps/box.txt"}]))
     r = run(VALIDATE, "--suite", bad, "--planner", f"{ROOT / 'tests' / 'plugins' / 'straight.py'}:over_the_top")
     assert r.returncode == 2 and "give both start and goal" in r.stderr
+
+
+def test_a_suite_with_shorten_gives_each_valid_problem_its_taut_length(tmp_path):
+    """Over the top of a post standing on the floor is the same corridor as round its side:
+    shortened, the path goes round the side, and the table says how long it became."""
+    (tmp_path / "box.txt").write_text("boundary 0 0 0 10 10 10\nblock 4 4 0 6 6 6\n")
+    suite = tmp_path / "suite.json"
+    suite.write_text(json.dumps([{"map": "box.txt", "start": [1, 1, 1], "goal": [9, 8, 1], "name": "post"},
+                                 {"map": "room", "name": "room"}]))
+    out = tmp_path / "out"
+    r = run_here(VALIDATE, "--suite", suite, "--planner", f"{ROOT / 'tests' / 'plugins' / 'straight.py'}:over_the_top",
+                 "--out", out, "--clearance", "0", "--shorten", "taut.csv")
+    assert r.returncode == 1   # the room's straight line is invalid
+    rows = _rows(out)
+    report = json.loads((out / "post" / "report.json").read_text())
+    short = [[float(v) for v in line.split(",")] for line in (out / "post" / "taut.csv").read_text().splitlines()[1:]]
+    taut = sum(((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2) ** 0.5 for a, b in zip(short, short[1:]))
+    assert float(rows["post"][7]) == pytest.approx(taut, abs=5e-4) and taut < report["length"] / 2
+    assert rows["room"][7] == "–" and not (out / "room" / "taut.csv").exists()
+    bad = run_here(VALIDATE, "--suite", suite, "--planner", f"{ROOT / 'tests' / 'plugins' / 'straight.py'}:over_the_top",
+                   "--out", out, "--shorten", "../taut.csv")
+    assert bad.returncode == 2 and "a file name for each problem's folder" in bad.stderr

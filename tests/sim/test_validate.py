@@ -272,3 +272,49 @@ def test_a_densely_sampled_path_is_executed_stopping_at_each_corner(tmp_path):
     assert e["blend_note"].startswith("19998 corners is more than the 64 the blend searches")
     assert "blend: 19998 corners is more than the 64" in r.stdout
     assert e["max_deviation"] < 1e-9      # stopping at every corner follows the polyline exactly
+
+
+def test_shorten_writes_a_taut_path_that_validates_and_names_how_much_shorter(tmp_path):
+    """A* without smoothing gives a lattice path; --shorten writes it taut in its own corridor:
+    full-precision CSV that validates again, at most as long, and the report and summary say how much."""
+    m, (s, g) = maps.load_map("window"), maps.scenario("window")
+    raw = registry.make_planner("astar_raw").solve(Problem(m, s, g))
+    src = save(tmp_path / "raw", raw.path, "csv")
+    out_csv = tmp_path / "short.csv"
+    r = run_here(VALIDATE, "--map", "window", "--path", src, "--shorten", out_csv, "--clearance", "0.01",
+                 "--no-execute", "--no-render", "--out", tmp_path / "o")
+    assert r.returncode == 0, r.stderr
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    sh = report["shortened"]
+    short = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    assert np.array_equal(short, np.array(sh["path"]))   # written in full precision
+    assert np.array_equal(short[0], raw.path[0]) and np.array_equal(short[-1], raw.path[-1])
+    assert sh["length_before_m"] == pytest.approx(raw.length) and sh["length_m"] < 0.95 * raw.length
+    assert sh["residual"] < 1e-3 and sh["bends_on_edges"] == len(short) - 2
+    assert np.all(reference_free(m.boundary, m.blocks, short[:-1], short[1:], grow=0.01))
+    assert f"{100 * sh['shorter_by']:.1f} % shorter" in r.stdout and str(out_csv) in r.stdout
+    again = run_here(VALIDATE, "--map", "window", "--path", out_csv, "--clearance", "0.01", "--no-execute",
+                     "--no-render", "--out", tmp_path / "o2")
+    assert again.returncode == 0 and "VALID" in again.stdout
+
+
+def test_an_invalid_path_is_not_shortened(tmp_path):
+    m, (s, g) = maps.load_map("single_cube"), maps.scenario("single_cube")
+    src = save(tmp_path / "through", np.array([s, g]), "csv")   # straight through the cube
+    out_csv = tmp_path / "short.csv"
+    r = run_here(VALIDATE, "--map", "single_cube", "--path", src, "--shorten", out_csv, "--no-execute",
+                 "--no-render", "--out", tmp_path / "o")
+    assert r.returncode == 1
+    assert "not shortened: the path is invalid (first collision: segment 0)" in r.stdout
+    assert not out_csv.exists()
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["shortened"] is None
+
+
+def test_shorten_refuses_to_overwrite_its_input(tmp_path):
+    m, (s, g) = maps.load_map("single_cube"), maps.scenario("single_cube")
+    src = save(tmp_path / "p", registry.make_planner("astar").solve(Problem(m, s, g)).path, "csv")
+    before = src.read_bytes()
+    r = run_here(VALIDATE, "--map", "single_cube", "--path", src, "--shorten", src, "--no-execute", "--no-render",
+                 "--out", tmp_path / "o")
+    assert r.returncode == 2 and "--shorten" in r.stderr.replace("(--shorten)", "--shorten")
+    assert src.read_bytes() == before
