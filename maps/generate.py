@@ -156,6 +156,8 @@ def shelves(rng: np.random.Generator, units: int = 3) -> tuple[Map, np.ndarray, 
     (x0, lv0), (x1, lv1) = boards[0], boards[-1]
     start = np.array([x0 + depth / 2, 3.5, lv0[1] - 0.15])
     goal = np.array([x1 + depth / 2, 2.5, lv1[1] + 0.15])
+    if not all(_keeps_clear(np.asarray(b), start, goal) for b in blocks):
+        return shelves(rng, units)   # a board too close to the start or the goal: draw again
     m = Map([0, 0, 0, 1.0 + units * 1.6 + 0.5, length + 1.0, height], np.array(blocks), name="shelves")
     return m, start, goal
 

@@ -88,7 +88,10 @@ class AStarParams:
     metres (the one the planner is complete at); ``coarse_factor`` the first lattice's spacing
     as a multiple of it (a power of two; each further lattice halves it; 1 = the even lattice
     at ``resolution_m`` alone); ``max_grid_bytes`` refuse grids whose search arrays would
-    exceed this; ``expansions_per_slice`` how often (in expansions) the time limit is checked."""
+    exceed this; ``expansions_per_slice`` how often (in expansions) the time limit is checked;
+    ``alternative_points``: when the first (coarse) lattice has at most this many points, a
+    second one shifted by a quarter spacing is searched too and its route handed to the
+    pipeline as an alternative (the taut stage tightens both; the shorter wins; 0 = never)."""
 
     weight: float = cli(1.0, "weight", "A* heuristic weight w >= 1 of f = g + w h (default 1)")
     resolution_m: float = cli(0.1, "resolution", "A* lattice spacing in m: the finest, at which it is complete "
@@ -96,6 +99,7 @@ class AStarParams:
     coarse_factor: int = 4
     max_grid_bytes: float = 4e9
     expansions_per_slice: int = 200_000
+    alternative_points: int = 20_000
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
 
     def __post_init__(self) -> None:
@@ -106,6 +110,7 @@ class AStarParams:
             raise InvalidProblem(f"coarse factor must be a power of two, got {self.coarse_factor}")
         check_number(self.max_grid_bytes, "max grid bytes", above=0)
         check_number(self.expansions_per_slice, "expansions per slice", minimum=1, integer=True)
+        check_number(self.alternative_points, "alternative points", minimum=0, integer=True)
 
 
 # the 26 moves (dx, dy, dz), their lengths on a lattice of spacing 1, and the corner of the cell
@@ -290,7 +295,29 @@ class AStar(Planner):
         elif res.status is Status.TIMEOUT:
             stats.extra["message"] = (f"the {problem.time_limit_s:g} s time limit ran out searching the {r:g} m "
                                       f"lattice after {stats.expansions} expansions")
-        return Result(res.status, res.path, stats=stats)
+        alternatives = []
+        if (res.ok and factor > 1 and lat.blocked.size <= p.alternative_points and p.smoothing.enabled
+                and p.smoothing.taut and not deadline.expired()):
+            alternatives = self._shifted(problem, checker, boundary, r, orders, deadline, stats)
+        return Result(res.status, res.path, stats=stats, alternatives=alternatives)
+
+    def _shifted(self, problem: Problem, checker, boundary, r: float, orders, deadline: Deadline, stats: Stats) -> list:
+        """The route on the lattice of spacing ``r`` shifted by a quarter spacing, as a list of at
+        most one alternative path. Why: a coarse lattice may prefer a corridor whose taut path is
+        longer than its neighbour's (measured: 1.2 % in a forest of pillars); another lattice
+        often sees the other one, for the cost of one more coarse search."""
+        shifted = boundary.copy()
+        shifted[:3] += r / 2   # the points stay centred in [lo + r/2, hi]: a quarter spacing over
+        lat, planes = gap_lattice(shifted, checker.boxes, r, deadline, orders)
+        if lat is None:
+            return []
+        level = Stats()
+        res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
+        stats.extra["alternative_expansions"] = level.expansions
+        stats.expansions += level.expansions
+        stats.nodes += level.nodes
+        stats.collision_checks += level.collision_checks
+        return [res.path] if res.ok else []
 
     def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
                        spacing_m: float | None) -> Result:

@@ -8,7 +8,7 @@ import numpy as np
 
 from planners.collision import segments_free
 from planners.problem import Deadline, Problem, Result, Status
-from planners.smoothing import SmoothingParams, smooth_path
+from planners.smoothing import QUICK_SMOOTHING, SmoothingParams, smooth_path
 from planners.taut import tighten
 
 log = logging.getLogger(__name__)
@@ -69,11 +69,15 @@ def finish(problem: Problem, checker, raw: Result, deadline: Deadline, smoothing
     before = checker.checks
     path = _post_process(raw.path, checker, smoothing, deadline, stats)
     # another way round may tighten to a shorter path than the one the search preferred
+    quick = dataclasses.replace(smoothing, max_sweeps=min(smoothing.max_sweeps, QUICK_SMOOTHING.max_sweeps),
+                                steps=min(smoothing.steps, QUICK_SMOOTHING.steps),
+                                max_rounds=min(smoothing.max_rounds, QUICK_SMOOTHING.max_rounds))
     for other in raw.alternatives if smoothing.enabled else ():
         if deadline.expired():
             break
         trial = dataclasses.replace(stats, extra={})
-        candidate = _post_process(other, checker, smoothing, deadline, trial)
+        # quick smoothing is enough before the taut stage: the shortest of the taut paths wins
+        candidate = _post_process(other, checker, quick, deadline, trial)
         if trial.final_length < stats.final_length and not trial.smoothing_cut_short:
             path = candidate
             for name in _POST_FIELDS:

@@ -108,7 +108,8 @@ def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
     spacing = extra["lattice_spacing_m"]
     assert extra["level_spacings_m"][0] == pytest.approx(0.4) and extra["level_spacings_m"][-1] == spacing
     assert len(extra["level_expansions"]) == len(extra["level_spacings_m"])
-    assert sum(extra["level_expansions"]) == res.stats.expansions > 0
+    # a shifted coarse lattice searched for an alternative route counts in the total too
+    assert sum(extra["level_expansions"]) + extra.get("alternative_expansions", 0) == res.stats.expansions > 0
     if extra["lattice_planes"]:
         lat, planes = gap_lattice(checker.boundary, checker.boxes, spacing)
         assert planes == extra["lattice_planes"]

@@ -14,7 +14,7 @@ from planners.problem import Problem
 from planners.registry import make_planner
 from planners.taut import shorten_path, tighten
 from reference import reference_free, reference_triangle_hits
-from shortest import reference_shortest
+from sim.bench.reference import reference_shortest
 
 KINDS = sorted(HELD_OUT)
 QUALITY = 1.005   # the bound: default A* and Bi-RRT's median within this of the reference
@@ -153,3 +153,13 @@ def test_taut_never_lengthens_a_path_or_lets_it_touch(seed):
         assert np.array_equal(short[0], a) and np.array_equal(short[-1], b)
         assert st["length_after_m"] <= st["length_before_m"] + 1e-12
         assert _free_exactly(m, short)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_held_out_worlds_are_seeded_and_their_ends_are_free(kind):
+    for seed in range(30):
+        m, a, b = HELD_OUT[kind](np.random.default_rng(seed))
+        again = HELD_OUT[kind](np.random.default_rng(seed))
+        assert np.array_equal(m.blocks, again[0].blocks) and np.array_equal(a, again[1])
+        checker = BoxChecker(m, 0.05)
+        assert checker.point_free(a) and checker.point_free(b), (kind, seed)

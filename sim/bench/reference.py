@@ -1,4 +1,4 @@
-"""A reference shortest path among boxes for the tests: slow, simple and close.
+"""A reference shortest path among boxes, for the tests and the held-out benchmark: slow, simple and close.
 
 A visibility graph over points sampled along every edge of the boxes inflated by the clearance
 (each point set just outside its edge), Dijkstra from start to goal, then each bend of that path
