@@ -520,11 +520,7 @@ class BiRRT(Planner):
         if lead is not None:
             forest.append(lead)
             allowed = 1
-            if p.lead_alternative_factor > 0:
-                alternatives.append(lead.P[0].copy())
-                finer = self._lead(problem, checker, used, deadline, Stats(), p.lead_alternative_factor)
-                if finer is not None:
-                    alternatives.append(finer.P[0].copy())
+            alternatives += self._alternatives(problem, checker, used, deadline, lead)
         else:
             allowed = p.searches
             if p.explore_factor > 0:
@@ -558,6 +554,17 @@ class BiRRT(Planner):
             log.info("Bi-RRT: no time left to re-route; keeping the trees' path")
             return path
         return best
+
+    def _alternatives(self, problem: Problem, checker, used: int, deadline: Deadline, lead: "_Chain") -> list:
+        """The lattice route and one on a lattice ``lead_alternative_factor`` times as fine: paths
+        for the pipeline to tauten too (none when the factor is 0)."""
+        if self.params.lead_alternative_factor <= 0:
+            return []
+        out = [lead.P[0].copy()]
+        finer = self._lead(problem, checker, used, deadline, Stats(), self.params.lead_alternative_factor)
+        if finer is not None:
+            out.append(finer.P[0].copy())
+        return out
 
     def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats, factor: float = 1.0):
         """A coarse lattice route from start to goal as a chain for the roadmap, or None.
