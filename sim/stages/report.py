@@ -159,8 +159,10 @@ def seconds(t: float) -> str:
 
 def _search_line(st: dict) -> str:
     levels = st.get("level_spacings_m") or []
-    where = (" (" + ", ".join(f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", [])))
-             + ")") if levels else ""
+    parts = [f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", []))]
+    if st.get("alternative_expansions"):
+        parts.append(f"{st['alternative_expansions']} on it shifted")
+    where = f" ({', '.join(parts)})" if parts else ""
     line = (f"  search: {st.get('expansions', 0)} expansions{where}, {st.get('nodes', 0)} nodes, "
             f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")
     if st.get("taut_rounds"):
