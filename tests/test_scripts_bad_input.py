@@ -13,8 +13,8 @@ PLUGIN = f"{ROOT / 'tests' / 'plugins' / 'straight.py'}:StraightLine"
 
 def _cases() -> list[tuple[str, list[str], str]]:
     """The table in tests/data/bad_script_input.tsv: script, its arguments (shell words), what
-    its one line of stderr must say. ``{plugin}``, ``{notviewer}``, ``{checker}`` and
-    ``{checkerfile}`` stand for files the test makes."""
+    its one line of stderr must say. ``{plugin}``, ``{notviewer}``, ``{checker}``,
+    ``{checkerfile}`` and ``{pathfile}`` stand for files the test makes."""
     rows = []
     for line in (ROOT / "tests" / "data" / "bad_script_input.tsv").read_text().splitlines():
         if line.strip() and not line.startswith("#"):
@@ -34,8 +34,9 @@ def _names(tmp_path) -> dict:
     import shutil
 
     shutil.copy(ROOT / "tests" / "plugins" / "checkers.py", tmp_path / "mine.py")
+    (tmp_path / "p.csv").write_text("x,y,z\n1,5,1.5\n9,7,1.5\n")   # the room's start and goal
     return {"notviewer": tmp_path / "page.html", "plugin": PLUGIN, "checker": f"{tmp_path / 'mine.py'}:correct",
-            "checkerfile": tmp_path / "mine.py"}
+            "checkerfile": tmp_path / "mine.py", "pathfile": tmp_path / "p.csv"}
 
 
 @pytest.mark.parametrize("script, args, needle", CASES, ids=[f"{c[0]}:{' '.join(c[1])[:40]}" for c in CASES])
