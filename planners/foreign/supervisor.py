@@ -208,7 +208,11 @@ def _namespace_init(cfg, stage_w, log_fd, status_w):
         except InterruptedError:
             continue
         if got == pid:
-            os.write(status_w, json.dumps([status, usage.ru_maxrss * 1024]).encode())
+            # what else still runs in the namespace, counted now: our leaving ends it at once,
+            # before the supervisor could count it from outside
+            me = int(os.readlink("/proc/self"))   # our id in the host's numbering, as /proc has it
+            left = sum(1 for p in descendants(me) if _alive(p))
+            os.write(status_w, json.dumps([status, usage.ru_maxrss * 1024, left]).encode())
             os._exit(0)
 
 
@@ -232,7 +236,8 @@ def _start(cfg, stage_w, log_fd, reaper):
 
 
 def _await_exit(reaper, status_r, status, maxrss, within_s):
-    """Wait up to ``within_s`` for the child itself to exit: its (wait status, peak RSS)."""
+    """Wait up to ``within_s`` for the child itself to exit: its (wait status, peak RSS,
+    processes its namespace's init saw left running)."""
     end = time.monotonic() + within_s
     while status is None and time.monotonic() < end:
         if status_r is not None:
@@ -241,9 +246,9 @@ def _await_exit(reaper, status_r, status, maxrss, within_s):
         else:
             reaper.reap()
             if reaper.status is not None:
-                return reaper.status, reaper.maxrss
+                return reaper.status, reaper.maxrss, 0
             time.sleep(0.005)
-    return status, maxrss
+    return status, maxrss, 0
 
 
 class Watch:
@@ -257,6 +262,7 @@ class Watch:
         self.phase, self.ended, self.t_plan, self.t_end = "start", None, None, None
         self.status = self.maxrss = None
         self.peak_bytes = self.peak_procs = 0
+        self.left = 0   # processes the namespace's init saw still running when the child ended
 
     def stage(self, chunk: bytes, now: float) -> None:
         """The child's stage bytes: R imported, P the timed call starts, D its answer is written."""
@@ -269,8 +275,9 @@ class Watch:
             elif byte == ord("D") and self.phase != "done":
                 self.phase, self.t_end, self.ended = "done", now, "done"
 
-    def exited(self, status, maxrss) -> None:
+    def exited(self, status, maxrss, left: int = 0) -> None:
         self.status, self.maxrss = status, maxrss
+        self.left = max(self.left, left)
         self.ended = self.ended or "exited"
 
     def scan(self, pid: int, namespace: bool) -> None:
@@ -340,20 +347,22 @@ def supervise(cfg, log_fd):
     if namespace:   # the child itself is process 2 of its namespace
         others = {p for p in others if _namespace_pid(p) != 2}
     if w.ended == "done":   # it leaves at once after its answer: give it that moment
-        w.status, w.maxrss = _await_exit(reaper, status_r, w.status, w.maxrss, 1.0)
+        if w.status is None:
+            w.exited(*_await_exit(reaper, status_r, w.status, w.maxrss, 1.0))
     kill_all(reaper)
     if w.status is None and status_r is None and reaper.status is not None:
         w.status, w.maxrss = reaper.status, reaper.maxrss
-    return w.outcome(namespace, len(others))
+    return w.outcome(namespace, max(len(others), w.left))
 
 
 def _status(raw: bytes):
-    """(wait status, peak RSS) as our namespace's init reports them, or (None, None)."""
+    """(wait status, peak RSS, processes still running in the namespace) as our namespace's
+    init reports them, or (None, None, 0)."""
     try:
-        status, maxrss = json.loads(raw.decode())
-        return status, maxrss
+        status, maxrss, left = json.loads(raw.decode())
+        return status, maxrss, int(left)
     except (ValueError, TypeError):
-        return None, None
+        return None, None, 0
 
 
 def main():
