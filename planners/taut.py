@@ -428,7 +428,7 @@ def _moved_free(boundary, tree, old, new, homotopy, rows) -> np.ndarray:
 
 @numba.njit(cache=True, nogil=True)
 def _slide(path, boundary, tree, homotopy, rows):
-    """Step 2 and 3: returns the new path, whether it changed, and the segments checked."""
+    """Steps 2 and 3: returns the new path and the segments checked."""
     n = path.shape[0]
     near = np.empty(NEAR_BOXES, dtype=np.int64)
     near_d = np.empty(NEAR_BOXES)
@@ -469,7 +469,7 @@ def _slide(path, boundary, tree, homotopy, rows):
     else:
         trial = path.copy()
     if f == 1.0:
-        return trial, True, checks
+        return trial, checks
     # step 3: a bend in the middle of each segment that blocked the full move
     extra = 0
     for i in range(n - 1):
@@ -483,14 +483,14 @@ def _slide(path, boundary, tree, homotopy, rows):
             for d in range(3):
                 out[m, d] = 0.5 * (trial[i, d] + trial[i + 1, d])
             m += 1
-    return out, True, checks
+    return out, checks
 
 
 @numba.njit(cache=True, nogil=True)
 def taut_round(path, boundary, tree, homotopy, rows):
     """One round of attach and slide; returns (path, segments and triangles checked)."""
     path, c1 = _attach(path, boundary, tree, homotopy, rows)
-    path, _changed, c2 = _slide(path, boundary, tree, homotopy, rows)
+    path, c2 = _slide(path, boundary, tree, homotopy, rows)
     return _dedupe(path), c1 + c2
 
 
