@@ -68,6 +68,20 @@ if [ ! -f "$kernels" ]; then
         fi
         echo "setup:   $planner done in $(( $(date +%s) - start )) s" >&2
     done
+    # the exact checker's distances, the swept-triangle test (--shorten) and the mesh voxeliser
+    start=$(date +%s)
+    echo "setup:   validate --shorten and import_mesh ..." >&2
+    if ! { .venv/bin/python scripts/validate.py --map room --path "$tmp/astar/report.json" --clearance 0.01 \
+               --shorten "$tmp/short.csv" --no-render --out "$tmp/validate" \
+           && .venv/bin/python scripts/make_example_mesh.py "$tmp/building.stl" \
+           && .venv/bin/python scripts/import_mesh.py "$tmp/building.stl" --pitch 0.25 --out "$tmp/building.txt"; } \
+           >"$tmp/log" 2>&1; then
+        tail -n 20 "$tmp/log" >&2
+        echo "setup: the trial validation or mesh import failed (above)" >&2
+        rm -rf "$tmp"
+        exit 1
+    fi
+    echo "setup:   done in $(( $(date +%s) - start )) s" >&2
     rm -rf "$tmp"
     rm -f .venv/.kernels-*
     touch "$kernels"
