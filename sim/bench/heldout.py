@@ -14,6 +14,7 @@ from sim.bench.tables import cell, markdown_table
 
 PLANNERS = ("astar", "astar_uniform", "birrt", "ompl_rrtconnect_simplify")
 SEEDED_RUNS = 5   # seeds 0-4 of a randomised planner, per world
+TOLERANCE = 1.005   # a world's median length over the reference above this counts as a miss
 
 
 def available_planners() -> list[str]:
@@ -51,9 +52,10 @@ def measure(seeds: int = 4, planners=None, progress=None) -> list[dict]:
 
 def summary_table(rows: list[dict]) -> str:
     """Per kind and planner, over the worlds: median and worst of the median length / reference,
-    the worst single run, the median plan time, the runs solved."""
-    header = ["kind", "planner", "worlds", "length / reference (median)", "worst world", "worst run",
-              "plan time s (median)", "solved"]
+    how many worlds are above ``TOLERANCE``, the worst single run, the median plan time, the
+    runs solved."""
+    header = ["kind", "planner", "worlds", "length / reference (median)", "worst world", f"worlds > {TOLERANCE}",
+              "worst run", "plan time s (median)", "solved"]
     out = []
     kinds = list(dict.fromkeys(r["kind"] for r in rows))
     names = list(dict.fromkeys(r["planner"] for r in rows))
@@ -64,6 +66,6 @@ def summary_table(rows: list[dict]) -> str:
             solved = sum(int(r["solved"].split("/")[0]) for r in mine)
             total = sum(int(r["solved"].split("/")[1]) for r in mine)
             out.append([kind, name, str(len(mine)), cell(float(np.median(ratios)), ".4f"), cell(max(ratios), ".4f"),
-                        cell(max(r["worst"] for r in mine), ".4f"), cell(float(np.median([r["time_s"] for r in mine])),
-                                                                        ".4f"), f"{solved}/{total}"])
+                        str(sum(q > TOLERANCE for q in ratios)), cell(max(r["worst"] for r in mine), ".4f"),
+                        cell(float(np.median([r["time_s"] for r in mine])), ".4f"), f"{solved}/{total}"])
     return markdown_table(header, out)

@@ -13,5 +13,5 @@ def test_the_held_out_table_has_every_kind_and_our_planners_at_the_reference(tmp
     for kind in ("thin_walls", "slit_walls", "bug_trap", "pillars", "shelves"):
         for planner in ("astar", "birrt"):
             c = cells[(kind, planner)]
-            assert float(c[3]) <= 1.005 and c[7].strip().split("/")[0] == c[7].strip().split("/")[1]
+            assert float(c[3]) <= 1.005 and c[8].strip().split("/")[0] == c[8].strip().split("/")[1]
         assert (kind, "astar_uniform") in cells
