@@ -15,7 +15,7 @@ import numpy as np
 
 from planners.collision import checker_arrays, segment_free_kernel
 from planners.geometry.boxtree import nearest_boxes, tree_box
-from planners.geometry.kernels import point_distance
+from planners.geometry.kernels import edge_t, point_distance
 from planners.problem import Deadline, Stats, check_number
 
 # Sub-spaces a bend point may slide in: all of R^3, a face plane, or along an edge line.
@@ -168,15 +168,7 @@ def _candidates(a, p, b, tree, masks, steps, out):
             side[d] = box[d + 3] if use_hi else box[d]
             sign[d] = 1.0 if use_hi else -1.0
         for axis in range(3):
-            # the edge along ``axis``: unfold b into a's half-plane about it
-            ra2 = 0.0
-            rb2 = 0.0
-            for d in range(3):
-                if d != axis:
-                    ra2 += (a[d] - side[d]) ** 2
-                    rb2 += (b[d] - side[d]) ** 2
-            ra, rb = math.sqrt(ra2), math.sqrt(rb2)
-            tt = (a[axis] * rb + b[axis] * ra) / (ra + rb) if ra + rb > 0 else p[axis]
+            tt = edge_t(a, b, side, axis, p[axis])   # the best point of the edge along ``axis``
             for d in range(3):
                 if d == axis:
                     out[k, d] = min(max(tt, box[d]), box[d + 3])

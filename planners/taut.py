@@ -26,11 +26,11 @@ import numpy as np
 
 from planners.collision import BoxChecker, checker_arrays, segment_free_kernel
 from planners.geometry.boxtree import _overlapping, nearest_boxes, tree_box
-from planners.geometry.kernels import hits_box, point_distance
+from planners.geometry.kernels import edge_t, hits_box, off_axis_distance, point_distance
 from planners.geometry.polyline import path_length
 from planners.geometry.triangle import triangle_free
+from planners.smoothing import EDGE_OFFSET_M  # a bend is put this far outside both faces of its edge
 
-EDGE_OFFSET_M = 1e-7   # a bend is put this far outside both faces of its edge (boxes are closed)
 EDGE_TOL_M = 1e-6      # a bend this close outside two faces of a box rests on their edge
 NEAR_BOXES = 6         # the boxes nearest to a bend whose edges it may attach to
 CHORD_BOXES = 4        # and the boxes (at most) met by the chord between its neighbours
@@ -54,21 +54,6 @@ def _face(p, box, d) -> int:
     if abs(p[d] - box[d + 3]) <= EDGE_TOL_M:
         return 1
     return 0
-
-
-@numba.njit(cache=True, nogil=True)
-def _edge_t(a, b, base, axis) -> float:
-    """Minimum of |p-a| + |p-b| over p on the line through ``base`` along ``axis`` (unfolding)."""
-    ra2 = 0.0
-    rb2 = 0.0
-    for d in range(3):
-        if d != axis:
-            ra2 += (a[d] - base[d]) ** 2
-            rb2 += (b[d] - base[d]) ** 2
-    ra, rb = math.sqrt(ra2), math.sqrt(rb2)
-    if ra + rb == 0:
-        return base[axis]
-    return (a[axis] * rb + b[axis] * ra) / (ra + rb)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -103,15 +88,10 @@ def _boxes_near(a, p, b, tree, scratch, out, counts):
 def _pair(a, b, e1, e2, axis, w, lo, hi, cand):
     """The best points on two parallel edges (through e1 and e2 along ``axis``, ``w`` apart)
     between a and b, by unfolding, into cand[0] and cand[1]."""
-    ra2 = 0.0
-    rb2 = 0.0
     for d in range(3):
-        if d != axis:
-            ra2 += (a[d] - e1[d]) ** 2
-            rb2 += (b[d] - e2[d]) ** 2
         cand[0, d] = e1[d]
         cand[1, d] = e2[d]
-    ra, rb = math.sqrt(ra2), math.sqrt(rb2)
+    ra, rb = off_axis_distance(a, e1, axis), off_axis_distance(b, e2, axis)
     span = b[axis] - a[axis]
     total = max(ra + w + rb, 1e-300)
     cand[0, axis] = min(max(a[axis] + span * ra / total, lo), hi)
@@ -162,7 +142,7 @@ def _edge_candidates(a, p, b, boundary, tree, rows, k_near, k_rows, cand, count)
                     cand[k, 0, u] = far[u]
                 if corner & 2:
                     cand[k, 0, v] = far[v]
-                cand[k, 0, axis] = min(max(_edge_t(a, b, cand[k, 0], axis), lo), hi)
+                cand[k, 0, axis] = min(max(edge_t(a, b, cand[k, 0], axis, cand[k, 0, axis]), lo), hi)
                 count[k] = 1
                 k += 1
             for flip in range(3):
@@ -252,19 +232,35 @@ def _gap2_along(a, b, t, box) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
-def _on_edge(p, tree, near, near_d) -> bool:
-    """Bend p rests on an edge (within ``EDGE_TOL_M`` outside two faces of one box)."""
+def _touching(p, tree, near, near_d, up, down):
+    """The boxes p touches (within ``EDGE_TOL_M``): their rows in ``near[:count]``; ``up[d]`` /
+    ``down[d]`` cleared where one of them blocks a move toward +axis d / -axis d. Returns
+    (count, whether p rests on an edge: two faces of one of them)."""
+    up[:] = True
+    down[:] = True
+    touching = 0
+    edge = False
     for r in range(nearest_boxes(tree, p, NEAR_BOXES, near, near_d)):
         if near_d[r] > EDGE_TOL_M * EDGE_TOL_M * 3:
-            return False
+            break
+        touching += 1
         box = tree_box(tree, near[r])
         faces = 0
         for d in range(3):
-            if _face(p, box, d) != 0:
-                faces += 1
-        if faces >= 2:
-            return True
-    return False
+            side = _face(p, box, d)
+            if side < 0:
+                up[d] = False
+            elif side > 0:
+                down[d] = False
+            faces += side != 0
+        edge = edge or faces >= 2
+    return touching, edge
+
+
+@numba.njit(cache=True, nogil=True)
+def _on_edge(p, tree, near, near_d) -> bool:
+    """Bend p rests on an edge (within ``EDGE_TOL_M`` outside two faces of one box)."""
+    return _touching(p, tree, near, near_d, np.empty(3, dtype=np.bool_), np.empty(3, dtype=np.bool_))[1]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -346,21 +342,9 @@ def _support(path, i, tree, near, near_d, base) -> int:
     Where it rests on several (the corner of a box, or edges of two boxes meeting), the edge
     along which the minimum gains most in a direction no touching box blocks."""
     p, a, b = path[i], path[i - 1], path[i + 1]
-    found = nearest_boxes(tree, p, NEAR_BOXES, near, near_d)
-    up = np.ones(3, dtype=np.bool_)     # moves toward +axis / -axis not blocked by a touching box
-    down = np.ones(3, dtype=np.bool_)
-    touching = 0
-    for r in range(found):
-        if near_d[r] > EDGE_TOL_M * EDGE_TOL_M * 3:
-            break
-        touching += 1
-        box = tree_box(tree, near[r])
-        for d in range(3):
-            side = _face(p, box, d)
-            if side < 0:
-                up[d] = False
-            elif side > 0:
-                down[d] = False
+    up = np.empty(3, dtype=np.bool_)     # moves toward +axis / -axis not blocked by a touching box
+    down = np.empty(3, dtype=np.bool_)
+    touching = _touching(p, tree, near, near_d, up, down)[0]
     current = point_distance(p, a) + point_distance(p, b)
     q = p.copy()
     axis = -1
@@ -380,7 +364,7 @@ def _support(path, i, tree, near, near_d, base) -> int:
         for d in range(3):
             if faces == 2 and d != free_axis:
                 continue
-            t = min(max(_edge_t(a, b, p, d), box[d]), box[d + 3])
+            t = min(max(edge_t(a, b, p, d, p[d]), box[d]), box[d + 3])
             blocked = (t > p[d] and not up[d]) or (t < p[d] and not down[d])
             q[d] = t
             gain = current - point_distance(q, a) - point_distance(q, b) - (np.inf if blocked else 0.0)
@@ -446,7 +430,7 @@ def _slide(path, boundary, tree, homotopy, rows):
             ax = axes[i]
             if ax < 0:
                 continue
-            t = min(max(_edge_t(new[i - 1], new[i + 1], new[i], ax), ranges[i, 0]), ranges[i, 1])
+            t = min(max(edge_t(new[i - 1], new[i + 1], new[i], ax, new[i, ax]), ranges[i, 0]), ranges[i, 1])
             moved = max(moved, abs(t - new[i, ax]))
             new[i, ax] = t
         if moved <= 1e-13:
@@ -520,28 +504,14 @@ def taut_residual(path, tree):
     on_edges = 0
     worst = 0.0
     q = np.empty(3)
+    up = np.empty(3, dtype=np.bool_)    # moves toward +axis / -axis allowed
+    down = np.empty(3, dtype=np.bool_)
     for i in range(1, n - 1):
         p = path[i]
         da, db = point_distance(path[i - 1], p), point_distance(path[i + 1], p)
         for d in range(3):
             q[d] = (path[i - 1, d] - p[d]) / max(da, 1e-300) + (path[i + 1, d] - p[d]) / max(db, 1e-300)
-        up = np.ones(3, dtype=np.bool_)    # moves toward +axis / -axis allowed
-        down = np.ones(3, dtype=np.bool_)
-        edge = False
-        found = nearest_boxes(tree, p, NEAR_BOXES, near, near_d)
-        for r in range(found):
-            if near_d[r] > EDGE_TOL_M * EDGE_TOL_M * 3:
-                break
-            box = tree_box(tree, near[r])
-            faces = 0
-            for d in range(3):
-                side = _face(p, box, d)
-                if side < 0:
-                    up[d] = False
-                elif side > 0:
-                    down[d] = False
-                faces += side != 0
-            edge = edge or faces >= 2
+        edge = _touching(p, tree, near, near_d, up, down)[1]
         on_edges += edge
         r2 = 0.0
         for d in range(3):

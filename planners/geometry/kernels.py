@@ -61,3 +61,24 @@ def point_distance(p, q) -> float:
     return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
+
+
+@numba.njit(cache=True, nogil=True)
+def off_axis_distance(p, base, axis) -> float:
+    """Distance (m) from point p to the line through ``base`` along ``axis``."""
+    s = 0.0
+    for d in range(3):
+        if d != axis:
+            s += (p[d] - base[d]) ** 2
+    return math.sqrt(s)
+
+
+@numba.njit(cache=True, nogil=True)
+def edge_t(a, b, base, axis, fallback) -> float:
+    """The coordinate along ``axis`` that minimises |p-a| + |p-b| for p on the line through
+    ``base`` along ``axis`` (b unfolded into a's half-plane about the line); ``fallback`` when
+    a and b both lie on the line."""
+    ra, rb = off_axis_distance(a, base, axis), off_axis_distance(b, base, axis)
+    if not ra + rb > 0:
+        return fallback
+    return (a[axis] * rb + b[axis] * ra) / (ra + rb)
