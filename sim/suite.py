@@ -22,14 +22,12 @@ from maps.bundled import BEST_KNOWN_M
 from maps.files import UserFileError, parse_json, read_user_text
 from planners import registry
 from planners.foreign import absolute_spec, effective_memory_limit, wait_time
-from planners.geometry.exact import judge_path
 from planners.problem import DEFAULT_CLEARANCE_M
-from planners.taut import shorten_path
 from sim.cli import check_scheduler
 from sim.options import BadInput, RunOptions
 from sim.outputs import OutputError, check_dir, write_atomic
 from sim.run import run
-from sim.stages.shorten import csv_text
+from sim.stages.shorten import ShortenFailed, checked_shorten, csv_text
 
 MAX_SUITE_BYTES = 16 * 1024 ** 2
 EXECUTION_ALLOWANCE_S = 600.0   # verifying and executing one problem's path, beyond its planning
@@ -123,10 +121,11 @@ def run_problem(problem: SuiteProblem, planner: str, out_dir: str, time_limit_s:
 
 def _shortened(problem: SuiteProblem, report: dict, opts: RunOptions, name: str) -> float | None:
     """A valid problem's path, taut in its own corridor, as ``name`` in its folder: its length (m)."""
-    world = maps.load_map(problem.map)
     path = np.asarray(report["path"], dtype=float)
-    short, st = shorten_path(world, path, opts.clearance)
-    if not judge_path(world, short, path[0], path[-1], opts.clearance, opts.goal_tolerance_m).valid:
+    try:
+        short, st = checked_shorten(maps.load_map(problem.map), path, path[0], path[-1], opts.clearance,
+                                    opts.goal_tolerance_m)
+    except ShortenFailed:
         return None   # never happens; a path we cannot re-check is not written
     write_atomic(Path(opts.out) / name, csv_text(short))
     return st["length_after_m"]

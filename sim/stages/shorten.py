@@ -41,13 +41,21 @@ def csv_text(path: np.ndarray) -> str:
     return "x,y,z\n" + "".join(",".join(repr(float(v)) for v in row) + "\n" for row in path)
 
 
-def shorten_stage(world_map, path: np.ndarray, start, goal, clearance: float, goal_tolerance_m: float,
-                  target: str, staging: Staging) -> Shortened:
-    """Shorten a valid ``path`` at ``clearance`` (m) and stage it for ``target``; raises ShortenFailed."""
+def checked_shorten(world_map, path: np.ndarray, start, goal, clearance: float,
+                    goal_tolerance_m: float) -> tuple[np.ndarray, dict]:
+    """``shorten_path`` of a valid ``path`` at ``clearance`` (m), re-checked exactly as any path
+    we report: (path, its statistics); raises ShortenFailed."""
     short, st = shorten_path(world_map, path, clearance)
     check = judge_path(world_map, short, start, goal, clearance, goal_tolerance_m)
     if not check.valid:
         raise ShortenFailed(f"the shortened path failed its exact re-check ({check.reasons[0]}); not written")
+    return short, st
+
+
+def shorten_stage(world_map, path: np.ndarray, start, goal, clearance: float, goal_tolerance_m: float,
+                  target: str, staging: Staging) -> Shortened:
+    """Shorten a valid ``path`` at ``clearance`` (m) and stage it for ``target``; raises ShortenFailed."""
+    short, st = checked_shorten(world_map, path, start, goal, clearance, goal_tolerance_m)
     with open(staging.external(target), "w") as fh:
         fh.write(csv_text(short))
     return Shortened(short, st["length_before_m"], st["length_after_m"], st["residual"], st["bends_on_edges"],
