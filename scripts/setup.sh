@@ -54,33 +54,32 @@ kernels=".venv/.kernels-$(cat planners/*.py planners/*/*.py maps/*.py | sha1sum 
 if [ ! -f "$kernels" ]; then
     echo "setup: compiling the planning kernels with numba, one trial run per planner (once, about a minute) ..." >&2
     tmp=$(mktemp -d)
+    trial() {   # trial WHAT COMMAND...: run it quietly; on failure show the end of its log and stop
+        local what=$1
+        shift
+        if ! "$@" >"$tmp/log" 2>&1; then
+            tail -n 20 "$tmp/log" >&2
+            echo "setup: the trial $what failed (above)" >&2
+            rm -rf "$tmp"
+            exit 1
+        fi
+    }
     n=0
     for planner in astar birrt; do
         n=$((n + 1))
         start=$(date +%s)
         echo "setup:   $planner ($n of 2) ..." >&2
-        if ! .venv/bin/python scripts/run_sim.py --map room --planner "$planner" --no-render --out "$tmp/$planner" \
-                >"$tmp/log" 2>&1; then
-            tail -n 20 "$tmp/log" >&2
-            echo "setup: the trial run with $planner failed (above)" >&2
-            rm -rf "$tmp"
-            exit 1
-        fi
+        trial "run with $planner" .venv/bin/python scripts/run_sim.py --map room --planner "$planner" --no-render \
+            --out "$tmp/$planner"
         echo "setup:   $planner done in $(( $(date +%s) - start )) s" >&2
     done
     # the exact checker's distances, the swept-triangle test (--shorten) and the mesh voxeliser
     start=$(date +%s)
     echo "setup:   validate --shorten and import_mesh ..." >&2
-    if ! { .venv/bin/python scripts/validate.py --map room --path "$tmp/astar/report.json" --clearance 0.01 \
-               --shorten "$tmp/short.csv" --no-render --out "$tmp/validate" \
-           && .venv/bin/python scripts/make_example_mesh.py "$tmp/building.stl" \
-           && .venv/bin/python scripts/import_mesh.py "$tmp/building.stl" --pitch 0.25 --out "$tmp/building.txt"; } \
-           >"$tmp/log" 2>&1; then
-        tail -n 20 "$tmp/log" >&2
-        echo "setup: the trial validation or mesh import failed (above)" >&2
-        rm -rf "$tmp"
-        exit 1
-    fi
+    trial validation .venv/bin/python scripts/validate.py --map room --path "$tmp/astar/report.json" \
+        --clearance 0.01 --shorten "$tmp/short.csv" --no-render --out "$tmp/validate"
+    trial "mesh import" .venv/bin/python scripts/make_example_mesh.py "$tmp/building.stl"
+    trial "mesh import" .venv/bin/python scripts/import_mesh.py "$tmp/building.stl" --pitch 0.25 --out "$tmp/building.txt"
     echo "setup:   done in $(( $(date +%s) - start )) s" >&2
     rm -rf "$tmp"
     rm -f .venv/.kernels-*
