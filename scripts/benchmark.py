@@ -182,6 +182,30 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _tables(args, rows, out: Path, t0: float) -> list:
+    """summary.md, the figures, the execution table and the results page from the sweep's rows;
+    returns the figures' paths."""
+    summary = bench.summarize(rows)
+    table = bench.summary_markdown(summary)
+    write_atomic(out / "summary.md", f"# Benchmark summary\n\n{len(rows)} runs in {time.time() - t0:.0f} s on "
+                                     f"{bench.machine_description()}.\n\n{table}")
+    figs = bench.figures(rows, out)
+    if not args.no_execution:
+        ours = [p for p in args.planners if p in registry.bases()]
+        sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
+        seeds = tuple(range(args.execution_seeds))
+        exe = execution_table(execution_rows(args.maps, ours, seeds=seeds)) if ours else ""
+        if exe:
+            write_atomic(out / "execution.md", "# Execution: rest-to-rest vs blended\n\n" + exe + "\n")
+            table += (f"\n## Execution: rest-to-rest vs blended (seeded planners: seeds 0-{seeds[-1]})\n\n"
+                      + exe + "\n\ntoppra: the same blended geometry timed by toppra under v and a limits only "
+                      "(no jerk limit), a reference; '-' where toppra is not installed or finds no parametrisation.\n")
+    if args.results_md:
+        bench.results_page(Path(args.results_md), "python scripts/benchmark.py " + " ".join(sys.argv[1:]), table, figs,
+                           len(rows), time.time() - t0)
+    return figs
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -211,24 +235,11 @@ def main(argv=None) -> int:
     executor.shutdown()
     if client is not None:
         client.close()
-    summary = bench.summarize(rows)
-    table = bench.summary_markdown(summary)
-    write_atomic(out / "summary.md", f"# Benchmark summary\n\n{len(rows)} runs in {time.time() - t0:.0f} s on "
-                                     f"{bench.machine_description()}.\n\n{table}")
-    figs = bench.figures(rows, out)
-    if not args.no_execution:
-        ours = [p for p in args.planners if p in registry.bases()]
-        sys.stderr.write(f"benchmark: execution table for {', '.join(ours)} ...\n")
-        seeds = tuple(range(args.execution_seeds))
-        exe = execution_table(execution_rows(args.maps, ours, seeds=seeds)) if ours else ""
-        if exe:
-            write_atomic(out / "execution.md", "# Execution: rest-to-rest vs blended\n\n" + exe + "\n")
-            table += (f"\n## Execution: rest-to-rest vs blended (seeded planners: seeds 0-{seeds[-1]})\n\n"
-                      + exe + "\n\ntoppra: the same blended geometry timed by toppra under v and a limits only "
-                      "(no jerk limit), a reference; '-' where toppra is not installed or finds no parametrisation.\n")
-    if args.results_md:
-        bench.results_page(Path(args.results_md), "python scripts/benchmark.py " + " ".join(sys.argv[1:]), table, figs,
-                           len(rows), time.time() - t0)
+    try:
+        figs = _tables(args, rows, out, t0)
+    except KeyboardInterrupt:   # Ctrl-C while tables and figures are made: the rows stay
+        sys.stderr.write(f"benchmark: interrupted after the sweep; all {len(rows)} runs are in {out / 'results.csv'}\n")
+        return 130
     print(f"{len(rows)} runs; results in {out / 'results.csv'}, summary in {out / 'summary.md'}, "
           f"{len(figs)} figures in {out}/")
     return 0

@@ -93,6 +93,28 @@ def test_interrupted_sweep_keeps_whole_rows(tmp_path):
     assert all(len(r) == len(bench.COLUMNS) and r["status"] and r["verified"] in ("True", "False") for r in rows)
 
 
+@pytest.mark.slow
+def test_an_interrupt_after_the_sweep_keeps_every_row_and_says_so(tmp_path):
+    """Ctrl-C while the execution table is made: exit 130, one line, every row kept, no traceback."""
+    import signal
+    import time
+    out, err = tmp_path / "b", tmp_path / "stderr"
+    with open(err, "w") as fh:
+        proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--maps", "single_cube",
+                                 "--planners", "astar", "--runs", "2", "--peers", "none", "--out", str(out)],
+                                stdout=subprocess.DEVNULL, stderr=fh, text=True)
+        deadline = time.time() + 120
+        while time.time() < deadline and "execution table" not in err.read_text() and proc.poll() is None:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    text = err.read_text()
+    assert proc.returncode == 130, text
+    rows = bench.read_rows(out / "results.csv")
+    assert len(rows) == 6 and all(r["status"] == "solved" for r in rows)   # 2 runs at each default weight
+    assert "interrupted after the sweep; all 6 runs are in" in text and "Traceback" not in text
+
+
 def test_results_page_keeps_the_hand_written_notes(tmp_path):
     from sim.bench.summary import HAND_WRITTEN, results_page
 
