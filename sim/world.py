@@ -234,6 +234,13 @@ class World(OwnedClient):
         self._client.resetBasePositionAndOrientation(
             body, (np.asarray(position, float) * SCALE).tolist(), [0, 0, 0, 1])
 
+    def trace_marker(self, body: int, positions) -> None:
+        """Move a marker through ``positions`` (T, 3) metres in turn, ending at the last."""
+        reset = self._client.resetBasePositionAndOrientation   # looked up once: 10^5 samples
+        still = [0, 0, 0, 1]
+        for p in (np.asarray(positions, float).reshape(-1, 3) * SCALE).tolist():
+            reset(body, p, still)
+
     # -- queries ------------------------------------------------------------------------
     def points_free(self, points) -> np.ndarray:
         """(M, 3) -> (M,) bool from PyBullet point queries plus the boundary comparison."""
@@ -242,16 +249,19 @@ class World(OwnedClient):
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         free = np.all((pts >= lo) & (pts <= hi), axis=1)
         c = self._client
+        # bound once: the client's attribute lookup costs more than a query of an empty region
+        overlapping, reset, closest = c.getOverlappingObjects, c.resetBasePositionAndOrientation, c.getClosestPoints
         reach = (PAD_M + 2 * PROBE_RADIUS_M) * SCALE
-        for i in np.flatnonzero(free):
-            p = pts[i] * SCALE
-            near = c.getOverlappingObjects((p - reach).tolist(), (p + reach).tolist()) or ()
+        index = np.flatnonzero(free)
+        scaled = pts[index] * SCALE
+        for i, lo, hi, p in zip(index.tolist(), (scaled - reach).tolist(), (scaled + reach).tolist(), scaled.tolist()):
+            near = overlapping(lo, hi) or ()
             candidates = {body for body, _link in near if body != self._probe}
             if not candidates:
                 continue
-            c.resetBasePositionAndOrientation(self._probe, p.tolist(), [0, 0, 0, 1])
+            reset(self._probe, p, [0, 0, 0, 1])
             for body in candidates:
-                if c.getClosestPoints(self._probe, body, distance=0.0):
+                if closest(self._probe, body, distance=0.0):
                     free[i] = False
                     break
         return free
@@ -264,9 +274,13 @@ class World(OwnedClient):
             raise ValueError(f"p0 and p1 must have the same shape, got {a.shape} and {b.shape}")
         self.load_near(a, b)
         # polylines share their inner points: query each distinct point once
-        points, inverse = np.unique(np.vstack([a, b]), axis=0, return_inverse=True)
-        point_free = self.points_free(points)[inverse.reshape(-1)]
-        free = point_free[: len(a)] & point_free[len(a):]
+        if len(a) > 1 and np.array_equal(a[1:], b[:-1]):   # a chain: points a[0], b[0], b[1], ...
+            point_free = self.points_free(np.vstack([a[:1], b]))
+            free = point_free[:-1] & point_free[1:]
+        else:
+            points, inverse = np.unique(np.vstack([a, b]), axis=0, return_inverse=True)
+            point_free = self.points_free(points)[inverse.reshape(-1)]
+            free = point_free[: len(a)] & point_free[len(a):]
         moving = np.flatnonzero(free & np.any(a != b, axis=1))
         if len(moving) and self.box_ids:
             hit = self.rays_hit(a[moving], b[moving]) | self.rays_hit(b[moving], a[moving])

@@ -48,8 +48,7 @@ def execute(world: World, trajectory, period_s: float = 0.01, robot_radius: floa
     times = sample_times(trajectory.duration, period_s)
     positions, vel, acc = trajectory.states(times)
     marker = world.add_marker(positions[0], radius=robot_radius)
-    for p in positions:
-        world.move_marker(marker, p)
+    world.trace_marker(marker, positions)
     world.client.stepSimulation()
     check_times = np.union1d(times, np.concatenate([trajectory.t0, trajectory.t0 + trajectory.durations]))
     check_times = check_times[check_times <= times[-1]]
