@@ -66,19 +66,21 @@ def read_user_file(path: str | os.PathLike, max_bytes: int, what: str = "file") 
         if st.st_size > max_bytes:
             raise UserFileError(f"{shown}: {st.st_size} bytes is too large for a {what} (limit {max_bytes})")
         chunks, total = [], 0
+        size = min(st.st_size + 1, max_bytes + 1)   # one read for the stated size (one copy, no join)
         while True:
-            chunk = os.read(fd, min(1 << 20, max_bytes + 1 - total))
+            chunk = os.read(fd, max(min(size, max_bytes + 1 - total), 1))
             if not chunk:
                 break
             chunks.append(chunk)
             total += len(chunk)
+            size = 1 << 20
             if total > max_bytes:
                 raise UserFileError(f"{shown}: more than {max_bytes} bytes, too large for a {what}")
     except OSError as exc:
         raise UserFileError(f"{shown}: cannot read: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
-    return b"".join(chunks)
+    return b"".join(chunks)   # a single chunk is returned as it is
 
 
 def read_user_text(path: str | os.PathLike, max_bytes: int, what: str = "file") -> str:

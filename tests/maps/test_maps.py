@@ -168,6 +168,56 @@ def test_fast_parser_is_used_and_exact_on_a_large_file(tmp_path):
     lo = rng.uniform(-50, 50, (20_000, 3))
     m = maps.Map(boundary=[-60, -60, -60, 60, 60, 60], blocks=np.hstack([lo, lo + rng.uniform(0, 1, lo.shape)]))
     text = maps.format_map(m)
-    assert _parse_fast(text) is not None
+    assert _parse_fast(text.encode()) is not None
     assert np.array_equal(parse_map(text).blocks, m.blocks)
     assert np.array_equal(parse_lines(text).blocks, m.blocks)
+
+
+@pytest.mark.parametrize("number", ["-0", "+0.0", "00012", "1.", ".5", "1e-400", "1e400", "1.5e+3", "2E-2",
+                                    "1234567890123456789012345", "0.1000000000000000055511151231257827",
+                                    "9007199254740993", "1e22", "1e23", "123456789e-30", ".e5", "1e", "e5",
+                                    "+-1", "1.2.3", "1e5e5", "--1", "0x10", "1_0", "nan", "inf"])
+def test_the_compiled_scanner_reads_each_number_as_float_does(number):
+    """Numbers at the fast path's edges (Clinger's: mantissa <= 2^53, |exponent| <= 22) and off it,
+    and tokens that are not numbers: the same map or the same error as the line parser."""
+    _same_outcome(f"boundary 0 0 0 1e30 1e30 1e30\nblock 0 0 0 1 1 1\nblock {number} 0 0 1e30 1 1\n")
+    _same_outcome(f"boundary 0 0 0 1e30 1e30 1e30\nblock 0 0 0 {number} 1 1 1 2 3\n")
+
+
+def test_the_fast_parser_reads_every_bundled_and_generated_map_as_the_line_parser():
+    from maps.format import _parse_fast, format_map, parse_lines
+    from maps.generate import HELD_OUT, random_forest, walled_world
+
+    worlds = [maps.load_map(name) for name in maps.names()]
+    worlds += [HELD_OUT[kind](np.random.default_rng(seed))[0] for kind in HELD_OUT for seed in range(3)]
+    worlds += [random_forest(300, np.random.default_rng(1)), walled_world(np.random.default_rng(2))]
+    for m in worlds:
+        text = format_map(m)
+        assert _parse_fast(text.encode()) is not None, m.name
+        fast, slow = parse_map(text), parse_lines(text)
+        for attr in ("boundary", "blocks", "colors", "lines"):
+            assert np.array_equal(getattr(fast, attr), getattr(slow, attr)), (m.name, attr)
+        assert np.array_equal(fast.blocks, m.blocks), m.name
+
+
+def test_a_file_scanned_in_parts_reads_as_one(monkeypatch):
+    """Parts cut at newlines (here a few lines each, four threads): the same map, line numbers,
+    slow numbers and errors as the line parser, wherever the part boundaries fall."""
+    from maps import format as fmt
+
+    monkeypatch.setattr(fmt, "SCAN_PART_BYTES", 64)
+    monkeypatch.setattr(fmt.os, "sched_getaffinity", lambda pid: set(range(4)), raising=False)
+    rows = ["boundary -1 -1 -1 50 50 50  # the world"] + [f"block {k} 0 0 {k + 1} 1 1" for k in range(40)]
+    rows[7] = "block 0.1000000000000000055511151231257827 0 0 1 1 1 10 20 30"   # off the fast path
+    rows[23] = "  # a comment line"
+    rows[31] = "block 1e-400 0 0 1 1 1"
+    text = "\n".join(rows) + "\n"
+    assert len(fmt._scan_parts(np.frombuffer(text.encode(), np.uint8))[0]) == 40   # records from every part
+    _same_outcome(text)
+    assert parse_map(text).lines.tolist() == [k + 1 for k in range(1, 41) if k != 23]
+    for bad in (35, 38):
+        broken = rows.copy()
+        broken[bad] = "block 1 2 3"
+        _same_outcome("\n".join(broken) + "\n")
+        with pytest.raises(MapError, match=f":{bad + 1}:"):
+            parse_map("\n".join(broken) + "\n")
