@@ -98,3 +98,17 @@ def test_a_cluttered_axis_gets_no_gap_planes_at_any_box_count():
     gaps = narrow_gaps(bound, np.vstack([clutter, opening]), 2.0)
     assert len(gaps[0]) == 0
     assert gaps[2] == pytest.approx([9.5])   # z is not cluttered: it keeps its opening (under the roof)
+
+
+def test_pieces_among_a_dust_of_unmergeable_boxes_still_merge():
+    """Only boxes whose cross-section another may share are sorted and merged (a hash picks
+    them): a split maze hidden in 20,000 random boxes merges back into its 20 blocks, the dust
+    stays as it is, and -0.0 and 0.0 are the same bound."""
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(0, 30, (20_000, 3))
+    dust = np.hstack([lo, lo + rng.uniform(1e-3, 1e-2, lo.shape)])
+    m = maps.load_map("maze")
+    mixed = np.vstack([dust[:10_000], split_map(m, 2).blocks, dust[10_000:]])
+    assert _rows(merge_boxes(mixed)) == _rows(np.vstack([dust, m.blocks]))
+    signed = np.array([[-0.0, 0, 0, 1, 1, 1], [0.0, 0, 1, 1, 1, 2]])
+    assert _rows(merge_boxes(signed)) == [(0.0, 0.0, 0.0, 1.0, 1.0, 2.0)]
