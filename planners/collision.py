@@ -19,7 +19,7 @@ import numpy as np
 from planners.geometry.boxtree import BoxTree, as_points, build_tree, tree_hits
 from planners.geometry.kernels import hits_box
 from planners.geometry.lattice import low_face_orders
-from planners.geometry.world import cached_tree, map_arrays, merged_blocks, world_tree
+from planners.geometry.world import cached_tree, inflated_tree, map_arrays, merged_blocks, world_tree
 
 __all__ = ["BoxChecker", "segments_free", "segment_free", "points_free", "segments_free_tree",
            "segments_free_arrays", "segment_free_kernel", "segment_free_brute", "checker_arrays"]
@@ -161,8 +161,11 @@ class BoxChecker:
         own tree (``world_tree``, built once per map): O(N) for each clearance."""
         if "tree" not in self._shared:
             # the map's own tree's split, reused for every clearance (when the boxes are the map's)
-            order = None if self._merged else world_tree(self._world).index
-            self._shared["tree"] = build_tree(self.boxes, order=order)
+            def make():
+                order = None if self._merged else world_tree(self._world).index
+                return build_tree(self.boxes, order=order)
+            self._shared["tree"] = inflated_tree(self._world, self.clearance, make) if hasattr(self._world, "blocks") \
+                else make()
         return self._shared["tree"]
 
     def low_face_orders(self) -> np.ndarray:

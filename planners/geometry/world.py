@@ -52,3 +52,9 @@ def world_tree(world) -> BoxTree:
 def merged_blocks(world) -> np.ndarray:
     """``merge_boxes`` of a map's blocks, once per map object."""
     return _once(world, "merged", lambda: merge_boxes(map_arrays(world)[1]))
+
+
+def inflated_tree(world, clearance: float, make) -> BoxTree:
+    """The tree of a map's boxes inflated by ``clearance`` (m), built by ``make`` once per map
+    object and clearance: the planner's checker and the execution's share it."""
+    return _once(world, ("inflated", float(clearance)), make)
