@@ -119,6 +119,8 @@ def load_run(opts: RunOptions, progress=None) -> Loaded:
     world_map = read_map(opts.map, progress)
     start, goal = start_goal(opts)
     flight, clearance = robot_setup(opts, DEFAULT_CLEARANCE_M)
+    if progress is not None and len(world_map.blocks) > BIG_INDEX_BOXES:
+        progress(f"indexing {len(world_map.blocks)} boxes ...")   # the problem merges them and builds the trees
     try:
         problem = Problem(world_map, start, goal, clearance=clearance, time_limit_s=opts.time_limit_s)
     except InvalidProblem as exc:
@@ -127,8 +129,6 @@ def load_run(opts: RunOptions, progress=None) -> Loaded:
     limits = limits_for(opts, problem.start, problem.goal)
     foreign = registry.entry(opts.planner).external
     outputs = outputs_for(opts, f"{world_map.name}-{planner.name}", {"map file": opts.map}, foreign)
-    if progress is not None and len(world_map.blocks) > BIG_INDEX_BOXES:
-        progress(f"indexing {len(world_map.blocks)} boxes ...")
     world_tree(world_map)
     problem.build_index()
     warnings += [w for w in (clearance_warning(problem.clearance), memory_warning(opts)) if w]
