@@ -44,6 +44,10 @@ def flight_csv_header(rotors: int) -> str:
 FLIGHT_CSV_HEADER = flight_csv_header(4)
 JERK_STEP_S = 1e-4       # the reference's jerk: central difference of its exact acceleration
 MAX_PHYSICS_STEPS = 20_000_000
+# Saturated motors are a failed flight when they last longer than a moment: a rotor pinned at
+# 0 or at its maximum for this long means the controller no longer commands the motion it
+# needs (a single saturated control step in a sharp start is normal and recovers).
+SATURATION_MOMENT_S = 0.1
 
 
 EVERYWHERE = np.array([-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf])   # a boundary that checks only boxes
@@ -121,7 +125,8 @@ class FlightResult:
 
     @property
     def failed(self) -> bool:
-        """The flight touched a box or left the boundary (``report["failure"]`` says which)."""
+        """The flight touched a box, left the boundary, left its certified tube or saturated
+        its motors for longer than ``SATURATION_MOMENT_S`` (``report["failure"]`` says which)."""
         return self.report.get("failure") is not None
 
     @property
@@ -195,9 +200,23 @@ class _FlightLog:
 
     controls: int = 0
     saturated: int = 0
+    run: int = 0                  # saturated control steps in a row, now
+    run_from: float = 0.0         # s, when that run began
+    longest_run: int = 0          # the longest such run
+    longest_from: float = 0.0     # s, when it began
     contact_steps: int = 0
     first_contact: float | None = None
     min_distance: float = math.inf
+
+    def control(self, saturated: bool, t: float) -> None:
+        """One control step at ``t`` s; ``saturated``: a rotor command was clipped."""
+        self.controls += 1
+        self.saturated += saturated
+        self.run = self.run + 1 if saturated else 0
+        if self.run == 1:
+            self.run_from = t
+        if self.run > self.longest_run:
+            self.longest_run, self.longest_from = self.run, self.run_from
 
     def observe(self, world: "FlightWorld", near: list, t: float) -> None:
         cid, body = world._client._client, world.body
@@ -283,8 +302,7 @@ class FlightWorld(OwnedClient):
             if n % k == 0:
                 cmd = ctrl.command(state, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
                 rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
-                log.controls += 1
-                log.saturated += cmd.saturated
+                log.control(bool(cmd.saturated), n * dt)
                 near = self._near(state.p, prm.query_m + self.plant.radius_m)
             self._step(state, rotors, wind.at(n * dt))
             log.observe(self, near, (n + 1) * dt)
@@ -351,6 +369,8 @@ class FlightWorld(OwnedClient):
                   "control_hz": prm.control_hz_run, "duration_s": float(rows[-1, 0]),
                   "max_tracking_error_m": float(err.max()), "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))),
                   "max_tilt_deg": float(tilt.max()), "saturated_fraction": log.saturated / max(log.controls, 1),
+                  "longest_saturation_s": log.longest_run * prm.steps_per_control / prm.physics_hz,
+                  "longest_saturation_from_s": log.longest_from if log.longest_run else None,
                   "contacts": int(log.contact_steps), "first_contact_s": log.first_contact,
                   "min_distance_m": float(log.min_distance) if math.isfinite(log.min_distance) else min_exact,
                   "min_distance_exact_m": min_exact,
@@ -376,9 +396,25 @@ def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParam
         result = fw.fly(trajectory, wind, progress, controller)
     r = result.report
     r["clearance_m"] = clearance_m
-    r["tube_ok"] = bool(clearance_m is not None and r["max_tracking_error_m"] + vehicle.radius_m <= clearance_m
-                        and r["contacts"] == 0 and r["exact_violations"] == 0 and r["boundary_exits"] == 0)
+    _tube(r, result, vehicle.radius_m, clearance_m)
+    if r["failure"] is None:   # the cause before its effect: saturated motors often push it out of the tube
+        r["failure"] = "saturation" if r["longest_saturation_s"] > SATURATION_MOMENT_S else \
+            "tube" if r["tube_exit_s"] is not None else None
     return result
+
+
+def _tube(r: dict, result: FlightResult, radius_m: float, clearance_m: float | None) -> None:
+    """The certified tube: the reference keeps ``clearance_m`` from every box, so a vehicle of
+    ``radius_m`` whose tracking error stays within clearance - radius touches none. Leaving it
+    is a failed flight (``failure`` "tube"); the report says when, where and by how much."""
+    err = result.tracking_error
+    r["tube_m"] = None if clearance_m is None else clearance_m - radius_m   # the tracking error allowed
+    out = np.flatnonzero(err > r["tube_m"]) if clearance_m is not None else np.zeros(0, dtype=int)
+    r["tube_exit_s"] = float(result.times[out[0]]) if len(out) else None
+    r["tube_exit_at"] = result.positions[out[0]].tolist() if len(out) else None
+    r["tube_excess_m"] = float(err.max() - r["tube_m"]) if len(out) else 0.0
+    r["tube_ok"] = bool(clearance_m is not None and not len(out) and r["contacts"] == 0
+                        and r["exact_violations"] == 0 and r["boundary_exits"] == 0)
 
 
 def write_flight_csv(path, rows: np.ndarray) -> None:

@@ -279,3 +279,36 @@ def test_every_bundled_map_flies_clean_in_calm_air(name):
     f = fly(m, traj, clearance_m=CLEARANCE).report
     assert f["contacts"] == 0 and f["exact_violations"] == 0 and f["tube_ok"], f
     assert f["max_tracking_error_m"] < 0.01 and f["saturated_fraction"] == 0.0
+
+
+def test_the_log_keeps_the_longest_saturated_run_and_when_it_began():
+    from sim.motion.flight import _FlightLog
+
+    log = _FlightLog()
+    for t, sat in [(0.0, False), (0.005, True), (0.01, True), (0.015, False), (0.02, True), (0.025, False)]:
+        log.control(sat, t)
+    assert (log.controls, log.saturated, log.longest_run, log.longest_from) == (6, 3, 2, 0.005)
+
+
+def test_the_verdict_names_a_saturated_flight():
+    from sim.stages.fly import flight_verdict
+
+    f = {"vehicle": "crazyflie2", "contacts": 0, "exact_violations": 0, "boundary_exits": 0, "failure": "saturation",
+         "longest_saturation_s": 0.35, "longest_saturation_from_s": 1.2, "saturated_fraction": 0.2,
+         "min_distance_m": 0.3}
+    assert flight_verdict(f).startswith("SATURATED: the crazyflie2's motors were saturated for 0.350 s from 1.200 s")
+
+
+@pytest.mark.slow
+def test_a_flight_that_leaves_its_tube_fails_saying_when_where_and_by_how_much(tmp_path):
+    """12 m/s of wind pushes the vehicle 62 mm off a reference that keeps 115 mm from every box
+    (tube: 50 mm): it touches nothing, but it left what was certified, so the run fails."""
+    r = run_sim("--map", "room", "--robot", "quadrotor", "--wind", "12", "0", "0", "--no-render",
+                "--out", tmp_path / "o")
+    assert r.returncode == 1, r.stderr
+    f = json.loads((tmp_path / "o" / "report.json").read_text())["execution"]["flight"]
+    assert f["failure"] == "tube" and not f["tube_ok"] and f["contacts"] == 0 and f["exact_violations"] == 0
+    assert f["tube_m"] == pytest.approx(CLEARANCE - CRAZYFLIE.radius_m)
+    assert f["tube_excess_m"] == pytest.approx(f["max_tracking_error_m"] - f["tube_m"]) and f["tube_excess_m"] > 0
+    assert 0 < f["tube_exit_s"] < f["duration_s"] and len(f["tube_exit_at"]) == 3
+    assert "verdict: LEFT ITS TUBE: the crazyflie2 flight's tracking error passed the 50.0 mm" in r.stdout
