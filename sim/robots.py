@@ -7,13 +7,17 @@ fly stage (``sim.stages.fly``) flies a setup that is not None.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from planners.problem import DEFAULT_CLEARANCE_M
 from sim.motion.flight import FlightError, FlightParams
-from sim.motion.vehicle import CRAZYFLIE, Vehicle, VehicleError, load_vehicle
+from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
 from sim.motion.wind import Wind
 
+# of its maximum thrust a vehicle's reference may ask for; the rest is the controller's, to
+# correct errors and to turn (at full collective thrust no rotor is left to tilt with)
+THRUST_HEADROOM = 0.9
 # (flag, options field, default): what only a flown robot reads
 FLIGHT_OPTIONS = (("--vehicle", "vehicle", None), ("--wind", "wind", (0.0, 0.0, 0.0)), ("--gust", "gust", 0.0),
                   ("--physics-rate", "physics_hz", FlightParams.physics_hz),
@@ -61,6 +65,8 @@ class Quadrotor:
             wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed)
         except (VehicleError, FlightError, ValueError) as exc:
             raise BadRobot(str(exc)) from None
+        if getattr(opts, "execute", True):
+            check_flyable(vehicle, opts.a_max)
         return FlightSetup(vehicle, params, wind)
 
     def clearance(self, opts, setup: FlightSetup, default: float = DEFAULT_CLEARANCE_M) -> float:
@@ -73,6 +79,21 @@ class Quadrotor:
                            f"{v.radius_m:g} m: a quadrotor needs at least that (default "
                            f"{v.radius_m + v.tracking_margin_m:g} m, radius + {v.tracking_margin_m:g} m tracking margin)")
         return opts.clearance
+
+
+def check_flyable(vehicle: Vehicle, a_max: float) -> None:
+    """BadRobot when a trajectory within ``a_max`` (m/s^2, a bound on |a|) may ask ``vehicle``
+    for more thrust than it may use: m |a + g| <= m (a_max + g) against THRUST_HEADROOM of its
+    rotors' maximum, so no flight is started that must saturate its motors."""
+    most = THRUST_HEADROOM * vehicle.max_rotor_thrust_n * vehicle.rotor_count
+    need = vehicle.mass_kg * (a_max + GRAVITY_M_S2)
+    if need <= most:
+        return
+    largest = math.floor((most / vehicle.mass_kg - GRAVITY_M_S2) * 100) / 100   # rounded down: flyable
+    can = f"it can fly --a-max {largest:g} at most" if largest > 0 else "it cannot even hover with that headroom"
+    raise BadRobot(f"--a-max {a_max:g} m/s^2 may ask the {vehicle.name} for {need:.3g} N of thrust (m |a + g|), more "
+                   f"than the {THRUST_HEADROOM:.0%} of its {most / THRUST_HEADROOM:.3g} N a trajectory may use (the "
+                   f"rest is the controller's); {can}")
 
 
 ROBOTS = {"point": PointRobot(), "quadrotor": Quadrotor()}

@@ -209,6 +209,7 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     (["--gust", "-1"], "--gust"),
     (["--vehicle", "/nonexistent.json"], "no such vehicle file"),
     (["--robot", "blimp"], "--robot"),
+    (["--v-max", "10", "--a-max", "20", "--j-max", "200"], "it can fly --a-max 10.05 at most"),
 ])
 def test_bad_flight_options_are_one_line_exit_2(args, words):
     extra = [] if args[0] == "--robot" else ["--robot", "quadrotor"]
@@ -312,3 +313,19 @@ def test_a_flight_that_leaves_its_tube_fails_saying_when_where_and_by_how_much(t
     assert f["tube_excess_m"] == pytest.approx(f["max_tracking_error_m"] - f["tube_m"]) and f["tube_excess_m"] > 0
     assert 0 < f["tube_exit_s"] < f["duration_s"] and len(f["tube_exit_at"]) == 3
     assert "verdict: LEFT ITS TUBE: the crazyflie2 flight's tracking error passed the 50.0 mm" in r.stdout
+
+
+def test_the_thrust_a_trajectory_may_ask_is_checked_before_flying():
+    """m (a_max + g) against 90 % of the rotors' maximum: the Crazyflie (thrust to weight 2.25)
+    flies --a-max 10.05 and is refused 10.1, with the largest it can fly in the message; a
+    vehicle that cannot hover with the headroom is told so."""
+    from sim.robots import THRUST_HEADROOM, BadRobot, check_flyable
+
+    most = THRUST_HEADROOM * CRAZYFLIE.max_rotor_thrust_n * CRAZYFLIE.rotor_count
+    assert most / CRAZYFLIE.mass_kg - GRAVITY_M_S2 == pytest.approx(10.06, abs=0.01)
+    check_flyable(CRAZYFLIE, 10.05)
+    with pytest.raises(BadRobot, match=r"--a-max 10.1 m/s\^2 may ask the crazyflie2 for 0.538 N .* at most"):
+        check_flyable(CRAZYFLIE, 10.1)
+    weak = dataclasses.replace(CRAZYFLIE, thrust_to_weight=1.05)
+    with pytest.raises(BadRobot, match="cannot even hover with that headroom"):
+        check_flyable(weak, 0.5)
