@@ -62,7 +62,8 @@ class FlightParams:
     """``physics_hz`` (>= 500) and ``control_hz`` (>= 100, at most the physics rate): step
     rates; ``settle_s``: hover at the goal after the reference ends; ``query_m``: how far the
     PyBullet distance queries reach; ``load_m``: boxes within this of the reference are
-    loaded as collision bodies."""
+    loaded as collision bodies before the flight, and at every control step those within this
+    (plus what the vehicle can cover before the next step) of the flown state."""
 
     physics_hz: float = 1000.0
     control_hz: float = 200.0
@@ -231,7 +232,8 @@ class _FlightLog:
 
 class FlightWorld(OwnedClient):
     """A PyBullet physics world in metres owning its client: the map's boxes near a reference
-    curve as static collision bodies and one quadrotor body. Use as a context manager."""
+    curve, and near the flown state as the flight goes (``load_reachable``), as static collision
+    bodies, and one quadrotor body. Use as a context manager."""
 
     def __init__(self, world_map, reference_points: np.ndarray, vehicle: Vehicle, params: FlightParams,
                  plant: Vehicle | None = None):
@@ -250,13 +252,9 @@ class FlightWorld(OwnedClient):
         c.setTimeStep(1.0 / self.params.physics_hz)
         c.setPhysicsEngineParameter(numSubSteps=0)
         self.torque_flag = _world_torque_flag(c)
-        self.boxes = self._boxes_near(ref, self.params.load_m + self.vehicle.radius_m)
-        self.box_ids = []
-        for box in self.boxes:
-            half = np.maximum((box[3:] - box[:3]) / 2.0, 1e-6)   # Bullet needs a positive extent
-            col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
-            self.box_ids.append(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
-                                                  basePosition=((box[3:] + box[:3]) / 2.0).tolist()))
+        self.boxes, self.box_ids = np.zeros((0, 6)), []
+        self._rows = np.zeros(len(world_tree(self.map).boxes) if len(self.map.blocks) else 0, dtype=bool)
+        self._add(self._rows_near(ref, self.params.load_m + self.vehicle.radius_m))
         v = self.plant
         shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
         self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
@@ -264,14 +262,40 @@ class FlightWorld(OwnedClient):
         c.changeDynamics(self.body, -1, localInertiaDiagonal=np.diag(v.inertia).tolist(), linearDamping=0.0,
                          angularDamping=0.0, lateralFriction=0.5, restitution=0.0)
 
-    def _boxes_near(self, pts: np.ndarray, reach: float) -> np.ndarray:
-        """The map's boxes (M, 6) within ``reach`` m of the points (queried in runs of 64)."""
-        if not len(self.map.blocks):
-            return np.zeros((0, 6))
+    def _rows_near(self, pts: np.ndarray, reach: float) -> np.ndarray:
+        """Rows of the map's tree whose boxes come within ``reach`` m of the points (queried in
+        runs of 64), not loaded yet."""
+        if not len(self._rows):
+            return np.zeros(0, dtype=np.int64)
         tree = world_tree(self.map)
         found = [overlapping_rows(tree, pts[i:i + 64].min(axis=0) - reach, pts[i:i + 64].max(axis=0) + reach)
                  for i in range(0, len(pts), 64)]
-        return tree.boxes[np.unique(np.concatenate(found))]
+        rows = np.unique(np.concatenate(found))
+        return rows[~self._rows[rows]]
+
+    def _add(self, rows: np.ndarray) -> None:
+        """Load the tree's boxes ``rows`` as static collision bodies."""
+        if not len(rows):
+            return
+        c, boxes = self._client, world_tree(self.map).boxes[rows]
+        for box in boxes:
+            half = np.maximum((box[3:] - box[:3]) / 2.0, 1e-6)   # Bullet needs a positive extent
+            col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
+            self.box_ids.append(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
+                                                  basePosition=((box[3:] + box[:3]) / 2.0).tolist()))
+        self._rows[rows] = True
+        self.boxes = np.vstack([self.boxes, boxes])
+
+    def load_reachable(self, position: np.ndarray, velocity: np.ndarray, horizon_s: float) -> None:
+        """Load every box the vehicle at ``position`` (m) moving at ``velocity`` (m/s) could reach
+        within ``horizon_s`` (s, the time to the next call), at any acceleration the plant's
+        rotors and gravity allow, with ``load_m`` to spare: so the engine sees each box before
+        the vehicle can touch it, however far from the reference it strays."""
+        v = self.plant
+        accel = v.max_rotor_thrust_n * v.rotor_count / v.mass_kg + GRAVITY_M_S2
+        reach = (v.radius_m + self.params.load_m + float(np.linalg.norm(velocity)) * horizon_s
+                 + 0.5 * accel * horizon_s ** 2)
+        self._add(self._rows_near(np.asarray(position, float).reshape(1, 3), reach))
 
     # -- the flight ---------------------------------------------------------------------
     def fly(self, trajectory, wind: WindModel = Wind(), progress=None, controller: Controller | None = None
@@ -303,6 +327,7 @@ class FlightWorld(OwnedClient):
                 cmd = ctrl.command(state, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
                 rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
                 log.control(bool(cmd.saturated), n * dt)
+                self.load_reachable(state.p, state.v, k * dt)
                 near = self._near(state.p, prm.query_m + self.plant.radius_m)
             self._step(state, rotors, wind.at(n * dt))
             log.observe(self, near, (n + 1) * dt)

@@ -329,3 +329,18 @@ def test_the_thrust_a_trajectory_may_ask_is_checked_before_flying():
     weak = dataclasses.replace(CRAZYFLIE, thrust_to_weight=1.05)
     with pytest.raises(BadRobot, match="cannot even hover with that headroom"):
         check_flyable(weak, 0.5)
+
+
+def test_the_engine_sees_a_floor_far_from_the_reference_when_the_vehicle_falls_to_it():
+    """A reference 2.5 m above a floor slab (beyond the 1 m loaded round the reference) flown by
+    a plant with a third of the thrust the controller believes: it falls, and PyBullet, not only
+    the exact test, sees it hit the floor, because boxes load round the flown state too."""
+    from sim.motion.trajectory import time_polyline
+
+    m = maps.Map([0, 0, 0, 6, 6, 4], [[0, 0, 0, 6, 6, 0.2]], name="floor")
+    traj = time_polyline(np.array([[2.0, 3.0, 2.7], [4.0, 3.0, 2.7]]), Limits(1.0, 1.0, 5.0))
+    weak = dataclasses.replace(CRAZYFLIE, thrust_coefficient_n_per_rpm2=CRAZYFLIE.thrust_coefficient_n_per_rpm2 / 3)
+    r = fly(m, traj, clearance_m=CLEARANCE, plant=weak)
+    f = r.report
+    assert f["boxes_loaded"] == 1 and f["contacts"] > 0 and f["failure"] == "contact", f
+    assert f["first_contact_s"] is not None and r.positions[:, 2].min() < 0.5
