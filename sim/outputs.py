@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import math
 import os
 import shutil
@@ -134,6 +135,31 @@ def check_distinct(outputs: dict, inputs: dict) -> None:
         if real in seen:
             raise OutputError(f"{path}: the {what} would replace {seen[real]}; choose another path")
         seen[real] = f"the {what}"
+
+
+COMPACT_LIST = 256   # a list longer than this is written one item per line, each item compact
+
+
+def report_json(value) -> str:
+    """``value`` as standard JSON (no infinities: those become null), indented as
+    ``json.dumps(indent=2)`` would, except that a list of more than COMPACT_LIST items (a long
+    path's points and segments) has one compact item per line, written by the C encoder: a
+    100,000-point report in a second, not ten."""
+    try:
+        return _dumps(value, 0)
+    except ValueError:   # a non-finite float somewhere: the slow walk that nulls them
+        return _dumps(json_safe(value), 0)
+
+
+def _dumps(v, level: int) -> str:
+    pad = "  " * level
+    if isinstance(v, dict) and v and all(isinstance(k, str) for k in v):
+        return "{\n" + ",\n".join(f"{pad}  {json.dumps(str(k))}: {_dumps(x, level + 1)}" for k, x in v.items()) + \
+            "\n" + pad + "}"
+    if isinstance(v, (list, tuple)) and len(v) > COMPACT_LIST:
+        item = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+        return "[\n" + ",\n".join(pad + "  " + item(x) for x in v) + "\n" + pad + "]"
+    return json.dumps(v, indent=2, allow_nan=False).replace("\n", "\n" + pad)
 
 
 def json_safe(value):

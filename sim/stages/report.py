@@ -3,7 +3,6 @@ of docs/INTERFACE.md: run_sim's, or validate.py's), the CSVs written, the set co
 summaries the scripts print."""
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from dataclasses import dataclass
@@ -12,7 +11,7 @@ import numpy as np
 
 from sim.artifacts import OutputPlan, drawn
 from sim.motion.flight import write_flight_csv
-from sim.outputs import Staging, json_safe
+from sim.outputs import Staging, report_json
 from sim.stages.execute import Executed
 from sim.stages.fly import Flown, closest
 from sim.stages.load import Loaded
@@ -137,7 +136,7 @@ def commit(report: dict, outputs: OutputPlan, staging: Staging) -> dict:
         report["report_path"] = str(outputs.report)
         staged = staging.path("report.json") if outputs.report_in_out else staging.external(outputs.report)
         with open(staged, "w") as fh:
-            fh.write(json.dumps(json_safe(report), indent=2, allow_nan=False) + "\n")
+            fh.write(report_json(report) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
         staging.commit(last=outputs.report)

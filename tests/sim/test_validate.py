@@ -318,3 +318,20 @@ def test_shorten_refuses_to_overwrite_its_input(tmp_path):
                  "--out", tmp_path / "o")
     assert r.returncode == 2 and "--shorten" in r.stderr.replace("(--shorten)", "--shorten")
     assert src.read_bytes() == before
+
+
+def test_the_report_writer_is_json_dumps_indent_2_with_long_lists_one_item_a_line():
+    """Small reports byte for byte as json.dumps(indent=2); a list of more than COMPACT_LIST
+    items one compact item per line (a 100,000-point report written by the C encoder);
+    infinities as null; the same values read back."""
+    from sim.outputs import COMPACT_LIST, json_safe, report_json
+
+    small = {"a": 1, "b": [1.5, {"c": [], "d": {}}], "e": {"f": None, "g": "x"}, "h": []}
+    assert report_json(small) == json.dumps(small, indent=2)
+    long = {"path": [[float(i), 0.5, 1.0] for i in range(COMPACT_LIST + 1)],
+            "segments": [{"index": i, "clearance_m": float("inf") if i == 3 else 0.25} for i in range(COMPACT_LIST + 1)]}
+    text = report_json(long)
+    assert json.loads(text) == json_safe(long) and "Infinity" not in text
+    lines = text.splitlines()
+    assert '    [0.0, 0.5, 1.0],' in lines and '    {"index": 3, "clearance_m": null},' in lines
+    assert len(lines) == 2 * (COMPACT_LIST + 1) + 6
