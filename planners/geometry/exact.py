@@ -29,7 +29,7 @@ from fractions import Fraction
 import numba
 import numpy as np
 
-from planners.geometry.boxtree import BoxTree, distance_to_boxes, overlapping_rows
+from planners.geometry.boxtree import BoxTree, _overlapping, distance_to_boxes, overlapping_rows
 from planners.geometry.polyline import norms, path_length
 from planners.geometry.world import world_tree
 
@@ -218,6 +218,32 @@ class SegmentVerdict:
     penetration_m: float | None = None  # ... and inside the box itself (0: only its clearance zone)
 
 
+@numba.njit(cache=True, nogil=True)
+def _nearest_in_reach(tree, path, reach, rows, nearest, size):
+    """Per segment i of ``path``: the smallest exact distance (m) to a box of ``tree`` whose
+    bounds meet the segment's bounds grown by ``reach[i]`` (inf with none), and the largest
+    |coordinate| of those boxes (0 with none); what ``analyse_path`` needs to call a segment far
+    from every box, compiled (a Python loop costs ~40 us a segment)."""
+    one = np.empty(1)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for i in range(path.shape[0] - 1):
+        a, b = path[i], path[i + 1]
+        for d in range(3):
+            lo[d] = min(a[d], b[d]) - reach[i]
+            hi[d] = max(a[d], b[d]) + reach[i]
+        found = _overlapping(tree, lo, hi, rows)
+        best, big = np.inf, 0.0
+        first = 1 + int(tree.geo[0, 4])   # the boxes' first row in geo (padding rows never overlap)
+        for q in range(found):
+            r = first + rows[q]
+            _distances(a, b, tree.geo[r:r + 1], one)
+            best = min(best, one[0])
+            for d in range(6):
+                big = max(big, abs(tree.geo[r, d]))
+        nearest[i], size[i] = best, big
+
+
 def analyse_path(world_map, path: np.ndarray, clearance: float = 0.0) -> list[SegmentVerdict]:
     """Exact verdict for every segment of ``path`` (K, 3) against the map's boxes inflated by
     ``clearance`` (m). A single point is analysed as one zero-length segment. The boundary is
@@ -227,30 +253,29 @@ def analyse_path(world_map, path: np.ndarray, clearance: float = 0.0) -> list[Se
         path = np.vstack([path, path])
     blocks = np.asarray(world_map.blocks, dtype=np.float64).reshape(-1, 6)
     tree = world_tree(world_map)
+    if not len(blocks):
+        return [SegmentVerdict(i, True, float("inf")) for i in range(len(path) - 1)]
     out = []
-    near0 = distance_to_boxes(path, tree) if len(blocks) else np.full(len(path), np.inf)
+    near0 = distance_to_boxes(path, tree)
     ends = np.abs(path).max(axis=1)
     sizes = np.maximum(np.maximum(ends[:-1], ends[1:]), max(1.0, abs(float(clearance))))  # margin(a, b, clearance)
-    box_size = np.abs(blocks).max(axis=1) if len(blocks) else np.zeros(0)
+    reach = np.maximum(np.minimum(near0[:-1], near0[1:]), clearance) * (1 + 1e-9) + MARGIN_REL * sizes
+    nearest, box_size = np.empty(len(path) - 1), np.empty(len(path) - 1)
+    _nearest_in_reach(tree, path, reach, np.empty(max(len(tree.boxes), 1), dtype=np.int64), nearest, box_size)
+    size = np.maximum(sizes, box_size)   # margin(a, b, cand, c)
+    # far from every box (the clearance inflates a box in each axis: its corners are sqrt(3)
+    # c away), by more than the float error of the distance: free, nothing to decide
+    far = nearest > clearance * SQRT3 + 4 * MARGIN_REL * size
     for i in range(len(path) - 1):
-        a, b = path[i], path[i + 1]
-        if not len(blocks):
-            out.append(SegmentVerdict(i, True, float("inf")))
+        if far[i]:
+            out.append(SegmentVerdict(i, True, float(nearest[i])))
             continue
-        reach = max(float(min(near0[i], near0[i + 1])), clearance) * (1 + 1e-9) + MARGIN_REL * float(sizes[i])
-        lo, hi = np.minimum(a, b) - reach, np.maximum(a, b) + reach
+        a, b = path[i], path[i + 1]
+        lo, hi = np.minimum(a, b) - reach[i], np.maximum(a, b) + reach[i]
         idx = boxes_near(tree, lo, hi)
         cand = blocks[idx]
-        dist = segment_box_distance(a, b, cand)
-        nearest = float(dist.min()) if len(dist) else float("inf")
-        size = max(float(sizes[i]), float(box_size[idx].max())) if len(idx) else float(sizes[i])  # margin(a, b, cand, c)
-        # far from every box (the clearance inflates a box in each axis: its corners are sqrt(3)
-        # c away), by more than the float error of the distance: free, nothing to decide
-        if nearest > clearance * SQRT3 + 4 * MARGIN_REL * size:
-            out.append(SegmentVerdict(i, True, nearest))
-            continue
         hit, entry = hits(a, b, cand, clearance)
-        v = SegmentVerdict(i, not hit.any(), nearest)
+        v = SegmentVerdict(i, not hit.any(), float(nearest[i]))
         if hit.any():
             order = np.flatnonzero(hit)
             k = order[np.lexsort((idx[order], entry[order]))[0]]
