@@ -76,8 +76,8 @@ def verify(world, world_map, path: np.ndarray, start, goal, clearance: float = 0
     p0, p1 = (path[:-1], path[1:]) if len(path) > 1 else (path, path)
     rays = world.segments_free(p0, p1)
     segments, warnings, disagree = [], [], []
-    for v, a, b, ray_free in zip(j.segments, p0, p1, rays):
-        segments.append(_segment(v, a, b, bool(ray_free), world_map.lines))
+    for v, a, b, ray_free in zip(j.segments, p0.tolist(), p1.tolist(), rays.tolist()):   # lists: one conversion
+        segments.append(_segment(v, a, b, ray_free, world_map.lines))
         if v.clearance_m == 0.0 and ray_free:
             disagree.append(f"segment {v.index}: the exact test finds it touching block {v.block}, PyBullet's rays "
                             "find it free")
@@ -97,9 +97,9 @@ def verify(world, world_map, path: np.ndarray, start, goal, clearance: float = 0
                      "goal_error_m": j.goal_error_m, "ray_hits": int((~rays).sum()), "warnings": warnings})
 
 
-def _segment(v, a, b, ray_free: bool, lines) -> dict:
-    """One segment's entry of the report."""
-    seg = {"index": v.index, "p0": a.tolist(), "p1": b.tolist(), "free_exact": v.free, "free_pybullet": ray_free,
+def _segment(v, a: list, b: list, ray_free: bool, lines) -> dict:
+    """One segment's entry of the report (``a``, ``b``: its ends as lists, m)."""
+    seg = {"index": v.index, "p0": a, "p1": b, "free_exact": v.free, "free_pybullet": ray_free,
            "clearance_m": float(v.clearance_m) if math.isfinite(v.clearance_m) else None}
     if not v.free:
         seg.update(block=v.block, map_line=int(lines[v.block]) or None, entry_point=v.entry_point,
