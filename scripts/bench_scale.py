@@ -27,7 +27,24 @@ def main(argv=None) -> int:
     p.add_argument("--compare-splits", action="store_true",
                    help="instead: plan times of the maze and its 16- and 32-fold splits in one sitting, "
                         "interleaved (medians of 5 rounds; Bi-RRT seeds 0-4)")
+    p.add_argument("--end-to-end", action="store_true",
+                   help="instead: run_sim --no-render, A* and Bi-RRT, on worlds that cannot be merged (dust of "
+                        "10^4, 10^5, 10^6 boxes; a voxelised noisy point cloud): each stage's seconds and the peak "
+                        "RSS, each run in a process of its own; writes DIR/end_to_end.md")
     args = p.parse_args(argv)
+    if args.end_to_end:
+        try:
+            out = check_dir(args.out, "output directory (--out)")
+        except OutputError as exc:
+            sys.stderr.write(f"bench_scale: error: {exc}\n")
+            return 2
+        t0 = time.perf_counter()
+        rows = scale.end_to_end_rows(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))
+        table = scale.end_to_end_markdown(rows)
+        out.mkdir(parents=True, exist_ok=True)
+        write_atomic(out / "end_to_end.md", table)
+        print(table)
+        return 0
     if args.compare_splits:
         t0 = time.perf_counter()
         rows = scale.compare_splits(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))

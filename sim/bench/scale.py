@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import resource
 import subprocess
 import sys
@@ -236,3 +238,100 @@ def compare_markdown(rows: list[dict]) -> str:
                      f"{r['astar_length']:.3f} | {r['astar_ratio']:.2f} | {r['birrt_s']:.4f} | {r['birrt_length']:.3f} | "
                      f"{r['birrt_ratio']:.2f} |")
     return "\n".join(lines)
+
+
+# -- end to end on worlds that cannot be merged --------------------------------------------------
+
+DUST_SIZES = (10_000, 100_000, 1_000_000)
+# run_sim's progress lines, in order: each stage runs from its line to the next one's
+STAGES = (("reading map", "read"), ("indexing", "index"), ("planning with", "plan"),
+          ("building the PyBullet world", "world"), ("verifying", "verify"), ("timing the path", "execute"))
+_STAMP = re.compile(r"^\[\s*([0-9.]+)s\] (.*)$")
+
+
+def dust(count: int, rng: np.random.Generator) -> tuple[maps.Map, np.ndarray, np.ndarray]:
+    """``count`` 1 mm cubes at millimetre coordinates in a 10 x 10 x 3 m room (no two merge:
+    a voxel map of a noisy point cloud without its surfaces), start and goal in opposite corners."""
+    lo = np.round(rng.uniform([0, 0, 0], [9.999, 9.999, 2.999], (count, 3)), 3)
+    m = maps.Map([0, 0, 0, 10, 10, 3], np.hstack([lo, lo + 0.001]), name=f"dust{count}")
+    return m, np.array([0.5, 0.5, 1.5]), np.array([9.5, 9.5, 1.5])
+
+
+def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float = 0.01,
+                points: int = 2_000_000) -> tuple[maps.Map, np.ndarray, np.ndarray]:
+    """A 10 x 10 x 3 m room scanned as a noisy point cloud (walls, floor, ten pillars; Gaussian
+    noise ``noise_m``) and voxelised at ``voxel_m``: one box per occupied voxel, as a mapping
+    pipeline writes them (neighbours share faces, so the checker merges runs of them)."""
+    u = rng.random((points, 2))
+    side = rng.integers(0, 6, points)   # 0-3 walls, 4 floor, 5 pillars
+    p = np.zeros((points, 3))
+    p[:, 2] = u[:, 1] * 3.0
+    p[side == 0, 0], p[side == 0, 1] = 0.05, u[side == 0, 0] * 10
+    p[side == 1, 0], p[side == 1, 1] = 9.95, u[side == 1, 0] * 10
+    p[side == 2, 1], p[side == 2, 0] = 0.05, u[side == 2, 0] * 10
+    p[side == 3, 1], p[side == 3, 0] = 9.95, u[side == 3, 0] * 10
+    p[side == 4, :2], p[side == 4, 2] = u[side == 4] * 10, 0.05
+    centres = rng.uniform(2, 8, (10, 2))
+    k = np.flatnonzero(side == 5)
+    ang = rng.random(len(k)) * 2 * np.pi
+    p[k, :2] = centres[rng.integers(0, 10, len(k))] + 0.15 * np.column_stack([np.cos(ang), np.sin(ang)])
+    p += rng.normal(0, noise_m, p.shape)
+    cells = np.unique(np.floor(np.clip(p, 0, [9.999, 9.999, 2.999]) / voxel_m).astype(np.int64), axis=0)
+    lo = np.round(cells * voxel_m, 6)
+    m = maps.Map([0, 0, 0, 10, 10, 3], np.hstack([lo, np.round(lo + voxel_m, 6)]), name="point_cloud")
+    return m, np.array([1.0, 1.0, 1.5]), np.array([9.0, 9.0, 1.5])
+
+
+def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 900) -> dict:
+    """``run_sim --no-render`` on ``world`` in a process of its own: its stages' seconds (from
+    its progress lines, 0.1 s resolution), the whole run's, its peak RSS (MB), plan time, exit."""
+    root = Path(__file__).resolve().parents[2]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{world.name}.txt"
+        path.write_text(maps.format_map(world))
+        err_path = Path(tmp) / "stderr"
+        cmd = [sys.executable, str(root / "scripts" / "run_sim.py"), "--map", str(path), "--planner", planner,
+               "--start", *map(str, start), "--goal", *map(str, goal), "--no-render", "--out", str(Path(tmp) / "o")]
+        t = time.perf_counter()
+        with open(err_path, "w") as err:
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, cwd=root)
+            _pid, status, usage = os.wait4(proc.pid, 0)   # this child's own peak RSS
+        wall = time.perf_counter() - t
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        stamps = [(float(mt[1]), mt[2]) for line in err_path.read_text().splitlines() if (mt := _STAMP.match(line))]
+        report_file = Path(tmp) / "o" / "report.json"
+        report = json.loads(report_file.read_text()) if report_file.exists() else {}
+    row = {"world": world.name, "boxes": len(world.blocks), "planner": planner, "total_s": wall,
+           "peak_rss_mb": usage.ru_maxrss / 1024.0, "exit": proc.returncode,
+           "plan_time_s": report.get("plan_time_s")}
+    starts = {}
+    for seconds, text in stamps:
+        for prefix, key in STAGES:
+            if text.startswith(prefix) and key not in starts:
+                starts[key] = seconds
+    # before the first line: start-up, and reading and indexing when they were too quick to be said
+    marks = [("setup", 0.0)] + sorted(starts.items(), key=lambda kv: kv[1]) + [("end", wall)]
+    for (key, s0), (_next, s1) in zip(marks[:-1], marks[1:]):
+        row[f"{key}_s"] = s1 - s0
+    return row
+
+
+def end_to_end_rows(planners=("astar", "birrt"), progress=None) -> list[dict]:
+    """The non-mergeable series: dust of each DUST_SIZES, and the voxelised point cloud."""
+    worlds = [dust(n, np.random.default_rng(n)) for n in DUST_SIZES] + [point_cloud(np.random.default_rng(7))]
+    rows = []
+    for world, start, goal in worlds:
+        for planner in planners:
+            if progress is not None:
+                progress(f"{world.name} ({len(world.blocks):,} boxes) with {planner} ...")
+            rows.append(end_to_end(world, start, goal, planner))
+    return rows
+
+
+def end_to_end_markdown(rows: list[dict]) -> str:
+    keys = ["setup"] + [key for _prefix, key in STAGES]
+    header = ["world", "boxes", "planner"] + [f"{k} s" for k in keys] + ["total s", "peak RSS MB", "plan time s", "exit"]
+    body = [[r["world"], f"{r['boxes']:,}", r["planner"]] + [cell(r.get(f"{k}_s"), ".2f") for k in keys]
+            + [cell(r["total_s"], ".1f"), cell(r["peak_rss_mb"], ".0f"), cell(r["plan_time_s"], ".3g"), str(r["exit"])]
+            for r in rows]
+    return markdown_table(header, body)
