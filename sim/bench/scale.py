@@ -251,10 +251,13 @@ _STAMP = re.compile(r"^\[\s*([0-9.]+)s\] (.*)$")
 
 def dust(count: int, rng: np.random.Generator) -> tuple[maps.Map, np.ndarray, np.ndarray]:
     """``count`` 1 mm cubes at millimetre coordinates in a 10 x 10 x 3 m room (no two merge:
-    a voxel map of a noisy point cloud without its surfaces), start and goal in opposite corners."""
+    a voxel map of a noisy point cloud without its surfaces), start and goal in opposite corners
+    (the few cubes within 5 cm of them left out)."""
+    start, goal = np.array([0.5, 0.5, 1.5]), np.array([9.5, 9.5, 1.5])
     lo = np.round(rng.uniform([0, 0, 0], [9.999, 9.999, 2.999], (count, 3)), 3)
-    m = maps.Map([0, 0, 0, 10, 10, 3], np.hstack([lo, lo + 0.001]), name=f"dust{count}")
-    return m, np.array([0.5, 0.5, 1.5]), np.array([9.5, 9.5, 1.5])
+    clear = (np.linalg.norm(lo - start, axis=1) > 0.05) & (np.linalg.norm(lo - goal, axis=1) > 0.05)
+    m = maps.Map([0, 0, 0, 10, 10, 3], np.hstack([lo, np.round(lo + 0.001, 3)])[clear], name=f"dust{count}")
+    return m, start, goal
 
 
 def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float = 0.01,

@@ -9,7 +9,7 @@ from sim.bench import scale
 
 def test_dust_cannot_merge_and_the_point_cloud_is_voxels():
     m, start, goal = scale.dust(5000, np.random.default_rng(1))
-    assert len(m.blocks) == 5000 and len(merge_boxes(m.blocks)) >= 4990   # a few may touch by chance
+    assert 4990 <= len(m.blocks) <= 5000 and len(merge_boxes(m.blocks)) >= len(m.blocks) - 10   # a few may touch
     cloud, a, b = scale.point_cloud(np.random.default_rng(2), points=20_000)
     sizes = cloud.blocks[:, 3:] - cloud.blocks[:, :3]
     assert np.allclose(sizes, 0.03) and len(merge_boxes(cloud.blocks)) < len(cloud.blocks)
@@ -19,8 +19,8 @@ def test_dust_cannot_merge_and_the_point_cloud_is_voxels():
 def test_an_end_to_end_row_times_every_stage_of_one_run():
     m, start, goal = scale.dust(2000, np.random.default_rng(3))
     row = scale.end_to_end(m, start, goal, "astar")
-    assert row["exit"] == 0 and row["boxes"] == 2000 and row["peak_rss_mb"] > 50
+    assert row["exit"] == 0 and 1990 <= row["boxes"] <= 2000 and row["peak_rss_mb"] > 50
     stages = [row[k] for k in row if k.endswith("_s") and k not in ("total_s", "plan_time_s")]
     assert {"setup_s", "plan_s", "verify_s", "execute_s"} <= set(row)
     assert sum(stages) == pytest.approx(row["total_s"]) and 0 < row["plan_time_s"] < row["total_s"]
-    assert "| dust2000 | 2,000 | astar |" in scale.end_to_end_markdown([row])
+    assert f"| dust2000 | {row['boxes']:,} | astar |" in scale.end_to_end_markdown([row])
