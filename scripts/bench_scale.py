@@ -19,6 +19,28 @@ from sim.cli import Parser  # noqa: E402
 from sim.outputs import OutputError, check_dir, check_distinct, check_file, write_atomic  # noqa: E402
 
 
+def _end_to_end(args) -> int:
+    """--end-to-end: the non-mergeable series, its table, and its section of --results-md."""
+    try:
+        out = check_dir(args.out, "output directory (--out)")
+        if args.results_md:
+            check_file(args.results_md, "results page (--results-md)")
+    except OutputError as exc:
+        sys.stderr.write(f"bench_scale: error: {exc}\n")
+        return 2
+    t0 = time.perf_counter()
+    rows = scale.end_to_end_rows(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))
+    table = scale.end_to_end_markdown(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "end_to_end.md", table)
+    if args.results_md:
+        target = Path(args.results_md)
+        kept = target.read_text().split(END_TO_END)[0].rstrip() + "\n\n" if target.exists() else "# Scale\n\n"
+        write_atomic(target, kept + end_to_end_section(table, t0))
+    print(table)
+    return 0
+
+
 def main(argv=None) -> int:
     p = Parser(prog="bench_scale", description=__doc__)
     p.add_argument("--out", default="runs/scale", help="output directory (default runs/scale)")
@@ -33,24 +55,7 @@ def main(argv=None) -> int:
                         "RSS, each run in a process of its own; writes DIR/end_to_end.md")
     args = p.parse_args(argv)
     if args.end_to_end:
-        try:
-            out = check_dir(args.out, "output directory (--out)")
-            if args.results_md:
-                check_file(args.results_md, "results page (--results-md)")
-        except OutputError as exc:
-            sys.stderr.write(f"bench_scale: error: {exc}\n")
-            return 2
-        t0 = time.perf_counter()
-        rows = scale.end_to_end_rows(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))
-        table = scale.end_to_end_markdown(rows)
-        out.mkdir(parents=True, exist_ok=True)
-        write_atomic(out / "end_to_end.md", table)
-        if args.results_md:
-            target = Path(args.results_md)
-            kept = target.read_text().split(END_TO_END)[0].rstrip() + "\n\n" if target.exists() else "# Scale\n\n"
-            write_atomic(target, kept + end_to_end_section(table, t0))
-        print(table)
-        return 0
+        return _end_to_end(args)
     if args.compare_splits:
         t0 = time.perf_counter()
         rows = scale.compare_splits(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))
