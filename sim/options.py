@@ -138,6 +138,8 @@ class CommonOptions:
     wind: tuple = option((0.0, 0.0, 0.0), "--wind", "constant wind, m/s (default 0 0 0)", kind="point",
                          metavar=("VX", "VY", "VZ"), check=wind_check)
     gust: float = option(0.0, "--gust", "turbulence RMS per axis, m/s (seeded by --seed; default 0)")
+    wind_ramp_s: float = option(0.0, "--wind-ramp", "seconds over which --wind and --gust rise linearly from calm "
+                                "(default 0: full strength from the start)")
     physics_hz: float = option(FlightParams.physics_hz, "--physics-rate",
                                f"physics steps per second, >= 500 (default {FlightParams.physics_hz:g})")
     control_hz: float = option(FlightParams.control_hz, "--control-rate",

@@ -20,6 +20,7 @@ from sim.motion.wind import Wind
 THRUST_HEADROOM = 0.9
 # (flag, options field, default): what only a flown robot reads
 FLIGHT_OPTIONS = (("--vehicle", "vehicle", None), ("--wind", "wind", (0.0, 0.0, 0.0)), ("--gust", "gust", 0.0),
+                  ("--wind-ramp", "wind_ramp_s", 0.0),
                   ("--physics-rate", "physics_hz", FlightParams.physics_hz),
                   ("--control-rate", "control_hz", FlightParams.control_hz))
 
@@ -62,7 +63,7 @@ class Quadrotor:
         try:
             vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
             params = FlightParams(physics_hz=opts.physics_hz, control_hz=opts.control_hz)
-            wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed)
+            wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed, opts.wind_ramp_s)
         except (VehicleError, FlightError, ValueError) as exc:
             raise BadRobot(str(exc)) from None
         if getattr(opts, "execute", True):

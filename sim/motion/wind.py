@@ -32,11 +32,13 @@ class WindModel(Protocol):
 @dataclass(frozen=True)
 class Wind:
     """``mean_m_s``: constant wind (3,), m/s; ``gust_sigma_m_s``: RMS of the turbulence per
-    axis, m/s; ``seed``: its phases."""
+    axis, m/s; ``seed``: its phases; ``ramp_s``: both rise linearly from calm over this many
+    seconds (0: full strength from t = 0, a step)."""
 
     mean_m_s: tuple = (0.0, 0.0, 0.0)
     gust_sigma_m_s: float = 0.0
     seed: int = 0
+    ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
         mean = np.asarray(self.mean_m_s, dtype=float).reshape(3)
@@ -44,6 +46,8 @@ class Wind:
             raise ValueError(f"--wind must be three finite numbers (m/s), got {list(self.mean_m_s)}")
         if not (np.isfinite(self.gust_sigma_m_s) and self.gust_sigma_m_s >= 0):
             raise ValueError(f"--gust must be a finite number >= 0 (m/s), got {self.gust_sigma_m_s}")
+        if not (np.isfinite(self.ramp_s) and self.ramp_s >= 0):
+            raise ValueError(f"--wind-ramp must be a finite number >= 0 (s), got {self.ramp_s}")
         object.__setattr__(self, "mean_m_s", tuple(float(v) for v in mean))
         rng = np.random.default_rng(self.seed)
         freqs = np.geomspace(F_LOW_HZ, F_HIGH_HZ, N_TONES)
@@ -62,12 +66,13 @@ class Wind:
     def at(self, t: float) -> np.ndarray:
         """Wind velocity (3,) m/s at time ``t`` s."""
         mean = np.asarray(self.mean_m_s)
+        scale = min(1.0, max(t, 0.0) / self.ramp_s) if self.ramp_s > 0 else 1.0
         if self.gust_sigma_m_s == 0.0:
-            return mean.copy()
-        return mean + (self._amp * np.sin(self._omega * t + self._phase)).sum(axis=1)
+            return mean * scale
+        return scale * (mean + (self._amp * np.sin(self._omega * t + self._phase)).sum(axis=1))
 
     def describe(self) -> dict:
         return {"mean_m_s": list(self.mean_m_s), "gust_sigma_m_s": self.gust_sigma_m_s,
                 "gust_model": f"sum of {N_TONES} seeded sinusoids per axis, {F_LOW_HZ:g}-{F_HIGH_HZ:g} Hz, "
                               f"Dryden-shaped (corner {F_CORNER_HZ:g} Hz)",
-                "seed": self.seed}
+                "seed": self.seed, "ramp_s": self.ramp_s}

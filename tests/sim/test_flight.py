@@ -207,6 +207,7 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     (["--control-rate", "5000"], "--control-rate"),
     (["--wind", "nan", "0", "0"], "--wind"),
     (["--gust", "-1"], "--gust"),
+    (["--wind-ramp", "-1"], "--wind-ramp"),
     (["--vehicle", "/nonexistent.json"], "no such vehicle file"),
     (["--robot", "blimp"], "--robot"),
     (["--v-max", "10", "--a-max", "20", "--j-max", "200"], "it can fly --a-max 10.05 at most"),
@@ -344,3 +345,14 @@ def test_the_engine_sees_a_floor_far_from_the_reference_when_the_vehicle_falls_t
     f = r.report
     assert f["boxes_loaded"] == 1 and f["contacts"] > 0 and f["failure"] == "contact", f
     assert f["first_contact_s"] is not None and r.positions[:, 2].min() < 0.5
+
+
+def test_a_ramped_wind_rises_from_calm_and_holds():
+    """--wind-ramp S: the mean and the gusts scale linearly from 0 at t = 0 to full at S s."""
+    step, ramp = Wind((4.0, 0.0, 0.0), 1.0, seed=2), Wind((4.0, 0.0, 0.0), 1.0, seed=2, ramp_s=2.0)
+    assert np.array_equal(ramp.at(0.0), [0.0, 0.0, 0.0])
+    assert np.allclose(ramp.at(0.5), 0.25 * step.at(0.5)) and np.allclose(ramp.at(1.5), 0.75 * step.at(1.5))
+    assert np.array_equal(ramp.at(2.0), step.at(2.0)) and np.array_equal(ramp.at(7.0), step.at(7.0))
+    assert ramp.describe()["ramp_s"] == 2.0 and np.array_equal(Wind((3.0, 0, 0)).at(0.0), [3.0, 0, 0])
+    with pytest.raises(ValueError, match="--wind-ramp"):
+        Wind(ramp_s=float("nan"))

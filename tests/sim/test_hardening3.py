@@ -372,7 +372,7 @@ def test_a_quadrotor_judged_without_flying_keeps_its_clearance(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("flag", [["--vehicle", "x.json"], ["--gust", "1"], ["--wind", "1", "0", "0"],
-                                  ["--control-rate", "300"]])
+                                  ["--control-rate", "300"], ["--wind-ramp", "2"]])
 def test_flight_options_with_the_point_robot_are_refused(tmp_path, flag):
     assert_bad_input(run_here(RUN_SIM, "--map", "room", "--no-render", "--out", tmp_path / "o", *flag),
                      "is for --robot quadrotor")
