@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from planners.collision import BoxChecker, checker_arrays, segment_free_kernel
-from planners.geometry.boxtree import _overlapping, nearest_boxes, tree_box
+from planners.geometry.boxtree import nearest_boxes, tree_box, tree_overlapping
 from planners.geometry.kernels import edge_t, hits_box, off_axis_distance, point_distance
 from planners.geometry.polyline import path_length
 from planners.geometry.triangle import triangle_free
@@ -67,7 +67,7 @@ def _boxes_near(a, p, b, tree, scratch, out, counts):
     for d in range(3):
         lo[d], hi[d] = min(a[d], b[d]), max(a[d], b[d])
     extra = 0
-    for j in range(_overlapping(tree, lo, hi, scratch)):
+    for j in range(tree_overlapping(tree, lo, hi, scratch)):
         if extra == CHORD_BOXES:
             break
         r = scratch[j]
@@ -191,7 +191,7 @@ def _graze(a, b, tree, scratch, g) -> bool:
     best = GRAZE_M * GRAZE_M
     found = False
     length = point_distance(a, b)
-    for j in range(_overlapping(tree, lo, hi, scratch)):
+    for j in range(tree_overlapping(tree, lo, hi, scratch)):
         box = tree_box(tree, scratch[j])
         t0, t1 = 0.0, 1.0
         for _ in range(80):   # the gap to a box is convex along a segment

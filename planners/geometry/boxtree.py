@@ -336,9 +336,10 @@ def nearest_boxes(tree, p, k, rows, dist2) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def _overlapping(tree, lo, hi, out) -> int:
+def tree_overlapping(tree, lo, hi, out) -> int:
     """Rows of ``tree.boxes`` whose closed bounds meet the closed box [lo, hi], into ``out``
-    (sized to the tree's rows); returns how many."""
+    (sized to the tree's rows); returns how many. For compiled callers (``overlapping_rows``
+    is the Python one); padding rows are never among them."""
     geo = tree.geo
     n_nodes = int(geo[0, 4])
     b0 = 1 + n_nodes
@@ -371,7 +372,7 @@ def overlapping_rows(tree: BoxTree, lo, hi) -> np.ndarray:
     lo = np.ascontiguousarray(lo, dtype=float).reshape(3)
     hi = np.ascontiguousarray(hi, dtype=float).reshape(3)
     rows = np.empty(max(len(tree.boxes), 1), dtype=np.int64)
-    return rows[:_overlapping(tree, lo, hi, rows)]
+    return rows[:tree_overlapping(tree, lo, hi, rows)]
 
 
 def boxes_overlapping(tree: BoxTree, lo, hi) -> np.ndarray:

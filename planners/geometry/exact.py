@@ -29,7 +29,7 @@ from fractions import Fraction
 import numba
 import numpy as np
 
-from planners.geometry.boxtree import BoxTree, _overlapping, distance_to_boxes, overlapping_rows
+from planners.geometry.boxtree import BoxTree, distance_to_boxes, overlapping_rows, tree_box, tree_overlapping
 from planners.geometry.polyline import norms, path_length
 from planners.geometry.world import world_tree
 
@@ -232,15 +232,14 @@ def _nearest_in_reach(tree, path, reach, rows, nearest, size):
         for d in range(3):
             lo[d] = min(a[d], b[d]) - reach[i]
             hi[d] = max(a[d], b[d]) + reach[i]
-        found = _overlapping(tree, lo, hi, rows)
+        found = tree_overlapping(tree, lo, hi, rows)
         best, big = np.inf, 0.0
-        first = 1 + int(tree.geo[0, 4])   # the boxes' first row in geo (padding rows never overlap)
         for q in range(found):
-            r = first + rows[q]
-            _distances(a, b, tree.geo[r:r + 1], one)
+            box = tree_box(tree, rows[q])
+            _distances(a, b, box.reshape(1, 6), one)
             best = min(best, one[0])
             for d in range(6):
-                big = max(big, abs(tree.geo[r, d]))
+                big = max(big, abs(box[d]))
         nearest[i], size[i] = best, big
 
 

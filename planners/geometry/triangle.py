@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from planners.geometry.boxtree import _overlapping, tree_box
+from planners.geometry.boxtree import tree_box, tree_overlapping
 
 GUARD_M = 1e-9
 
@@ -69,7 +69,7 @@ def triangle_free(boundary, tree, a, b, c, rows) -> bool:
             return False
         lo[d] -= GUARD_M
         hi[d] += GUARD_M
-    for k in range(_overlapping(tree, lo, hi, rows)):
+    for k in range(tree_overlapping(tree, lo, hi, rows)):
         if triangle_hits_box(a, b, c, tree_box(tree, rows[k])):
             return False
     return True
