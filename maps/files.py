@@ -68,7 +68,7 @@ def read_user_file(path: str | os.PathLike, max_bytes: int, what: str = "file") 
         chunks, total = [], 0
         size = min(st.st_size + 1, max_bytes + 1)   # one read for the stated size (one copy, no join)
         while True:
-            chunk = os.read(fd, max(min(size, max_bytes + 1 - total), 1))
+            chunk = os.read(fd, min(size, max_bytes + 1 - total))   # >= 1: total <= max_bytes here
             if not chunk:
                 break
             chunks.append(chunk)

@@ -270,24 +270,25 @@ def _scan_parts(buf: np.ndarray):
         cuts.append(at + int(nl[0]) + 1 if len(nl) else len(buf))
     cuts.append(len(buf))
     pieces = [buf[a:b] for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    newlines = [int(np.count_nonzero(piece == 10)) for piece in pieces]
     colour = np.array(DEFAULT_COLOR)
-    scan = lambda piece: _scan(piece, int(np.count_nonzero(piece == 10)) + 1, _POW10, colour)  # noqa: E731
-    if len(pieces) == 1:
-        results = [scan(pieces[0])]
+    jobs = [(piece, count + 1, _POW10, colour) for piece, count in zip(pieces, newlines)]
+    if len(jobs) == 1:
+        results = [_scan(*jobs[0])]
     else:
-        with ThreadPoolExecutor(len(pieces)) as pool:
-            results = list(pool.map(scan, pieces))
+        with ThreadPoolExecutor(len(jobs)) as pool:
+            results = list(pool.map(lambda job: _scan(*job), jobs))
     if not all(ok for ok, *_ in results):
         return None
     out, records, lines, start = [[], [], [], [], []], 0, 0, 0
-    for piece, (_ok, count, values, colours, kind, line_of, slow) in zip(pieces, results):
+    for piece, piece_lines, (_ok, count, values, colours, kind, line_of, slow) in zip(pieces, newlines, results):
         slow = slow.copy()
         slow[:, 0] += records
         slow[:, 2:] += start
         for acc, arr in zip(out, (values[:count], colours[:count], kind[:count], line_of[:count] + lines, slow)):
             acc.append(arr)
         records += count
-        lines += int(np.count_nonzero(piece == 10))
+        lines += piece_lines
         start += len(piece)
     if not records:
         return None

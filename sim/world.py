@@ -254,8 +254,9 @@ class World(OwnedClient):
         reach = (PAD_M + 2 * PROBE_RADIUS_M) * SCALE
         index = np.flatnonzero(free)
         scaled = pts[index] * SCALE
-        for i, lo, hi, p in zip(index.tolist(), (scaled - reach).tolist(), (scaled + reach).tolist(), scaled.tolist()):
-            near = overlapping(lo, hi) or ()
+        for i, near_lo, near_hi, p in zip(index.tolist(), (scaled - reach).tolist(), (scaled + reach).tolist(),
+                                          scaled.tolist()):
+            near = overlapping(near_lo, near_hi) or ()
             candidates = {body for body, _link in near if body != self._probe}
             if not candidates:
                 continue
