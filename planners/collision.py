@@ -145,7 +145,7 @@ class BoxChecker:
             raise ValueError(f"clearance must be a finite number >= 0 m, got {clearance}")
         boundary, blocks = map_arrays(world)
         # the free space decides, not the way it is cut into boxes: pieces of one box are one
-        boxes = merged_blocks(world) if hasattr(world, "blocks") else blocks
+        boxes = merged_blocks(world)
         self._merged = len(boxes) < len(blocks)
         self._world = world
         self.clearance = float(clearance)
@@ -164,8 +164,7 @@ class BoxChecker:
             def make():
                 order = None if self._merged else world_tree(self._world).index
                 return build_tree(self.boxes, order=order)
-            self._shared["tree"] = inflated_tree(self._world, self.clearance, make) if hasattr(self._world, "blocks") \
-                else make()
+            self._shared["tree"] = inflated_tree(self._world, self.clearance, make)
         return self._shared["tree"]
 
     def low_face_orders(self) -> np.ndarray:
