@@ -256,6 +256,7 @@ class FlightWorld(OwnedClient):
         self._rows = np.zeros(len(world_tree(self.map).boxes) if len(self.map.blocks) else 0, dtype=bool)
         self._add(self._rows_near(ref, self.params.load_m + self.vehicle.radius_m))
         v = self.plant
+        self._max_accel = v.max_rotor_thrust_n * v.rotor_count / v.mass_kg + GRAVITY_M_S2   # m/s^2, any direction
         shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=v.radius_m)
         self.body = c.createMultiBody(baseMass=v.mass_kg, baseCollisionShapeIndex=shape,
                                       basePosition=ref[0].tolist())
@@ -291,10 +292,8 @@ class FlightWorld(OwnedClient):
         within ``horizon_s`` (s, the time to the next call), at any acceleration the plant's
         rotors and gravity allow, with ``load_m`` to spare: so the engine sees each box before
         the vehicle can touch it, however far from the reference it strays."""
-        v = self.plant
-        accel = v.max_rotor_thrust_n * v.rotor_count / v.mass_kg + GRAVITY_M_S2
-        reach = (v.radius_m + self.params.load_m + float(np.linalg.norm(velocity)) * horizon_s
-                 + 0.5 * accel * horizon_s ** 2)
+        reach = (self.plant.radius_m + self.params.load_m + float(np.linalg.norm(velocity)) * horizon_s
+                 + 0.5 * self._max_accel * horizon_s ** 2)
         self._add(self._rows_near(np.asarray(position, float).reshape(1, 3), reach))
 
     # -- the flight ---------------------------------------------------------------------
@@ -406,7 +405,9 @@ class FlightWorld(OwnedClient):
                   "wind": wind.describe(), "boxes_loaded": len(self.boxes), "wall_time_s": wall_s}
         if prm.control_hz_run != prm.control_hz:
             report["control_hz_asked"] = prm.control_hz
-        report["failure"] = "contact" if log.contact_steps or violations else "boundary" if len(exits) else None
+        # the cause before its effect: saturated motors often push the vehicle out of its tube (``fly``)
+        report["failure"] = "contact" if log.contact_steps or violations else "boundary" if len(exits) else \
+            "saturation" if report["longest_saturation_s"] > SATURATION_MOMENT_S else None
         return report
 
 
@@ -422,9 +423,8 @@ def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParam
     r = result.report
     r["clearance_m"] = clearance_m
     _tube(r, result, vehicle.radius_m, clearance_m)
-    if r["failure"] is None:   # the cause before its effect: saturated motors often push it out of the tube
-        r["failure"] = "saturation" if r["longest_saturation_s"] > SATURATION_MOMENT_S else \
-            "tube" if r["tube_exit_s"] is not None else None
+    if r["failure"] is None and r["tube_exit_s"] is not None:
+        r["failure"] = "tube"
     return result
 
 
