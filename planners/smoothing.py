@@ -88,6 +88,70 @@ def _shortcut_kernel(path, boundary, tree):
 
 
 @numba.njit(cache=True, nogil=True)
+def _within(path, i, j, tol) -> bool:
+    """Every vertex strictly between i and j lies within ``tol`` m of the chord path[i]-path[j]."""
+    d = path[j] - path[i]
+    dd = d @ d
+    for k in range(i + 1, j):
+        w = path[k] - path[i]
+        t = 0.0 if dd == 0.0 else min(max((w @ d) / dd, 0.0), 1.0)
+        e = w - t * d
+        if e @ e > tol * tol:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _coarsen_kernel(path, boundary, tree, tol, fixed):
+    """Greedy chords: from each kept vertex to a far one (galloping, then bisecting) whose chord
+    is free and passes within ``tol`` of every vertex it skips; ``fixed`` vertices are never
+    skipped. O(w log w) per chord of w vertices."""
+    n = path.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    kept = 1
+    i = 0
+    while i < n - 1:
+        stop = i + 1
+        while stop < n - 1 and not fixed[stop]:
+            stop += 1                   # the farthest a chord from i may reach
+        good, step = i + 1, 1
+        bad = stop + 1
+        while good + step <= stop:      # gallop: i+2, i+3, i+5, i+9, ...
+            j = good + step
+            if _within(path, i, j, tol) and _free(boundary, tree, path[i], path[j]):
+                good = j
+                step *= 2
+            else:
+                bad = j
+                break
+        while bad - good > 1:           # bisect between the last good and the first bad chord
+            j = (good + bad) // 2
+            if _within(path, i, j, tol) and _free(boundary, tree, path[i], path[j]):
+                good = j
+            else:
+                bad = j
+        keep[kept] = good
+        kept += 1
+        i = good
+    return keep[:kept].copy()
+
+
+def coarsen(path: np.ndarray, boundary: np.ndarray, tree, tol_m: float,
+            fixed: np.ndarray | None = None) -> np.ndarray:
+    """Indices (ascending, first and last included) of the vertices of ``path`` (K, 3) that a
+    coarser polyline keeps: each of its chords is free (inside ``boundary``, touching no box of
+    ``tree``) and passes within ``tol_m`` m of every vertex it skips; vertices where ``fixed``
+    (K,) is true are kept. A dense polyline along a smooth curve becomes chords of that
+    sagitta; a shortest path's bends (each hugging a box) all stay."""
+    path = np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 3)
+    if len(path) < 3 or tol_m <= 0:
+        return np.arange(len(path))
+    flags = np.zeros(len(path), dtype=np.bool_) if fixed is None else np.ascontiguousarray(fixed, dtype=np.bool_)
+    return _coarsen_kernel(path, np.ascontiguousarray(boundary, dtype=np.float64), tree, float(tol_m), flags)
+
+
+@numba.njit(cache=True, nogil=True)
 def _subdivide_kernel(path, boundary, tree):
     """Insert every segment's midpoint where both halves are free (a rounded midpoint is not
     exactly on its segment, so a half of a segment that grazed a box may touch it)."""

@@ -50,7 +50,7 @@ fi
 # Compile the numba kernels into their on-disk cache now, by running the real pipeline once per
 # planner on a small map, so that the first run_sim.py is as quick as the second. Redone when
 # the compiled sources change.
-kernels=".venv/.kernels-$(cat planners/*.py planners/*/*.py maps/*.py | sha1sum | cut -c1-12)"
+kernels=".venv/.kernels-$(cat planners/*.py planners/*/*.py maps/*.py sim/motion/*.py | sha1sum | cut -c1-12)"
 if [ ! -f "$kernels" ]; then
     echo "setup: compiling the planning kernels with numba, one trial run per planner (once, about a minute) ..." >&2
     tmp=$(mktemp -d)

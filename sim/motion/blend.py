@@ -30,9 +30,16 @@ ruckig. The estimate is redone once with the chosen
 neighbours and the better result kept. The whole search runs at each speed of a fixed grid (2^(k/2) m/s: the one at or above v_max,
 played slower, and those below it, until no motion at that speed could beat the best found:
 every one passes within a known distance of each vertex, so it is at least as long as the
-gaps between those balls; and never below ``ladder_floor``) and keeps the fastest; as the grid
-and its floor do not move with v_max, raising v_max never slows the motion. A polyline of
-more than ``BlendParams.max_corners`` corners is not searched (the robot stops at each). A stop at the original vertex is always an option, and
+gaps between those balls, each fillet kept no deeper than its vertex's cap so that the
+distance is known; and never below ``ladder_floor``) and keeps the fastest; as the grid
+and its floor do not move with v_max, raising v_max never slows the motion.
+
+Dense polylines: before the search, vertices that lie within ``BlendParams.chord_tol_m`` of a
+free chord over them are passed as part of it (``planners.smoothing.coarsen``, decided by the
+polyline and the boxes alone, so the same at any limits): a path sampled every few
+centimetres along a smooth curve is searched as the corners of its chords, and flown at about
+the speed its curvature allows; the work is then per chord corner, not per vertex, and there
+is no cap on either. A stop at the original vertex is always an option, and
 the result is checked against stopping everywhere, so it is never slower than rest-to-rest.
 Only community ruckig's offline ``calculate`` is used (never ``intermediate_positions``,
 which needs the cloud).
@@ -44,9 +51,11 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 
 from planners.collision import segments_free_tree
+from planners.smoothing import coarsen
 from planners.corridor import CorridorParams, grow_box, outside_distance
 from sim.motion.fillet import (
     MAX_TURN_RAD,
@@ -82,9 +91,10 @@ class BlendParams:
     ``exact_speed_fractions``: corner speeds tried on the chosen polyline; a vertex moves by
     its fillet's depth plus ``gap_m`` plus each of ``extra_offsets_m`` (m), at most
     ``max_offset_m``; ``rounds``: estimate passes (see the module docstring); ``corridor``:
-    how far the reported corridor boxes grow round the certificates; ``max_corners``: a
-    polyline with more corners than this is not searched, the robot stops at every one (the
-    search costs about 30 ms per corner and speed of the ladder; stopping, next to nothing)."""
+    how far the reported corridor boxes grow round the certificates; ``chord_tol_m``: a
+    vertex within this of a free chord over its neighbours is passed as part of that chord
+    (``planners.smoothing.coarsen``), so a dense polyline along a smooth curve is searched as
+    the few corners of its chords (0: every vertex is a corner)."""
 
     speed_fractions: tuple = (1.0, 0.8, 0.65, 0.5, 0.35)
     exact_speed_fractions: tuple = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)
@@ -93,7 +103,7 @@ class BlendParams:
     max_offset_m: float = 2.0
     rounds: int = 2
     corridor: CorridorParams = field(default_factory=CorridorParams)
-    max_corners: int = 64
+    chord_tol_m: float = 0.1
 
 
 @dataclass
@@ -134,6 +144,7 @@ class BlendedTrajectory:
     pace: float = 1.0                 # the pieces play at this fraction (<= 1) of their planned speed
     searches: int = 0                 # speeds of the ladder searched (``speed_ladder``)
     note: str = ""                    # why no corner was searched, when none was
+    searched: np.ndarray | None = None   # indices of the points the search took as corners (the chords' ends)
 
     @property
     def t0(self) -> np.ndarray:
@@ -218,33 +229,38 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
     boundary = np.asarray(boundary, dtype=float)
     stopping = time_polyline(pts, limits)
     rest = stopping.duration
-    everywhere = frozenset(range(1, len(pts) - 1))
+    fixed = np.zeros(len(pts), dtype=bool)
+    fixed[[k for k in force_stop if 0 < k < len(pts) - 1]] = True
+    keep = coarsen(pts, boundary, tree, params.chord_tol_m, fixed)   # decided by the polyline alone
+    w = pts[keep]
+    stops = frozenset(np.flatnonzero(fixed[keep]).tolist())
     chain, pace, searches, note = None, 1.0, 0, ""
-    reach = _reach_speed(pts, limits, params)
+    reach = _reach_speed(w, limits, params)
     floor = ladder_floor(reach)
-    if len(everywhere) > params.max_corners:   # decided by the polyline alone: the same at any limits
-        note = f"{len(everywhere)} corners is more than the {params.max_corners} the blend searches; it stops at each"
-    elif limits.v_max < floor:
+    if limits.v_max < floor:
         note = (f"v_max {limits.v_max:g} m/s is below the blend's floor for this path, {floor:.3g} m/s, "
                 "where a stop costs next to nothing; it stops at every corner")
-    if note:
         log.info("blend: %s", note)
-    elif not everywhere <= force_stop:
+    elif not frozenset(range(1, len(w) - 1)) <= stops:
         for v in speed_ladder(limits, reach):
             p = 1.0 if v <= limits.v_max else limits.v_max / v
             at_v = replace(limits, v_max=v)
-            if chain is not None and lower_bound_s(_visit_length(pts, _vertex_reach(pts, at_v, params, force_stop)),
+            if chain is not None and lower_bound_s(_visit_length(w, _vertex_reach(w, at_v, params, stops)),
                                                    at_v) / p >= chain.duration / pace:
                 break          # no motion at this or any lower speed can beat the best found (exact pruning)
-            found = _search(pts, at_v, tree, boundary, params, force_stop)
+            found = _search(w, at_v, tree, boundary, params, stops)
             searches += 1
             if chain is None or found.duration / p < chain.duration / pace:
                 chain, pace = found, p
-    if chain is None or chain.duration / pace > rest * (1 + 1e-12):
+    chords = stopping if len(w) == len(pts) else time_polyline(w, limits)   # stops at the chords' corners only
+    if chain is None or chain.duration / pace > chords.duration * (1 + 1e-12):
         if chain is not None:
             log.info("blend: the blended timing is slower than rest-to-rest; stopping at every corner")
-        chain, pace = _stops(stopping), 1.0    # rest-to-rest at the limits themselves
-    out = _trajectory(pts, chain, rest, tree, boundary, params.corridor)
+        chain, pace = _stops(chords), 1.0    # rest-to-rest at the limits themselves
+    if chain.duration > rest * (1 + 1e-12):
+        chain, w, keep = _stops(stopping), pts, np.arange(len(pts))
+    out = _trajectory(w, chain, rest, tree, boundary, params.corridor, keep, len(pts))
+    out.points, out.searched = pts, keep
     out.pace, out.searches, out.note = pace, searches, note
     out.compute_s = time.perf_counter() - t_begin
     return out
@@ -295,18 +311,43 @@ def _reach_speed(pts: np.ndarray, limits: Limits, params: BlendParams) -> float:
     return hi
 
 
+TURN_MARGIN_RAD = 1.0   # a fillet may turn this much more than its vertex's bend (moved neighbours), no deeper
+
+
 def _vertex_reach(pts: np.ndarray, limits: Limits, params: BlendParams, force_stop) -> np.ndarray:
-    """How close (m) every blended motion through ``pts`` at speeds up to ``limits.v_max``
-    passes to each vertex: 0 at the ends and the forced stops; elsewhere the largest vertex
-    move the search makes (a fillet's depth at that speed plus ``gap_m`` and the largest extra,
-    at most ``max_offset_m``) plus the largest fillet tangent (the motion passes the fillet's
-    ends, that far from the moved vertex). Fillets grow with their speed and turn, so the
-    fillet at v_max and the sharpest turn blended bounds both."""
-    biggest = Fillet.make(MAX_TURN_RAD, limits.v_max, limits)
-    move = min(params.max_offset_m, biggest.depth_m + params.gap_m + max(params.extra_offsets_m, default=0.0))
-    out = np.full(len(pts), move + biggest.tangent_m)
-    out[[0, -1]] = 0.0
-    out[list(force_stop)] = 0.0
+    """How close (m) every blended motion the search makes through ``pts`` at speeds up to
+    ``limits.v_max`` passes to each vertex: 0 at the ends and the forced stops; elsewhere the
+    largest move the search makes there (its fillet's depth plus ``gap_m`` and the largest
+    extra, at most ``max_offset_m``; none where the bend is not rounded) plus the deepest fillet
+    the search keeps there (``_depth_caps``: it passes through that fillet's midpoint)."""
+    turns = _turns(pts)
+    out = _depth_caps(pts, limits, force_stop)
+    for k in np.flatnonzero(out):
+        if MIN_TURN_RAD < turns[k] < MAX_TURN_RAD:
+            depth = Fillet.make(float(turns[k]), limits.v_max, limits).depth_m
+            out[k] += min(params.max_offset_m, depth + params.gap_m + max(params.extra_offsets_m, default=0.0))
+    return out
+
+
+def _turns(pts: np.ndarray) -> np.ndarray:
+    """The bend (rad) at each vertex of a polyline of distinct points; 0 at its ends."""
+    out = np.zeros(len(pts))
+    for k in range(1, len(pts) - 1):
+        u_in, u_out = pts[k] - pts[k - 1], pts[k + 1] - pts[k]
+        out[k] = turn_angle(u_in / np.linalg.norm(u_in), u_out / np.linalg.norm(u_out))
+    return out
+
+
+def _depth_caps(pts: np.ndarray, limits: Limits, force_stop) -> np.ndarray:
+    """The deepest fillet (m) the search keeps at each vertex at speeds up to ``limits.v_max``:
+    the one for its bend plus ``TURN_MARGIN_RAD`` at v_max (the sharpest blended turn where the
+    bend itself is not rounded); 0 at the ends and the forced stops. Fillets grow with their
+    turn and speed, so the cap bounds every fillet the search could keep there."""
+    out = np.zeros(len(pts))
+    for k, turn in enumerate(_turns(pts)):
+        if 0 < k < len(pts) - 1 and k not in force_stop:
+            bend = turn + TURN_MARGIN_RAD if MIN_TURN_RAD < turn < MAX_TURN_RAD else MAX_TURN_RAD
+            out[k] = Fillet.make(float(min(bend, MAX_TURN_RAD)), limits.v_max, limits).depth_m
     return out
 
 
@@ -353,11 +394,12 @@ def _search(pts, limits, tree, boundary, params: BlendParams, force_stop) -> _Ch
     K = len(pts)
     opts = [[_Option(0.0, pts[k])] if k in (0, K - 1) or k in force_stop else
             _estimated_options(pts, k, limits, tree, boundary, params) for k in range(K)]
+    caps = _depth_caps(pts, limits, force_stop)
     best = None
     for rnd in range(params.rounds):
         choice = _dp(opts, limits, tree, boundary, exact=False)
         w = np.array([opts[k][choice[k]].vertex for k in range(K)])
-        chain = _timed_on(w, limits, tree, boundary, params, force_stop)
+        chain = _timed_on(w, limits, tree, boundary, params, caps)
         if best is None or chain.duration < best.duration:
             best = chain
         if rnd + 1 < params.rounds:
@@ -431,16 +473,18 @@ def _reestimated(o: _Option, prev: np.ndarray, nxt: np.ndarray, limits: Limits) 
     return _Option(o.speed, o.vertex, fillet.tangent_m, fillet.duration)
 
 
-def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams, force_stop) -> _Chain:
+def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams, caps: np.ndarray) -> _Chain:
     """The fastest options along the (moved, verified) polyline ``w`` over the corner speeds
-    alone: every fillet placed between its actual neighbours, fitted to its segments and
-    certified; the straights timed by ruckig. A second pass adds the speeds half a grid step
-    either side of each chosen one."""
+    alone: every fillet placed between its actual neighbours, fitted to its segments, no deeper
+    than its vertex's cap (``caps``, m; 0: a stop) and certified; the straights timed by ruckig.
+    A second pass adds the speeds half a grid step either side of each chosen one."""
     K = len(w)
-    movable = [0 < k < K - 1 and k not in force_stop for k in range(K)]
+    movable = [0 < k < K - 1 and caps[k] > 0 for k in range(K)]
 
     def option(k: int, speed: float) -> _Option | None:
         motion = place(speed, w[k - 1], w[k], w[k + 1], limits)
+        if motion is not None and motion.fillet.depth_m > caps[k]:
+            return None        # the pruning's bound (``_vertex_reach``) counts on it
         boxes = None if motion is None else certified_boxes(motion, tree, boundary)
         return None if boxes is None else _Option(speed, w[k], motion.fillet.tangent_m, motion.duration, motion, boxes)
 
@@ -542,31 +586,50 @@ def _speed_change(dv: np.ndarray, limits: Limits) -> np.ndarray:
 
 
 def _straight_estimate(length, v0, v1, limits: Limits) -> np.ndarray:
-    """Time (s) of a 1-D jerk-limited straight of ``length`` m from v0 to v1 (arrays): speed up
-    to a peak, cruise, slow down (each change symmetric, so it covers its mean speed times its
-    duration); inf when even the direct change does not fit."""
-    lo = np.maximum(v0, v1)
+    """Time (s) of a 1-D jerk-limited straight of ``length`` m from v0 to v1 (arrays of one
+    shape): speed up to a peak, cruise, slow down (each change symmetric, so it covers its mean
+    speed times its duration); inf when even the direct change does not fit."""
+    length, v0, v1 = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (length, v0, v1)))
+    out = np.empty(length.shape)
+    _estimate_kernel(length.ravel(), v0.ravel(), v1.ravel(), float(limits.a_max), float(limits.j_max),
+                     float(limits.v_max), out.reshape(-1))
+    return out
 
-    def dist(vp):
-        return (v0 + vp) / 2 * _speed_change(vp - v0, limits) + (vp + v1) / 2 * _speed_change(vp - v1, limits)
 
-    ok = dist(lo) <= length + 1e-12
-    a, b = lo.copy(), np.full_like(lo, limits.v_max)
-    a = np.where(dist(b) <= length, b, a)
-    for _ in range(30):                    # bisection on the peak speed (the distance grows with it)
-        mid = (a + b) / 2
-        fits = dist(mid) <= length
-        a, b = np.where(fits, mid, a), np.where(fits, b, mid)
-    cruise = np.maximum(length - dist(a), 0.0)
-    t = _speed_change(a - v0, limits) + _speed_change(a - v1, limits) + \
-        np.divide(cruise, a, out=np.zeros_like(a), where=a > 0)
-    return np.where(ok, t, np.inf)
+@numba.njit(cache=True, nogil=True)
+def _change(dv: float, a: float, j: float) -> float:
+    return dv / a + a / j if dv >= a * a / j else 2.0 * math.sqrt(max(dv, 0.0) / j)
+
+
+@numba.njit(cache=True, nogil=True)
+def _estimate_kernel(length, v0, v1, a, j, v_max, out):
+    """``_straight_estimate`` element by element (the matrices of every option pair: compiled,
+    as they are the search's inner loop)."""
+    for i in range(length.shape[0]):
+        L, s0, s1 = length[i], v0[i], v1[i]
+        lo = max(s0, s1)
+        if (s0 + lo) / 2 * _change(lo - s0, a, j) + (lo + s1) / 2 * _change(lo - s1, a, j) > L + 1e-12:
+            out[i] = math.inf
+            continue
+        lo_, hi_ = lo, v_max
+        if (s0 + hi_) / 2 * _change(hi_ - s0, a, j) + (hi_ + s1) / 2 * _change(hi_ - s1, a, j) <= L:
+            lo_ = hi_
+        for _ in range(30):                # bisection on the peak speed (the distance grows with it)
+            mid = (lo_ + hi_) / 2
+            if (s0 + mid) / 2 * _change(mid - s0, a, j) + (mid + s1) / 2 * _change(mid - s1, a, j) <= L:
+                lo_ = mid
+            else:
+                hi_ = mid
+        cruise = max(L - ((s0 + lo_) / 2 * _change(lo_ - s0, a, j) + (lo_ + s1) / 2 * _change(lo_ - s1, a, j)), 0.0)
+        out[i] = _change(lo_ - s0, a, j) + _change(lo_ - s1, a, j) + (cruise / lo_ if lo_ > 0 else 0.0)
 
 
 def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary,
-                corridor: CorridorParams) -> BlendedTrajectory:
-    """The pieces of a chain, back to back from t = 0; each fillet's chord boxes merged where
-    their union stays free, and each merged box grown face by face for the corridor."""
+                corridor: CorridorParams, index: np.ndarray, total: int) -> BlendedTrajectory:
+    """The pieces of a chain through ``pts``, back to back from t = 0; each fillet's chord boxes
+    merged where their union stays free, and each merged box grown face by face for the
+    corridor. ``pts[k]`` is vertex ``index[k]`` of the ``total`` the caller numbers (those
+    between are passed on chords): the corners, blended and stopped vertices are in its numbers."""
     K = len(pts)
     pieces, free_boxes, t = [], [], 0.0
     moved = {k for k in range(K) if not np.array_equal(chain.opts[k].vertex, pts[k])}
@@ -575,19 +638,19 @@ def _trajectory(pts: np.ndarray, chain: _Chain, rest: float, tree, boundary,
         seg = b.vertex - a.vertex
         length = float(np.linalg.norm(seg))
         if move is not None:
-            pieces.append(Piece("line", t, move.duration, move, a.vertex.copy(), seg / length,
-                                offset=a.tangent, length=length, corners=tuple(sorted({k, k + 1} & moved))))
+            pieces.append(Piece("line", t, move.duration, move, a.vertex.copy(), seg / length, offset=a.tangent,
+                                length=length, corners=tuple(int(index[c]) for c in sorted({k, k + 1} & moved))))
             t += move.duration
         if b.motion is not None:
             boxes = merged_boxes(b.boxes, tree, boundary)
             pieces.append(Piece("curve", t, b.motion.duration, b.motion, boxes=boxes,
-                                corners=(k + 1,)))
+                                corners=(int(index[k + 1]),)))
             for box in boxes:
                 grown = grow_box(tree, boundary, box, corridor)
                 free_boxes.append(box if grown is None else grown)
             t += b.motion.duration
-    blended = [k for k in range(1, K - 1) if chain.opts[k].motion is not None]
-    stopped = [k for k in range(1, K - 1) if chain.opts[k].motion is None]
+    stopped = [int(index[k]) for k in range(1, K - 1) if chain.opts[k].motion is None]
+    blended = sorted(set(range(1, total - 1)) - set(stopped))
     return BlendedTrajectory(pts, pieces, free_boxes, blended, stopped, rest,
                              vertices=np.array([o.vertex for o in chain.opts]))
 

@@ -83,12 +83,14 @@ def time_and_execute(world, checker, path: np.ndarray, limits: Limits, mode: str
             break
         log.warning("blended corners %s failed the rollout checks; stopping there instead", sorted(failed))
         force_stop |= failed
+    searched = getattr(trajectory, "searched", None)    # the blend's corners (a rest-to-rest timing: every vertex)
     info = {"rest_to_rest_duration_s": float(getattr(trajectory, "rest_to_rest_s", trajectory.duration)),
             "lower_bound_s": lower_bound_s(path_length(path), limits),
             "corridor_boxes": len(getattr(trajectory, "corridor", [])),
             "blended_corners": len(getattr(trajectory, "blended", [])),
             "fallback_corners": len(force_stop),
             "blend_searches": int(getattr(trajectory, "searches", 0)),
+            "blend_corners_searched": max(len(path if searched is None else searched) - 2, 0),
             "blend_note": getattr(trajectory, "note", ""),
             "collinear_vertices_dropped": dropped,
             "timing_s": time.perf_counter() - t0,

@@ -181,7 +181,14 @@ def _execution_lines(e: dict) -> list[str]:
                      f"certified boxes, {e['fallback_corners']} fell back to a stop; corridor violation "
                      f"{e['max_corridor_violation']:.2g} m; timed in {seconds(e['timing_s'])}"
                      + (f" ({e['blend_note']})" if e.get("blend_note") else ""))
+        if e.get("blend_corners_searched", n) < n:
+            lines[-1] += f"; searched as the {_chords(e)}"
     return lines
+
+
+def _chords(e: dict) -> str:
+    m = e["blend_corners_searched"]
+    return f"{m} corner{'' if m == 1 else 's'} of its chords (vertices within 0.1 m of a free chord are passed on it)"
 
 
 def _flight_line(f: dict) -> str:
@@ -281,6 +288,8 @@ def path_summary(report: dict) -> str:
                      f"{e['collisions']} blocked steps{contact}, min clearance {e['min_clearance']:.4g} m")
         if e.get("blend_note"):
             lines.append(f"  blend: {e['blend_note']}")
+        if e["mode"] == "blend" and e.get("blend_corners_searched", e["blended_corners"]) < e["blended_corners"]:
+            lines.append(f"  blend: {e['blended_corners']} vertices passed without stopping, searched as the {_chords(e)}")
     if report["frames"]:
         lines.append(f"  rendered {len(report['frames'])} frames ({report['renderer']}), plot.png, viewer.html")
     if "shortened" in report:

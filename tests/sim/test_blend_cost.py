@@ -1,5 +1,5 @@
-"""The blend's cost is bounded by the polyline, not by how it is drawn: a polyline of more
-corners than ``BlendParams.max_corners`` stops at every one, the speed ladder never goes
+"""The blend's cost is bounded by the polyline, not by how it is drawn: a dense polyline is
+searched as the corners of its chords (no cap on either), the speed ladder never goes
 below its floor (a loop, whose start-goal bound is 0, once asked for a v_max of 1e-6 m/s and
 failed), and the ladder's pruning bound holds for every motion it skips."""
 import itertools
@@ -11,6 +11,7 @@ import pytest
 
 import maps
 from planners import registry
+from planners.geometry.boxtree import build_tree
 from planners.problem import Problem
 from sim.motion.blend import (LADDER_OCTAVES, BlendParams, _reach_speed, _vertex_reach, _visit_length,
                               ladder_floor, speed_ladder, time_blended)
@@ -43,23 +44,28 @@ def _loop(n: int) -> np.ndarray:
     return pts
 
 
-def test_more_corners_than_the_search_takes_stop_at_every_one_quickly():
+def test_a_dense_wiggle_is_passed_as_one_chord_quickly():
+    """2,000 points 1 mm off the line (it stopped at each of the 1,998 when a cap held)."""
     pts = _zigzag(2000)
     ch = _checker(pts)
     t0 = time.perf_counter()
     b = time_blended(pts, Limits(), ch.tree, ch.boundary)
     took = time.perf_counter() - t0
-    assert b.searches == 0 and b.blended == [] and len(b.stopped) == 1998
-    assert b.duration == pytest.approx(time_polyline(pts, Limits()).duration, rel=1e-12)
-    assert took < 60          # it took 8 minutes when every corner was searched at 11 speeds
+    assert b.stopped == [] and len(b.blended) == 1998 and list(b.searched) == [0, 1999]
+    straight = time_polyline(pts[[0, -1]], Limits()).duration
+    assert b.duration == pytest.approx(straight, rel=1e-9)
+    assert took < 60          # guards a hang only; it took 8 minutes when every corner was searched
 
 
-@pytest.mark.slow
-def test_up_to_the_limit_the_corners_are_searched():
-    pts = _zigzag(BlendParams().max_corners + 2)
-    ch = _checker(pts)
-    b = time_blended(pts, Limits(), ch.tree, ch.boundary)
-    assert b.searches >= 1 and len(b.blended) > 0 and b.duration < b.rest_to_rest_s
+def test_every_corner_of_a_long_polyline_is_searched():
+    """A polyline with more corners than the old cap of 64, each a real bend (the chords cannot
+    skip any): all are searched and blended, and the motion beats stopping at each."""
+    k = np.arange(72)
+    pts = np.c_[1.0 + 0.5 * k, 1.0 + 0.6 * (k % 2), np.full(len(k), 1.5)]     # bends of 100 degrees
+    boundary = np.array([0.0, 0, 0, 40, 3, 3])
+    b = time_blended(pts, Limits(), build_tree(np.array([[0.0, 2.5, 0, 40, 3, 3]])), boundary)
+    assert len(b.searched) == 72 and b.searches >= 1
+    assert len(b.blended) == 70 and b.duration < 0.75 * b.rest_to_rest_s      # 0.66 measured
 
 
 def test_a_loop_blends_within_the_ladders_floor():
@@ -89,7 +95,10 @@ def test_raising_v_max_across_the_floor_never_slows_a_loop():
                  for v in (floor / 2, floor * 0.999, floor, floor * 1.5, 4 * floor, 0.5, 2.0)]
     assert all(b <= a * (1 + 1e-12) for a, b in zip(durations, durations[1:])), durations
     below = time_blended(pts, Limits(v_max=floor / 2), ch.tree, ch.boundary)
-    assert below.searches == 0 and below.duration == pytest.approx(below.rest_to_rest_s, rel=1e-12)
+    # it stops at every corner of its chords (the 1 mm steps are passed on them)
+    chords = time_polyline(below.points[below.searched], Limits(v_max=floor / 2)).duration
+    assert below.searches == 0 and below.duration == pytest.approx(chords, rel=1e-12)
+    assert below.duration <= below.rest_to_rest_s and len(below.searched) < len(pts)
 
 
 def test_fillets_grow_with_speed_and_turn_so_the_sharpest_fastest_bounds_them():
@@ -112,13 +121,14 @@ def test_every_blended_motion_passes_within_its_reach_of_each_vertex(name):
         limits = Limits(v_max=v)
         b = time_blended(pts, limits, ch.tree, ch.boundary)
         _, pos = b.sample(0.002)
-        radii = _vertex_reach(b.points, limits, BlendParams(), frozenset())
+        corners = b.points[b.searched]
+        radii = _vertex_reach(corners, limits, BlendParams(), frozenset())
         where = 0
-        for k, (p, r) in enumerate(zip(b.points, radii)):   # in order along the motion
+        for k, (p, r) in enumerate(zip(corners, radii)):   # in order along the motion
             d = np.linalg.norm(pos[where:] - p, axis=1)
             near = np.flatnonzero(d <= r + 1e-9)
             assert len(near), f"{name} at v_max {v}: vertex {k} never within {r:.3f} m"
             where += int(near[0])
         length = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
-        assert _visit_length(b.points, radii) <= length + 1e-6
-        assert _visit_length(b.points, radii) >= math.dist(b.points[0], b.points[-1]) - 1e-12
+        assert _visit_length(corners, radii) <= length + 1e-6
+        assert _visit_length(corners, radii) >= math.dist(b.points[0], b.points[-1]) - 1e-12

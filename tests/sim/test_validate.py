@@ -257,10 +257,10 @@ def test_a_single_point_path(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_densely_sampled_path_is_executed_stopping_at_each_corner(tmp_path):
-    """20,000 points 1 mm apart in a zigzag: validated, executed and rendered in seconds, not
-    the hours the blend search would take over 19,998 corners (and the quadratic deviation
-    check's 6 minutes); the report says the blend was not searched, and why."""
+def test_a_densely_sampled_path_is_executed_on_its_chords(tmp_path):
+    """20,000 points 1 mm apart in a zigzag: validated, executed and rendered in seconds, the
+    wiggle passed on the one free chord it stays within 1 mm of (it stopped at each of its
+    19,998 corners while the blend had a cap, and searching them all would take hours)."""
     pts = np.array([1.0, 5.0, 1.5]) + np.linspace(0, 1, 20000)[:, None] * np.array([0.5, 0.5, 0.0])
     pts[1:-1:2, 2] += 1e-3
     f = save(tmp_path / "zigzag", pts, "txt")
@@ -268,10 +268,10 @@ def test_a_densely_sampled_path_is_executed_stopping_at_each_corner(tmp_path):
             "--out", str(tmp_path / "o"), timeout=300)
     assert r.returncode == 0, r.stderr
     e = json.loads((tmp_path / "o" / "report.json").read_text())["execution"]
-    assert e["blend_searches"] == 0 and e["blended_corners"] == 0 and e["collisions"] == 0
-    assert e["blend_note"].startswith("19998 corners is more than the 64 the blend searches")
-    assert "blend: 19998 corners is more than the 64" in r.stdout
-    assert e["max_deviation"] < 1e-9      # stopping at every corner follows the polyline exactly
+    assert e["blend_corners_searched"] == 0 and e["blended_corners"] == 19998 and e["collisions"] == 0
+    assert e["duration_s"] < 0.1 * e["rest_to_rest_duration_s"] and e["max_corridor_violation"] == 0
+    assert "19998 vertices passed without stopping, searched as the 0 corners of its chords" in r.stdout
+    assert e["max_deviation"] <= 1e-3 * (1 + 1e-6)      # the chord is within 1 mm of every vertex
 
 
 def test_shorten_writes_a_taut_path_that_validates_and_names_how_much_shorter(tmp_path):
