@@ -62,6 +62,7 @@ from sim.motion.fillet import (
     MIN_TURN_RAD,
     Fillet,
     certified_boxes,
+    certified_free,
     fitting_speed,
     merged_boxes,
     place,
@@ -443,7 +444,7 @@ def _estimated_options(pts, k, limits, tree, boundary, params: BlendParams) -> l
                 continue
             for d in (dirs[:1] if delta == 0.0 else dirs):
                 v = pts[k] + delta * d
-                if certified_boxes(placed(fillet, v, u_in, u_out), tree, boundary) is not None:
+                if certified_free(placed(fillet, v, u_in, u_out), tree, boundary):
                     out.append(_Option(s, v, fillet.tangent_m, fillet.duration))
     return out
 

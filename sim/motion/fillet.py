@@ -188,6 +188,20 @@ def certified_boxes(motion: FilletMotion, tree, boundary) -> np.ndarray | None:
     return None
 
 
+def certified_free(motion: FilletMotion, tree, boundary) -> bool:
+    """Whether the fillet is certified free: at once when the box round its triangle is free (its
+    two ends and its vertex: the convex curve lies in that triangle), else by its chord boxes
+    (``certified_boxes``). For a yes or no; the chord boxes are the certificate to keep."""
+    f = motion.fillet
+    vertex = motion.start + f.tangent_m * motion.frame[0]
+    end = vertex + f.tangent_m * (math.cos(f.turn) * motion.frame[0] + math.sin(f.turn) * motion.frame[1])
+    tri = np.stack([motion.start, vertex, end])
+    pad = 1e-9 * max(1.0, float(np.abs(tri).max()))
+    if boxes_all_free(tree, boundary, np.concatenate([tri.min(axis=0) - pad, tri.max(axis=0) + pad])[None, :]):
+        return True
+    return certified_boxes(motion, tree, boundary) is not None
+
+
 def merged_boxes(boxes: np.ndarray, tree, boundary) -> np.ndarray:
     """Consecutive boxes (n, 6) merged into their bounding box while that stays free: fewer,
     larger boxes holding the same curve (a corridor to report and draw)."""
