@@ -1,7 +1,7 @@
 """Execution table: rest-to-rest vs blended timing of each planner's path on the bundled maps.
 
     python scripts/bench_execution.py [--maps a,b] [--planners astar,birrt] [--seeds 5] [--robot point|quadrotor]
-                                      [--sweep-v-max | --sweep-a-max | --sweep-j-max V1,V2,... | --plane-counts]
+                                      [--sweep-v-max | --sweep-a-max | --sweep-j-max V1,V2,... | --plane-counts | --long-paths]
                                       [--out FILE.md]
 """
 from __future__ import annotations
@@ -15,7 +15,15 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import maps  # noqa: E402
 from planners import registry  # noqa: E402
-from sim.bench.execution import SWEPT_LIMITS, execution_rows, execution_table, limit_sweep, plane_bound_counts  # noqa: E402
+from sim.bench.execution import (  # noqa: E402
+    SWEPT_LIMITS,
+    execution_rows,
+    execution_table,
+    limit_sweep,
+    long_path_rows,
+    long_path_table,
+    plane_bound_counts,
+)
 from sim.cli import Parser, bundled_maps, count, names_list, number, our_planners  # noqa: E402
 from sim.motion.trajectory import Limits, TrajectoryError  # noqa: E402
 from sim.outputs import OutputError, check_file, write_atomic  # noqa: E402
@@ -36,6 +44,9 @@ def parse_args(argv=None):
         sweep.add_argument(f"--sweep-{name.replace('_', '-')}", dest=f"sweep_{name}", type=names_list, default=None,
                            metavar="V1,V2,...", help=f"instead: each map's A* path blended at these {name} ({unit}; "
                            "in ascending order), the other limits at their defaults: durations and compute times")
+    sweep.add_argument("--long-paths", action="store_true",
+                       help="instead: dense helices (2,000 to 100,000 vertices) and a 1 mm zigzag blended: "
+                       "corners searched, duration against the lower bound, compute time")
     sweep.add_argument("--plane-counts", action="store_true",
                        help="instead: how many plan families a search monotone in all three limits could not "
                        "prune, per map (docs/RESULTS.md, 'Raising a_max or j_max')")
@@ -78,6 +89,10 @@ def main(argv=None) -> int:
     status = 0
     if args.plane_counts:
         table = plane_bound_counts(args.maps)
+    elif args.long_paths:
+        rows = long_path_rows(progress=progress)
+        table = long_path_table(rows)
+        status = 0 if all(r["free"] for r in rows) else 1
     elif args.swept is not None:
         table = limit_sweep(args.maps, args.swept, args.values, progress=progress)
     else:

@@ -211,3 +211,57 @@ def plane_bound_counts(map_names: list[str], limits: Limits = Limits(), per_octa
                 count += lower_bound_s(gaps, played) < blend.duration
         body.append([name, f"{dist:.2f}", f"{blend.duration:.2f}", str(blend.searches), str(count)])
     return markdown_table(["map", "start-goal m", "blend s", "ladder searches", "plane points not pruned"], body)
+
+
+def helix(n: int, step_m: float = 0.02, radius_m: float = 3.0, pitch_m: float = 1.0) -> np.ndarray:
+    """n points every ``step_m`` of arc along a helix round the z axis, from z = 0.5 m (a user's
+    smooth curve, densely sampled)."""
+    s = np.arange(n) * step_m
+    th = s / math.hypot(2 * math.pi * radius_m, pitch_m) * 2 * math.pi
+    return np.c_[radius_m * np.cos(th), radius_m * np.sin(th), 0.5 + pitch_m * th / (2 * math.pi)]
+
+
+def _helix_world(pts: np.ndarray) -> maps.Map:
+    """A pillar inside the helix (its corners 0.17 m from the curve) in a boundary round it."""
+    top = float(pts[:, 2].max()) + 0.5
+    return maps.Map(boundary=np.array([-4.0, -4, 0, 4, 4, top]), blocks=np.array([[-2.0, -2, 0, 2, 2, top]]))
+
+
+def long_paths() -> list[tuple[str, np.ndarray, maps.Map]]:
+    """(name, polyline, world): dense smooth curves and a wiggle, each free in its world."""
+    out = []
+    for n, step in ((2000, 0.02), (20000, 0.02), (100000, 0.02), (100000, 0.0004)):
+        pts = helix(n, step)
+        out.append((f"helix {n:,} every {step * 100:g} cm", pts, _helix_world(pts)))
+    wiggle = np.array([1.0, 1.0, 1.0]) + np.linspace(0, 1, 20000)[:, None] * np.array([8.0, 0.0, 0.0])
+    wiggle[1:-1:2, 1] += 1e-3
+    out.append(("1 mm zigzag, 20,000", wiggle, maps.Map(boundary=np.array([0.0, 0, 0, 10, 2, 2]),
+                                                         blocks=np.array([[0.0, 1.5, 0, 10, 2, 2]]))))
+    return out
+
+
+def long_path_rows(limits: Limits = Limits(), progress=None) -> list[dict]:
+    """Per long path: its vertices, the corners the blend searched (its chords'), the blended
+    duration against the polyline's lower bound, the timing's compute time and the ladder's
+    searches; every motion checked free of the boxes (exact, at the samples and between them)."""
+    rows = []
+    for name, pts, world in long_paths():
+        if progress:
+            progress(f"blending {name} ...")
+        checker = Problem(world, pts[0], pts[-1], clearance=0.0).checker()
+        b = time_blended(pts, limits, checker.tree, checker.boundary)
+        t, pos = b.sample(0.01)
+        bound = lower_bound_s(float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()), limits)
+        rows.append({"path": name, "vertices": len(pts), "corners": len(b.searched) - 2, "stopped": len(b.stopped),
+                     "duration_s": b.duration, "bound_s": bound, "compute_s": b.compute_s, "searches": b.searches,
+                     "free": bool(segments_free(world, pos[:-1], pos[1:]).all()
+                                  and b.corridor_violation(t, pos).max() == 0)})
+    return rows
+
+
+def long_path_table(rows: list[dict]) -> str:
+    body = [[r["path"], f"{r['vertices']:,}", str(r["corners"]), str(r["stopped"]), f"{r['duration_s']:.2f}",
+             f"{r['bound_s']:.2f}", f"{r['duration_s'] / r['bound_s']:.3f}", f"{r['compute_s']:.2f}",
+             str(r["searches"]), "yes" if r["free"] else "NO"] for r in rows]
+    return markdown_table(["path", "vertices", "corners searched", "stops", "blend s", "lower bound s", "ratio",
+                           "timing s", "ladder searches", "free, certified"], body)

@@ -55,8 +55,8 @@ import numba
 import numpy as np
 
 from planners.collision import segments_free_tree
-from planners.smoothing import coarsen
 from planners.corridor import CorridorParams, grow_box, outside_distance
+from planners.smoothing import coarsen
 from sim.motion.fillet import (
     MAX_TURN_RAD,
     MIN_TURN_RAD,

@@ -13,8 +13,9 @@ from PIL import Image, ImageDraw, ImageFont
 
 from planners.geometry.polyline import norms, path_length
 from sim.outputs import Staging
+from sim.views.lod import Detail, level_of_detail
 from sim.views.plot import plot_map
-from sim.views.render import make_renderer
+from sim.views.render import FRAME_QUADS, make_renderer
 from sim.views.viewer import write_viewer
 
 N_FRAMES = 40
@@ -119,8 +120,11 @@ def render(world, scene: Scene, staging: Staging, files: tuple, progress) -> Ren
     """Draw ``scene`` into ``staging``: frames always, and of the other pictures those in
     ``files`` (the run's artifacts)."""
     if len(scene.map.blocks) > BIG_SURFACE_BOXES:
-        progress(f"rendering: merging the faces of {len(scene.map.blocks)} boxes into one surface ...")
-    renderer, names, images, speedup = draw_frames(world, scene, staging, progress)
+        progress(f"rendering: choosing what to draw of {len(scene.map.blocks)} boxes ...")
+    detail = level_of_detail(scene.map, scene.path, FRAME_QUADS)
+    if detail.cells is not None:
+        progress(f"rendering: {detail.summary}")
+    renderer, names, images, speedup = draw_frames(world, scene, staging, progress, detail)
     animations = tuple(name for name in ("rollout.gif", "rollout.mp4") if name in files)
     if "rollout.gif" in animations:
         write_gif(staging.path("rollout.gif"), images, VIDEO_FPS)
@@ -130,7 +134,7 @@ def render(world, scene: Scene, staging: Staging, files: tuple, progress) -> Ren
     progress("plotting the map, path and executed trajectory ...")
     draw_plot(scene, staging.path("plot.png"))
     progress("writing the interactive viewer ...")
-    draw_viewer(scene, staging.path("viewer.html"))
+    draw_viewer(scene, staging.path("viewer.html"), detail)
     return Rendered(renderer, tuple(names), animations,
                     {"frames": len(names), "fps": VIDEO_FPS, "seconds": len(names) / VIDEO_FPS,
                      "motion_s": float(scene.times[-1]), "speedup": speedup})
@@ -149,12 +153,12 @@ def write_gif(path: Path, images: list, fps: int, palette_frames: int = 6) -> No
     frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:], duration=1000 // fps, loop=0)
 
 
-def draw_frames(world, scene: Scene, staging: Staging, progress):
+def draw_frames(world, scene: Scene, staging: Staging, progress, detail: Detail | None = None):
     """N_FRAMES frames of the motion, captioned, into ``frames/``: (the renderer's name, the
     frames' names, the images, the animation's speed-up over real time)."""
     frames_dir = staging.subdir("frames")
     reference = None if scene.reference is None else scene.reference[:: max(1, len(scene.reference) // REFERENCE_POINTS)]
-    renderer = make_renderer(world, scene.path, scene.bad_segments, scene.marks, reference)
+    renderer = make_renderer(world, scene.path, scene.bad_segments, scene.marks, reference, detail)
     picks = np.unique(np.linspace(0, len(scene.positions) - 1, N_FRAMES).round().astype(int))
     speedup = float(scene.times[-1]) / (len(picks) / VIDEO_FPS)
     how = f"  (animation {speedup:.2g}x real time)" if scene.executed else "  (preview, not a motion)"
@@ -190,7 +194,7 @@ def draw_plot(scene: Scene, path: Path) -> None:
              start=scene.start, goal=scene.goal, bad_segments=scene.bad_segments, marks=scene.marks, error=scene.error)
 
 
-def draw_viewer(scene: Scene, path: Path) -> None:
+def draw_viewer(scene: Scene, path: Path, detail: Detail | None = None) -> None:
     """The interactive viewer (``sim.views.viewer``)."""
     t = scene.times[-1]
     motion = f"{t:.2f} s execution" if scene.executed else "not executed (preview along the path)"
@@ -198,7 +202,7 @@ def draw_viewer(scene: Scene, path: Path) -> None:
         motion = f"{t:.2f} s flight of the {scene.vehicle} (drawn {scene.vehicle_scale:.0f}x its size)"
     write_viewer(path, scene.map, scene.path, scene.times, scene.positions, scene.start, scene.goal,
                  f"{scene.map.name}: {scene.length:.2f} m path{_verdict(scene)}, {motion}", scene.bad_segments,
-                 scene.marks, shapes=scene.shapes, reference=scene.reference)
+                 scene.marks, shapes=scene.shapes, reference=scene.reference, detail=detail)
 
 
 def caption(img, text: str) -> None:

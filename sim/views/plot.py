@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from sim.views import palette
-from sim.views.mesh import drawn_blocks, surface
+from sim.views.lod import Detail, level_of_detail
+from sim.views.mesh import drawn_blocks
 
-MAX_PLOT_FACES = 20_000  # beyond this matplotlib's 3-D polygons are too slow: boxes become dots
+MAX_PLOT_FACES = 20_000  # quads of boxes a plot draws (and about as many of cells): matplotlib's 3-D polygons are slow
 
 
 def _pyplot():
@@ -26,15 +27,16 @@ def plain(text: str) -> str:
 
 
 def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goal=None,
-             bad_segments=None, marks=None, error=None) -> None:
+             bad_segments=None, marks=None, error=None, detail: Detail | None = None) -> None:
     """Save a 3-D plot of the boxes and each named (K, 3) path in ``paths`` to ``path_file``.
 
     ``bad_segments`` (S, 2, 3): segments drawn thick and red (colliding ones); ``marks`` (P, 3):
     points marked with a red cross (where they enter a box); ``error``: (times s, tracking
     error m, its bound m or None) of a flight, drawn in a panel below.
 
-    The boxes are drawn as their visible surface (``sim.views.mesh``); a map whose surface has more
-    than MAX_PLOT_FACES quads is drawn as one dot per box centre instead."""
+    The boxes are drawn as ``detail`` says (``sim.views.lod``, made for MAX_PLOT_FACES quads
+    round the first path when not given): their visible surface (``sim.views.mesh``), and for a
+    map too large for that, the boxes nearest the path so and the rest as grey cells."""
     plt = _pyplot()
     if error is None:
         fig = plt.figure(figsize=(8, 7))
@@ -44,7 +46,11 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
         grid = fig.add_gridspec(2, 1, height_ratios=[4, 1])
         ax = fig.add_subplot(grid[0], projection="3d")
         _error_panel(fig.add_subplot(grid[1]), *error)
-    _draw_boxes(ax, world_map)
+    if detail is None:
+        first = next((np.asarray(p).reshape(-1, 3) for p in paths.values() if len(np.asarray(p).reshape(-1, 3))),
+                     np.asarray(world_map.boundary, dtype=float).reshape(2, 3).mean(axis=0, keepdims=True))
+        detail = level_of_detail(world_map, first, MAX_PLOT_FACES)
+    _draw_boxes(ax, detail)
     styles = ["-", "--", ":", "-."]
     for k, (label, path) in enumerate(paths.items()):
         path = np.asarray(path).reshape(-1, 3)
@@ -71,23 +77,17 @@ def plot_map(world_map, paths: dict, path_file, title: str = "", start=None, goa
     plt.close(fig)
 
 
-def _draw_boxes(ax, world_map) -> None:
-    """The boxes' visible surface, translucent; more than MAX_PLOT_FACES quads as one dot per box.
-    The curves are drawn over the boxes (not depth-sorted among them): a path or a colliding
-    segment inside a box, or behind a wall, must still be seen."""
-    ax.computed_zorder = False
-    mesh = surface(world_map)
-    rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), 0.25)])
-    if 0 < len(mesh) <= MAX_PLOT_FACES:
-        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+def _draw_boxes(ax, detail: Detail) -> None:
+    """The boxes' visible surface, translucent, and the cells standing for the boxes not drawn,
+    fainter. The curves are drawn over the boxes (not depth-sorted among them): a path or a
+    colliding segment inside a box, or behind a wall, must still be seen."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-        ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=(0.3, 0.3, 0.3, 0.3),
-                                             linewidths=0.3))
-    elif len(mesh):
-        b = np.asarray(world_map.blocks)
-        centre = b[:, :3] * 0.5 + b[:, 3:] * 0.5
-        ax.scatter(centre[:, 0], centre[:, 1], centre[:, 2], s=0.2, c=np.clip(world_map.colors / 255.0, 0, 1),
-                   alpha=0.3, depthshade=False)
+    ax.computed_zorder = False
+    for mesh, alpha, edge in ((detail.surface, 0.25, (0.3, 0.3, 0.3, 0.3)), (detail.cells, 0.12, (0.4, 0.4, 0.4, 0.15))):
+        if mesh is not None and len(mesh):
+            rgba = np.column_stack([np.clip(mesh.colors / 255.0, 0, 1), np.full(len(mesh), alpha)])
+            ax.add_collection3d(Poly3DCollection(list(mesh.quads), facecolors=rgba, edgecolors=edge, linewidths=0.3))
 
 
 def _frame_axes(ax, boundary) -> None:

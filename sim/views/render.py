@@ -12,12 +12,14 @@ import os
 import numpy as np
 
 from sim.views import palette
-from sim.views.mesh import surface
+from sim.views.lod import Detail, level_of_detail
 from sim.world import SCALE
 
 log = logging.getLogger(__name__)
 
 WIDTH, HEIGHT = 640, 480
+FRAME_QUADS = 60_000    # quads of boxes a frame draws, and about as many of cells (``sim.views.lod``)
+CELL_ALPHA = 0.35       # the cells standing for the boxes not drawn are this opaque
 
 
 class RendererUnavailable(RuntimeError):
@@ -63,8 +65,9 @@ class OSMesaRenderer:
     name = "osmesa"
 
     def __init__(self, world_map, path, width: int = WIDTH, height: int = HEIGHT, bad_segments=None, marks=None,
-                 reference=None):
-        """``reference`` (R, 3): a curve drawn thin in every frame (a flight's reference trajectory)."""
+                 reference=None, detail: Detail | None = None):
+        """``reference`` (R, 3): a curve drawn thin in every frame (a flight's reference trajectory);
+        ``detail``: the boxes as drawn (``sim.views.lod``; made here for FRAME_QUADS when not given)."""
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
         if os.environ["PYOPENGL_PLATFORM"] != "osmesa":
             raise RendererUnavailable(f"PYOPENGL_PLATFORM is {os.environ['PYOPENGL_PLATFORM']!r}, not osmesa")
@@ -87,6 +90,7 @@ class OSMesaRenderer:
         self.bad = np.zeros((0, 2, 3)) if bad_segments is None else np.asarray(bad_segments, float).reshape(-1, 2, 3)
         self.marks = np.zeros((0, 3)) if marks is None else np.asarray(marks, float).reshape(-1, 3)
         self.reference = None if reference is None else np.asarray(reference, float).reshape(-1, 3)
+        self.detail = detail if detail is not None else level_of_detail(world_map, self.path, FRAME_QUADS)
         eye, target, up, dist, radius = camera_for(world_map.boundary)
         self._view = _look_at(eye, target, up)
         self._proj = _perspective(40.0, width / height, max(dist - 3 * radius, dist * 0.01), dist + 3 * radius)
@@ -133,24 +137,40 @@ class OSMesaRenderer:
                 GL.glVertex3d(*v)
         GL.glEnd()
 
-    def _draw_static(self) -> None:
-        """The map's visible surface (``sim.views.mesh``: shared faces dropped, coplanar ones merged)
-        as one vertex array, so a large map costs one call, not one per box."""
+    def _quads(self, mesh, alpha: float = 1.0) -> None:
+        """A ``sim.views.mesh.Surface`` as one vertex array (a large map costs one call, not one
+        per box); translucent below alpha 1, without writing depth (what lies behind shows)."""
         GL = self.GL
-        mesh = surface(self.map)
-        if len(mesh):
-            verts = np.ascontiguousarray(mesh.quads.reshape(-1, 3), dtype=np.float32)
-            normals = np.ascontiguousarray(np.repeat(mesh.normals, 4, axis=0), dtype=np.float32)
-            colors = np.ascontiguousarray(np.repeat(np.clip(mesh.colors, 0, 255) / 255.0, 4, axis=0),
-                                          dtype=np.float32)
-            for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
-                GL.glEnableClientState(state)
-            GL.glVertexPointer(3, GL.GL_FLOAT, 0, verts)
-            GL.glNormalPointer(GL.GL_FLOAT, 0, normals)
-            GL.glColorPointer(3, GL.GL_FLOAT, 0, colors)
-            GL.glDrawArrays(GL.GL_QUADS, 0, len(verts))
-            for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
-                GL.glDisableClientState(state)
+        if not len(mesh):
+            return
+        verts = np.ascontiguousarray(mesh.quads.reshape(-1, 3), dtype=np.float32)
+        normals = np.ascontiguousarray(np.repeat(mesh.normals, 4, axis=0), dtype=np.float32)
+        rgba = np.column_stack([np.clip(mesh.colors, 0, 255) / 255.0, np.full(len(mesh), alpha)])
+        colors = np.ascontiguousarray(np.repeat(rgba, 4, axis=0), dtype=np.float32)
+        if alpha < 1.0:
+            GL.glEnable(GL.GL_BLEND)
+            GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
+            GL.glDepthMask(GL.GL_FALSE)
+        for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
+            GL.glEnableClientState(state)
+        GL.glVertexPointer(3, GL.GL_FLOAT, 0, verts)
+        GL.glNormalPointer(GL.GL_FLOAT, 0, normals)
+        GL.glColorPointer(4, GL.GL_FLOAT, 0, colors)
+        GL.glDrawArrays(GL.GL_QUADS, 0, len(verts))
+        for state in (GL.GL_VERTEX_ARRAY, GL.GL_NORMAL_ARRAY, GL.GL_COLOR_ARRAY):
+            GL.glDisableClientState(state)
+        if alpha < 1.0:
+            GL.glDepthMask(GL.GL_TRUE)
+            GL.glDisable(GL.GL_BLEND)
+
+    def _draw_static(self) -> None:
+        """The map as ``self.detail`` draws it (``sim.views.lod``): the boxes' visible surface
+        (``sim.views.mesh``: shared faces dropped, coplanar ones merged), then the cells standing
+        for the rest, translucent."""
+        GL = self.GL
+        self._quads(self.detail.surface)
+        if self.detail.cells is not None:
+            self._quads(self.detail.cells, CELL_ALPHA)
         GL.glDisable(GL.GL_LIGHTING)
         lo, hi = self.map.boundary[:3], self.map.boundary[3:]
         GL.glColor3d(0.2, 0.2, 0.2)
@@ -246,12 +266,14 @@ class TinyRenderer:
         pass
 
 
-def make_renderer(world, path, bad_segments=None, marks=None, reference=None):
+def make_renderer(world, path, bad_segments=None, marks=None, reference=None, detail: Detail | None = None):
     """OSMesa when it works, else TinyRenderer with one warning. ``bad_segments`` (S, 2, 3) are
     drawn red, ``marks`` (P, 3) as small red cubes (colliding segments and their entry points),
-    ``reference`` (R, 3) as a thin curve (OSMesa only: TinyRenderer draws no lines)."""
+    ``reference`` (R, 3) as a thin curve (OSMesa only: TinyRenderer draws no lines); ``detail``
+    the boxes as OSMesa draws them (``sim.views.lod``)."""
     try:
-        return OSMesaRenderer(world.map, path, bad_segments=bad_segments, marks=marks, reference=reference)
+        return OSMesaRenderer(world.map, path, bad_segments=bad_segments, marks=marks, reference=reference,
+                              detail=detail)
     except RendererUnavailable as exc:
         log.warning("%s; falling back to PyBullet's TinyRenderer", exc)
         return TinyRenderer(world, path, bad_segments=bad_segments, marks=marks, reference=reference)

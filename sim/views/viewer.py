@@ -4,7 +4,8 @@ Why plotly: its Python wheel ships plotly.js (WebGL 3-D meshes, orbit/zoom camer
 inlined into the page, so the file opens from ``file://`` with no network and nothing fetched
 from a CDN. The boxes are one merged mesh (the map's visible surface, ``sim.views.mesh.surface``:
 shared faces dropped, coplanar faces merged), so a large map is one WebGL draw, not one
-object per box. The robot is moved by our own time slider and play button, which restyle one
+object per box; a map too large for a page draws the boxes nearest the path and grey cells
+for the rest (``sim.views.lod``). The robot is moved by our own time slider and play button, which restyle one
 marker trace; a readout shows the time and speed of the rollout sample.
 """
 from __future__ import annotations
@@ -15,59 +16,29 @@ from pathlib import Path
 
 import numpy as np
 
-from maps.format import Map
-from planners.geometry.exact import segment_box_distance
 from sim.views import palette
+from sim.views.lod import Detail, level_of_detail
 from sim.views.mesh import surface
 from sim.views.palette import hex_colour
 
 MAX_SLIDER_SAMPLES = 2000   # rollout samples the slider steps through (evenly picked)
 MAX_CURVE_POINTS = 20000    # executed-curve points drawn
-MAX_QUADS = 60_000          # box faces drawn as a mesh (about 10 MB of page); beyond, the boxes
-MAX_NEAR_BOXES = 8_000      # ... nearest the path are drawn as boxes and the others as
-MAX_FAR_POINTS = 20_000     # ... points at their centres (evenly picked), so the page stays bounded
+MAX_QUADS = 60_000          # box faces drawn as a mesh (about 10 MB of page), and about as many of cells
 AXIS_PAD = 0.01             # the axes reach this fraction of the largest span beyond the boundary
 
 
-def _evenly(n: int, count: int) -> np.ndarray:
-    """Up to ``count`` indices of 0 .. n-1, evenly spread, first and last included."""
-    return np.unique(np.linspace(0, n - 1, min(n, count)).round().astype(int)) if n else np.zeros(0, dtype=int)
-
-
-def _near_path(world_map, planned: np.ndarray, count: int) -> np.ndarray:
-    """Indices of the ``count`` blocks nearest the planned path (its polyline thinned to at most
-    200 segments: this only chooses what to draw)."""
-    blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
-    pts = np.asarray(planned, dtype=float).reshape(-1, 3)
-    pts = pts[_evenly(len(pts), 201)]
-    d = np.full(len(blocks), np.inf)
-    for a, b in zip(pts[:-1], pts[1:]) if len(pts) > 1 else [(pts[0], pts[0])]:
-        d = np.minimum(d, segment_box_distance(a, b, blocks))
-    return np.argsort(d, kind="stable")[:count]
-
-
-def _box_traces(world_map, planned: np.ndarray) -> list[dict]:
-    """The boxes as one mesh, or for a map whose surface is too large for a page, the boxes
-    nearest the path as a mesh and the others as points at their centres."""
-    blocks = np.asarray(world_map.blocks, dtype=float).reshape(-1, 6)
-    if len(blocks) * 6 <= MAX_QUADS:
-        return [_mesh_trace(world_map)]
-    if len(blocks) <= 4 * MAX_QUADS:   # merging shared and coplanar faces may bring it under the cap
-        surf = surface(world_map)
-        if len(surf) <= MAX_QUADS:
-            return [_mesh_trace(world_map, surf)]
-    near = _near_path(world_map, planned, MAX_NEAR_BOXES)
-    sub = Map(boundary=world_map.boundary, blocks=blocks[near], colors=np.asarray(world_map.colors)[near],
-              name=world_map.name)
-    far = np.setdiff1d(np.arange(len(blocks)), near)
-    pick = far[_evenly(len(far), MAX_FAR_POINTS)]
-    centre = blocks[pick, :3] * 0.5 + blocks[pick, 3:] * 0.5
-    mesh = _mesh_trace(sub)
-    mesh["name"] = f"the {len(near)} boxes nearest the path"
-    points = {"type": "scatter3d", "mode": "markers", "name": f"{len(far)} other boxes (centres, {len(pick)} shown)",
-              "x": _round(centre[:, 0]), "y": _round(centre[:, 1]), "z": _round(centre[:, 2]),
-              "marker": {"size": 1.5, "color": "rgb(120,120,120)", "opacity": 0.4}, "hoverinfo": "skip"}
-    return [mesh, points]
+def _box_traces(world_map, planned: np.ndarray, detail: Detail | None = None) -> list[dict]:
+    """The boxes as ``detail`` draws them (``sim.views.lod``, made for MAX_QUADS quads round the
+    planned path when not given): one mesh, and for a map too large for a page, the boxes
+    nearest the path as a mesh and the others as translucent grey cells."""
+    detail = detail if detail is not None else level_of_detail(world_map, planned, MAX_QUADS)
+    mesh = _mesh_trace(world_map, detail.surface)
+    if detail.cells is None:
+        return [mesh]
+    mesh["name"] = f"the {detail.shown:,} boxes nearest the path"
+    cells = _mesh_trace(world_map, detail.cells)
+    cells.update(name=f"{detail.hidden:,} other boxes ({detail.cell_m:.3g} m cells)", opacity=0.3)
+    return [mesh, cells]
 
 
 def _mesh_trace(world_map, surf=None) -> dict:
@@ -103,12 +74,12 @@ def _marker(p: np.ndarray, name: str, color: str, size: float, symbol: str = "ci
 
 def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, positions: np.ndarray,
                  start: np.ndarray, goal: np.ndarray, title: str, bad_segments=None, marks=None,
-                 shapes=None, reference=None) -> None:
+                 shapes=None, reference=None, detail: Detail | None = None) -> None:
     """Write the viewer for a map, its planned path (K, 3) and the executed rollout (T,) / (T, 3).
 
     ``bad_segments`` (S, 2, 3) are drawn red (colliding segments), ``marks`` (P, 3) as red
     crosses; ``shapes(i)``, if given, gives sample i's polylines (a flown vehicle's arms and
-    rotors), moved with the robot; ``reference`` (R, 3): the trajectory the flight tracked."""
+    rotors), moved with the robot; ``reference`` (R, 3): the trajectory the flight tracked; ``detail``."""
     from plotly.offline import get_plotlyjs
 
     times = np.asarray(times, dtype=float)
@@ -121,7 +92,7 @@ def write_viewer(path: Path, world_map, planned: np.ndarray, times: np.ndarray, 
         speed[0] = 0.0
     curve = positions[:: max(1, math.ceil(len(positions) / MAX_CURVE_POINTS))]
     b = np.asarray(world_map.boundary, dtype=float)
-    traces = [*_box_traces(world_map, planned),
+    traces = [*_box_traces(world_map, planned, detail),
               _line(np.asarray(planned, float), "planned path", hex_colour(palette.PATH), 5, "dash"),
               _line(curve, "executed", hex_colour(palette.EXECUTED), 4),
               _marker(start, "start", hex_colour(palette.START), 6, "diamond"),

@@ -11,6 +11,7 @@ from planners.collision import segments_free, segments_free_tree
 from planners.corridor import box_free, grow_box
 from planners.geometry.boxtree import build_tree, distance_to_boxes
 from planners.problem import InvalidProblem, Problem
+from sim.bench.execution import helix
 from sim.motion.blend import _line, _straight_estimate, time_blended
 from sim.motion.fillet import Fillet, FilletMotion, place
 from sim.motion.trajectory import Limits, lower_bound_s, polyline_deviation, time_polyline
@@ -250,13 +251,6 @@ def test_random_worlds_blend_free_within_limits_and_never_slower():
     assert checked >= 10
 
 
-def _helix(n: int, step_m: float = 0.02, radius: float = 3.0, pitch: float = 1.0) -> np.ndarray:
-    """n points every ``step_m`` of arc along a helix round the z axis (``pitch`` m a turn)."""
-    s = np.arange(n) * step_m
-    th = s / np.hypot(2 * np.pi * radius, pitch) * 2 * np.pi
-    return np.c_[radius * np.cos(th), radius * np.sin(th), 0.5 + pitch * th / (2 * np.pi)]
-
-
 HELIX_PILLAR = np.array([[-2.0, -2, 0, 2, 2, 5]])    # its corners 0.17 m inside the helix
 HELIX_BOUNDARY = np.array([-4.0, -4, 0, 4, 4, 5])
 
@@ -264,7 +258,7 @@ HELIX_BOUNDARY = np.array([-4.0, -4, 0, 4, 4, 5])
 def test_a_dense_helix_is_blended_near_its_lower_bound_and_certified():
     """2,000 vertices every 2 cm (a user's curve, sampled): flown at about the speed its
     curvature allows, not corner by corner (it stopped at each of the 1,998 under the cap)."""
-    pts = _helix(2000)
+    pts = helix(2000)
     assert np.all(segments_free(maps.Map(boundary=HELIX_BOUNDARY, blocks=HELIX_PILLAR), pts[:-1], pts[1:]))
     traj = time_blended(pts, LIMITS, build_tree(HELIX_PILLAR), HELIX_BOUNDARY)
     bound = lower_bound_s(float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()), LIMITS)
@@ -280,7 +274,7 @@ def test_a_dense_helix_is_blended_near_its_lower_bound_and_certified():
 
 @pytest.mark.slow
 def test_raising_v_max_never_slows_a_dense_helix():
-    pts = _helix(2000)
+    pts = helix(2000)
     tree = build_tree(HELIX_PILLAR)
     durations = [time_blended(pts, Limits(v_max=v), tree, HELIX_BOUNDARY).duration for v in (0.5, 1.0, 1.7, 2.0, 3.0, 6.0)]
     assert all(b <= a * (1 + 1e-12) for a, b in zip(durations, durations[1:])), durations
