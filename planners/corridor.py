@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from planners.geometry.boxtree import BoxTree, boxes_overlapping
@@ -50,21 +51,31 @@ def grow_box(tree: BoxTree, boundary: np.ndarray, seed,
 def _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, step) -> None:
     """Grow every face of [lo, hi] in place, by at most ``step`` a round, until each is blocked
     by a box (nlo, nhi) or its cap."""
+    _grow_kernel(lo, hi, np.ascontiguousarray(nlo), np.ascontiguousarray(nhi), cap_lo, cap_hi, float(step), GAP_M)
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow_kernel(lo, hi, nlo, nhi, cap_lo, cap_hi, step, gap):
+    """``_grow_faces`` compiled: each round, per axis, the upper face moves to the nearest box
+    ahead of it that overlaps the face across (less ``gap``), by at most ``step``; likewise the
+    lower face. The rounds end when no face moves."""
     growing = True
     while growing:
         growing = False
         for axis in range(3):
-            others = [a for a in range(3) if a != axis]
-            across = np.all((nlo[:, others] <= hi[others]) & (nhi[:, others] >= lo[others]), axis=1)
-            # upper face: blocked by the nearest box ahead of it that overlaps the face
-            ahead = across & (nlo[:, axis] > hi[axis])
-            limit = min(cap_hi[axis], float(nlo[ahead, axis].min()) - GAP_M if ahead.any() else np.inf)
+            o1, o2 = (axis + 1) % 3, (axis + 2) % 3
+            ahead, behind = np.inf, -np.inf
+            for i in range(nlo.shape[0]):
+                if nlo[i, o1] <= hi[o1] and nhi[i, o1] >= lo[o1] and nlo[i, o2] <= hi[o2] and nhi[i, o2] >= lo[o2]:
+                    if nlo[i, axis] > hi[axis] and nlo[i, axis] < ahead:
+                        ahead = nlo[i, axis]
+                    if nhi[i, axis] < lo[axis] and nhi[i, axis] > behind:
+                        behind = nhi[i, axis]
+            limit = min(cap_hi[axis], ahead - gap)
             new = min(hi[axis] + step, limit)
             if new > hi[axis]:
                 hi[axis], growing = new, True
-            # lower face, likewise
-            behind = across & (nhi[:, axis] < lo[axis])
-            limit = max(cap_lo[axis], float(nhi[behind, axis].max()) + GAP_M if behind.any() else -np.inf)
+            limit = max(cap_lo[axis], behind + gap)
             new = max(lo[axis] - step, limit)
             if new < lo[axis]:
                 lo[axis], growing = new, True
