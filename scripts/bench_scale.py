@@ -96,9 +96,11 @@ def end_to_end_section(table: str, t0: float) -> str:
             f"{time.perf_counter() - t0:.0f} s on this machine: `run_sim --no-render` in a process of its own per "
             "row, on dust (random 1 mm cubes at millimetre coordinates in a 10 x 10 x 3 m room, none of which "
             "merge) and on a room scanned as a noisy point cloud and voxelised at 3 cm (neighbouring voxels merge "
-            "into runs). Each stage runs from its progress line to the next one's (0.1 s resolution): `setup` is "
+            "into runs); the rows marked (pictures) run with every picture (40 frames, GIF, MP4, plot, viewer). "
+            "Each stage runs from its progress line to the next one's (0.1 s resolution): `setup` is "
             "start-up before the first line; reading and indexing are said only for large maps, and a stage not "
-            "said is counted in the one before it; `execute` runs to the process's end (blend, rollout, report). "
+            "said is counted in the one before it; `execute` runs to the rendering or the process's end (blend, "
+            "rollout, report), `render` to the end. "
             "Peak RSS is the run's own (wait4).\n\n" + table + "\n")
 
 

@@ -245,7 +245,9 @@ def compare_markdown(rows: list[dict]) -> str:
 DUST_SIZES = (10_000, 100_000, 1_000_000)
 # run_sim's progress lines, in order: each stage runs from its line to the next one's
 STAGES = (("reading map", "read"), ("indexing", "index"), ("planning with", "plan"),
-          ("building the PyBullet world", "world"), ("verifying", "verify"), ("timing the path", "execute"))
+          ("building the PyBullet world", "world"), ("verifying", "verify"), ("timing the path", "execute"),
+          ("rendering", "render"))
+RENDERED_SIZES = (10_000, 1_000_000)   # dust also run with the pictures (frames, GIF, MP4, plot, viewer)
 _STAMP = re.compile(r"^\[\s*([0-9.]+)s\] (.*)$")
 
 
@@ -285,16 +287,18 @@ def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float 
     return m, np.array([1.0, 1.0, 1.5]), np.array([9.0, 9.0, 1.5])
 
 
-def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 900) -> dict:
-    """``run_sim --no-render`` on ``world`` in a process of its own: its stages' seconds (from
-    its progress lines, 0.1 s resolution), the whole run's, its peak RSS (MB), plan time, exit."""
+def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 900, render: bool = False) -> dict:
+    """``run_sim --no-render`` (or with every picture, ``render``) on ``world`` in a process of
+    its own: its stages' seconds (from its progress lines, 0.1 s resolution), the whole run's,
+    its peak RSS (MB), plan time, exit."""
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{world.name}.txt"
         path.write_text(maps.format_map(world))
         err_path = Path(tmp) / "stderr"
         cmd = [sys.executable, str(root / "scripts" / "run_sim.py"), "--map", str(path), "--planner", planner,
-               "--start", *map(str, start), "--goal", *map(str, goal), "--no-render", "--out", str(Path(tmp) / "o")]
+               "--start", *map(str, start), "--goal", *map(str, goal), "--out", str(Path(tmp) / "o")]
+        cmd += [] if render else ["--no-render"]
         t = time.perf_counter()
         with open(err_path, "w") as err:
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, cwd=root)
@@ -304,7 +308,8 @@ def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 90
         stamps = [(float(mt[1]), mt[2]) for line in err_path.read_text().splitlines() if (mt := _STAMP.match(line))]
         report_file = Path(tmp) / "o" / "report.json"
         report = json.loads(report_file.read_text()) if report_file.exists() else {}
-    row = {"world": world.name, "boxes": len(world.blocks), "planner": planner, "total_s": wall,
+    row = {"world": world.name + (" (pictures)" if render else ""), "boxes": len(world.blocks), "planner": planner,
+           "total_s": wall,
            "peak_rss_mb": usage.ru_maxrss / 1024.0, "exit": proc.returncode,
            "plan_time_s": report.get("plan_time_s")}
     starts = {}
@@ -320,14 +325,20 @@ def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 90
 
 
 def end_to_end_rows(planners=("astar", "birrt"), progress=None) -> list[dict]:
-    """The non-mergeable series: dust of each DUST_SIZES, and the voxelised point cloud."""
-    worlds = [dust(n, np.random.default_rng(n)) for n in DUST_SIZES] + [point_cloud(np.random.default_rng(7))]
+    """The non-mergeable series: dust of each DUST_SIZES (those of RENDERED_SIZES also with the
+    pictures, A* only), and the voxelised point cloud."""
+    worlds = [(*dust(n, np.random.default_rng(n)), n in RENDERED_SIZES) for n in DUST_SIZES]
+    worlds.append((*point_cloud(np.random.default_rng(7)), False))
     rows = []
-    for world, start, goal in worlds:
+    for world, start, goal, pictures in worlds:
         for planner in planners:
             if progress is not None:
                 progress(f"{world.name} ({len(world.blocks):,} boxes) with {planner} ...")
             rows.append(end_to_end(world, start, goal, planner))
+        if pictures:
+            if progress is not None:
+                progress(f"{world.name} with astar, rendering every picture ...")
+            rows.append(end_to_end(world, start, goal, "astar", render=True))
     return rows
 
 

@@ -24,3 +24,7 @@ def test_an_end_to_end_row_times_every_stage_of_one_run():
     assert {"setup_s", "plan_s", "verify_s", "execute_s"} <= set(row)
     assert sum(stages) == pytest.approx(row["total_s"]) and 0 < row["plan_time_s"] < row["total_s"]
     assert f"| dust2000 | {row['boxes']:,} | astar |" in scale.end_to_end_markdown([row])
+    pictured = scale.end_to_end(m, start, goal, "astar", render=True)
+    assert pictured["exit"] == 0 and pictured["render_s"] > 0 and pictured["world"] == "dust2000 (pictures)"
+    assert sum(pictured[k] for k in pictured if k.endswith("_s") and k not in ("total_s", "plan_time_s")) \
+        == pytest.approx(pictured["total_s"])
