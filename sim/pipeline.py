@@ -65,7 +65,7 @@ def _stages(loaded: Loaded, planned: Planned, staging: Staging, progress, execut
             progress(f"timing the path with ruckig ({opts.execution}) and executing it ...")
             try:
                 executed = run_execution(world, m, planned.path, loaded.clearance, loaded.limits, opts.execution,
-                                         opts.period_s, valid=verified.valid)
+                                         opts.period_s, valid=verified.valid, progress=progress)
             except ExecutionRefused as exc:
                 refused, refused_what = str(exc), "NOT EXECUTED"
             else:

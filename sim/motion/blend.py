@@ -218,11 +218,15 @@ class BlendedTrajectory:
         return out
 
 
+PROGRESS_CORNERS = 200      # a search of at least this many corners is announced (it takes seconds)
+
+
 def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = BlendParams(),
-                 force_stop: frozenset = frozenset()) -> BlendedTrajectory:
+                 force_stop: frozenset = frozenset(), progress=None) -> BlendedTrajectory:
     """Blended motion through ``points`` (K, 3), every piece certified free against ``tree``
     (the map's boxes inflated by the clearance) inside ``boundary``; the vertices in
-    ``force_stop`` are stopped at, unmoved. Never slower than ``time_polyline``."""
+    ``force_stop`` are stopped at, unmoved. Never slower than ``time_polyline``. ``progress``
+    (a callable taking a line) hears of each search of a long polyline."""
     t_begin = time.perf_counter()
     pts = _distinct(np.asarray(points, dtype=float).reshape(-1, 3))
     if len(pts) < 2:
@@ -249,6 +253,8 @@ def time_blended(points, limits: Limits, tree, boundary, params: BlendParams = B
             if chain is not None and lower_bound_s(_visit_length(w, _vertex_reach(w, at_v, params, stops)),
                                                    at_v) / p >= chain.duration / pace:
                 break          # no motion at this or any lower speed can beat the best found (exact pruning)
+            if progress is not None and len(w) - 2 >= PROGRESS_CORNERS:
+                progress(f"blend: searching {len(w) - 2} corners at {v:.3g} m/s (speed {searches + 1} of the ladder) ...")
             found = _search(w, at_v, tree, boundary, params, stops)
             searches += 1
             if chain is None or found.duration / p < chain.duration / pace:

@@ -51,28 +51,28 @@ class Executed:
 
 
 def run_execution(world, world_map, path: np.ndarray, clearance: float, limits: Limits, mode: str, period_s: float,
-                  valid: bool = True) -> Executed:
+                  valid: bool = True, progress=None) -> Executed:
     """Time and execute ``path`` as ``mode`` asks; an invalid path (executed anyway) is run
-    rest-to-rest when no blend can be certified round its boxes."""
+    rest-to-rest when no blend can be certified round its boxes. ``progress`` hears of long searches."""
     checker = BoxChecker(world_map, clearance)
     try:
-        rollout, info = time_and_execute(world, checker, path, limits, mode, period_s)
+        rollout, info = time_and_execute(world, checker, path, limits, mode, period_s, progress)
     except (BadInput, TrajectoryError, ValueError):
         if valid or mode == "stop":
             raise
-        rollout, info = time_and_execute(world, checker, path, limits, "stop", period_s)
+        rollout, info = time_and_execute(world, checker, path, limits, "stop", period_s, progress)
         mode = "stop"
     return Executed(rollout, info, mode)
 
 
-def time_and_execute(world, checker, path: np.ndarray, limits: Limits, mode: str, period_s: float):
+def time_and_execute(world, checker, path: np.ndarray, limits: Limits, mode: str, period_s: float, progress=None):
     """(the rollout, the timing fields) of ``path`` timed as ``mode`` inside ``checker``'s
     boxes; blended corners whose steps fail the rollout's checks fall back to unmoved stops."""
     path, dropped = corners_only(path, checker, world.map)
     t0 = time.perf_counter()
     force_stop: set[int] = set()
     for _round in range(MAX_BLEND_ROUNDS + 1):
-        trajectory = _timed(path, limits, checker, mode, force_stop)
+        trajectory = _timed(path, limits, checker, mode, force_stop, progress)
         samples = trajectory.duration / period_s
         if samples > MAX_SAMPLES:   # known only now that the path is planned and timed
             raise ExecutionRefused(f"a {trajectory.duration:.1f} s trajectory at --control-period {period_s:g} s "
@@ -100,11 +100,12 @@ def time_and_execute(world, checker, path: np.ndarray, limits: Limits, mode: str
     return rollout, info
 
 
-def _timed(path: np.ndarray, limits: Limits, checker, mode: str, force_stop: set):
+def _timed(path: np.ndarray, limits: Limits, checker, mode: str, force_stop: set, progress=None):
     try:
         if mode == "stop" or len(path) < 2:   # a single point (start == goal): nothing to blend
             return time_polyline(path, limits)
-        return time_blended(path, limits, checker.tree, checker.boundary, force_stop=frozenset(force_stop))
+        return time_blended(path, limits, checker.tree, checker.boundary, force_stop=frozenset(force_stop),
+                            progress=progress)
     except TrajectoryError as exc:  # limits ruckig refuses for this path
         raise BadInput(str(exc)) from None
 
