@@ -136,7 +136,11 @@ def test_the_viewer_page_is_bounded_on_huge_maps(tmp_path):
     write_viewer(tmp_path / "v.html", m, np.array([s, g]), t, s + (g - s) * t[:, None], s, g, "forest")
     html = (tmp_path / "v.html").read_text()
     assert len(html) < 25e6                      # was 112 MB at 100,000 boxes, MemoryError at 450,000
-    assert "the 8000 boxes nearest the path" in html and "442000 other boxes" in html
+    # the boxes nearest the path as boxes, the others as cells (sim.views.lod): every box accounted for
+    import re
+    shown = int(re.search(r"the ([\d,]+) boxes nearest the path", html).group(1).replace(",", ""))
+    hidden = int(re.search(r"([\d,]+) other boxes \([0-9.]+ m cells\)", html).group(1).replace(",", ""))
+    assert shown + hidden == 450_000 and 1_000 <= shown <= 10_000
 
 
 def test_zero_thickness_blocks_are_drawn_with_area(tmp_path):
