@@ -113,15 +113,18 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
         raise TrajectoryError("polyline must be a non-empty (K, 3) array of finite numbers")
     segments, t0, durations = [], [], []
     clock = 0.0
+    moves: dict = {}    # one ruckig move per distinct length (a densely sampled path repeats a few)
     for a, b in zip(pts[:-1], pts[1:]):
         length = float(np.linalg.norm(b - a))
         if length == 0.0:
             continue
-        try:
-            traj = ruckig_move([0.0], [length], limits)
-        except TrajectoryError as exc:
-            raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with {_limits_text(limits)}: "
-                                  f"{exc}") from None
+        traj = moves.get(length)
+        if traj is None:
+            try:
+                traj = moves[length] = ruckig_move([0.0], [length], limits)
+            except TrajectoryError as exc:
+                raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with "
+                                      f"{_limits_text(limits)}: {exc}") from None
         segments.append((a.copy(), b.copy(), length, traj))
         t0.append(clock)
         durations.append(traj.duration)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.collision import BoxChecker, segments_free
-from planners.geometry.polyline import path_length
+from planners.geometry.polyline import path_length, turning_vertices
 from sim.motion.blend import time_blended
 from sim.motion.rollout import Rollout, execute
 from sim.motion.trajectory import Limits, TrajectoryError, lower_bound_s, time_polyline
@@ -117,16 +117,7 @@ def corners_only(path: np.ndarray, checker, world_map) -> tuple[np.ndarray, int]
     same exact checks (the checker's inflated boxes and the map's), else the path is kept."""
     p = np.asarray(path, dtype=float).reshape(-1, 3)
     distinct = p[np.concatenate([[True], np.any(p[1:] != p[:-1], axis=1)])]
-    keep = [0]
-    for i in range(1, len(distinct) - 1):
-        d1, d2 = distinct[i] - distinct[keep[-1]], distinct[i + 1] - distinct[i]
-        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
-        if np.linalg.norm(np.cross(d1, d2)) <= 1e-12 * n1 * n2 and np.dot(d1, d2) > 0:
-            continue
-        keep.append(i)
-    if len(distinct) > 1:
-        keep.append(len(distinct) - 1)
-    q = distinct[keep]
+    q = distinct[turning_vertices(distinct)]
     if len(q) == len(p):
         return p, 0
     if len(q) > 1 and not (checker.segments_free(q[:-1], q[1:]).all() and segments_free(world_map, q[:-1], q[1:]).all()):
