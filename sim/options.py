@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from planners.problem import DEFAULT_CLEARANCE_M, DEFAULT_TIME_LIMIT_S
 from sim.motion.flight import FlightParams
+from sim.motion.sensing import SENSING_KINDS
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE
 from sim.robots import ROBOTS as ROBOT_KINDS
@@ -140,6 +141,9 @@ class CommonOptions:
     gust: float = option(0.0, "--gust", "turbulence RMS per axis, m/s (seeded by --seed; default 0)")
     wind_ramp_s: float = option(0.0, "--wind-ramp", "seconds over which --wind and --gust rise linearly from calm "
                                 "(default 0: full strength from the start)")
+    sensing: str = option("ideal", "--sensing", "ideal: the controller reads the true state; noisy: an estimate from "
+                          "simulated IMU and motion-capture fixes (seeded by --seed; default ideal)", kind="choice",
+                          choices=SENSING_KINDS, check=choice_check(SENSING_KINDS))
     physics_hz: float = option(FlightParams.physics_hz, "--physics-rate",
                                f"physics steps per second, >= 500 (default {FlightParams.physics_hz:g})")
     control_hz: float = option(FlightParams.control_hz, "--control-rate",

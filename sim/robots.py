@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from planners.problem import DEFAULT_CLEARANCE_M
 from sim.motion.flight import FlightError, FlightParams
+from sim.motion.sensing import SensorModel
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle, VehicleError, load_vehicle
 from sim.motion.wind import Wind
 
@@ -20,7 +21,7 @@ from sim.motion.wind import Wind
 THRUST_HEADROOM = 0.9
 # (flag, options field, default): what only a flown robot reads
 FLIGHT_OPTIONS = (("--vehicle", "vehicle", None), ("--wind", "wind", (0.0, 0.0, 0.0)), ("--gust", "gust", 0.0),
-                  ("--wind-ramp", "wind_ramp_s", 0.0),
+                  ("--wind-ramp", "wind_ramp_s", 0.0), ("--sensing", "sensing", "ideal"),
                   ("--physics-rate", "physics_hz", FlightParams.physics_hz),
                   ("--control-rate", "control_hz", FlightParams.control_hz))
 
@@ -31,11 +32,14 @@ class BadRobot(ValueError):
 
 @dataclass(frozen=True)
 class FlightSetup:
-    """What a flight needs, checked before planning: the vehicle, the rates, the wind."""
+    """What a flight needs, checked before planning: the vehicle, the rates, the wind, the
+    sensors the controller flies on (None: the true state) and their seed."""
 
     vehicle: Vehicle
     params: FlightParams
     wind: Wind
+    sensing: SensorModel | None = None
+    seed: int = 0
 
 
 class PointRobot:
@@ -47,7 +51,7 @@ class PointRobot:
         given = [flag for flag, attr, default in FLIGHT_OPTIONS if _given(getattr(opts, attr), default)]
         if given:
             raise BadRobot(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for --robot quadrotor: the point "
-                           "robot has no vehicle, wind or physics rates")
+                           "robot has no vehicle, sensors, wind or physics rates")
         return None
 
     def clearance(self, opts, setup, default: float = DEFAULT_CLEARANCE_M) -> float:
@@ -68,7 +72,8 @@ class Quadrotor:
             raise BadRobot(str(exc)) from None
         if getattr(opts, "execute", True):
             check_flyable(vehicle, opts.a_max)
-        return FlightSetup(vehicle, params, wind)
+        sensing = SensorModel() if getattr(opts, "sensing", "ideal") == "noisy" else None
+        return FlightSetup(vehicle, params, wind, sensing, 0 if opts.seed is None else opts.seed)
 
     def clearance(self, opts, setup: FlightSetup, default: float = DEFAULT_CLEARANCE_M) -> float:
         """``--clearance``, or the vehicle's radius plus its tracking margin; at least the radius."""

@@ -13,6 +13,8 @@ AREAS = [
     ("tests/planners", "A*, Bi-RRT, geometry, registry, conformance"),
     ("tests/bench", "benchmarks and their tables"),
     ("tests/sim/test_flight", "quadrotor flight"),
+    ("tests/sim/test_sensing", "quadrotor flight"),
+    ("tests/sim/test_vehicles", "quadrotor flight"),
     ("tests/sim/test_viewer", "the HTML viewer in a browser"),
     ("tests/sim", "run, validate, execution, rendering, plug-ins"),
     ("tests/", "scripts' bad input"),

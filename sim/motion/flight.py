@@ -24,6 +24,7 @@ from planners.collision import BoxChecker, segments_free_tree
 from planners.geometry.boxtree import distance_to_boxes, overlapping_rows
 from planners.geometry.world import world_tree
 from sim.motion.control import ControlGains, Controller, Reference, SE3Controller, State
+from sim.motion.sensing import Estimator, SensorModel, attitude_error_deg
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind, WindModel
 from sim.world import OwnedClient, quiet_stdio
@@ -297,11 +298,13 @@ class FlightWorld(OwnedClient):
         self._add(self._rows_near(np.asarray(position, float).reshape(1, 3), reach))
 
     # -- the flight ---------------------------------------------------------------------
-    def fly(self, trajectory, wind: WindModel = Wind(), progress=None, controller: Controller | None = None
-            ) -> FlightResult:
+    def fly(self, trajectory, wind: WindModel = Wind(), progress=None, controller: Controller | None = None,
+            sensing: SensorModel | None = None, seed: int = 0) -> FlightResult:
         """Fly ``trajectory`` (``duration`` s and ``states(times)`` -> positions, velocities,
         accelerations) from rest at its first point, then hover at its end for ``settle_s``.
-        ``controller``: any ``Controller`` (default the SE(3) controller of ``vehicle``)."""
+        ``controller``: any ``Controller`` (default the SE(3) controller of ``vehicle``);
+        ``sensing``: the controller flies on an estimate from these sensors (``sim.motion.sensing``,
+        seeded by ``seed``) instead of the true state."""
         prm = self.params
         dt = 1.0 / prm.physics_hz
         horizon = float(trajectory.duration) + prm.settle_s
@@ -321,22 +324,33 @@ class FlightWorld(OwnedClient):
         t_wall = t_last = time.perf_counter()
         state = self._state(rotors.omega)
         rows[0] = [0.0, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
+        est = None if sensing is None else Estimator(sensing, dt, np.random.default_rng(seed), state)
+        est_err = np.zeros((n_steps + 1, 2))     # position (m), attitude (deg)
         for n in range(n_steps):
             if n % k == 0:
-                cmd = ctrl.command(state, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
+                seen = state if est is None else est.state(state.rotor_speed_sum)
+                cmd = ctrl.command(seen, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
                 rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
                 log.control(bool(cmd.saturated), n * dt)
                 self.load_reachable(state.p, state.v, k * dt)
                 near = self._near(state.p, prm.query_m + self.plant.radius_m)
-            self._step(state, rotors, wind.at(n * dt))
+            force = self._step(state, rotors, wind.at(n * dt))
             log.observe(self, near, (n + 1) * dt)
             state = self._state(rotors.omega)
+            if est is not None:
+                est.step(state, force / self.plant.mass_kg)
+                est_err[n + 1] = float(np.linalg.norm(est.p - state.p)), attitude_error_deg(est.R, state.R)
             rows[n + 1] = [(n + 1) * dt, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
             if progress is not None and time.perf_counter() - t_last > 5.0:
                 progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
                 t_last = time.perf_counter()
         result = FlightResult(rows, ref_p, {}, self.plant)
         result.report = self._report(result, log, wind, time.perf_counter() - t_wall)
+        result.report["sensing"] = {"kind": "ideal"} if sensing is None else sensing.describe()
+        if est is not None:
+            result.report.update(max_estimation_error_m=float(est_err[:, 0].max()),
+                                 rms_estimation_error_m=float(np.sqrt(np.mean(est_err[:, 0] ** 2))),
+                                 max_attitude_estimation_error_deg=float(est_err[:, 1].max()))
         return result
 
     def _reset(self, start: np.ndarray) -> None:
@@ -353,9 +367,10 @@ class FlightWorld(OwnedClient):
         self._quat = np.array(quat)
         return State(np.array(pos), np.array(lin), R, R.T @ np.array(ang), float(omega.sum()))
 
-    def _step(self, state: State, rotors: "_Rotors", wind_v: np.ndarray) -> None:
+    def _step(self, state: State, rotors: "_Rotors", wind_v: np.ndarray) -> np.ndarray:
         """One physics step: the rotors follow their commands; their thrusts, moments and reaction
-        torques and the body drag act on the body; PyBullet integrates (with gravity)."""
+        torques and the body drag act on the body; PyBullet integrates (with gravity). Returns
+        the force applied (N, world frame: what an accelerometer feels, times the mass)."""
         veh, cid, body = self.plant, self._client._client, self.body
         omega = rotors.advance()
         w2 = omega * omega
@@ -368,6 +383,7 @@ class FlightWorld(OwnedClient):
                                     physicsClientId=cid)
         pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
         pybullet.stepSimulation(physicsClientId=cid)
+        return force
 
     def _near(self, pos: np.ndarray, reach: float) -> list[int]:
         """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""
@@ -413,13 +429,14 @@ class FlightWorld(OwnedClient):
 
 def fly(world_map, trajectory, vehicle: Vehicle = CRAZYFLIE, params: FlightParams = FlightParams(),
         wind: WindModel = Wind(), clearance_m: float | None = None, progress=None,
-        plant: Vehicle | None = None, controller: Controller | None = None) -> FlightResult:
+        plant: Vehicle | None = None, controller: Controller | None = None,
+        sensing: SensorModel | None = None, seed: int = 0) -> FlightResult:
     """Fly ``trajectory`` among ``world_map``'s boxes; ``clearance_m``: the distance the
     reference keeps from every box, for ``tube_ok`` (max tracking error + radius <= it);
-    ``plant``: see ``FlightWorld``; ``controller``: see ``FlightWorld.fly``."""
+    ``plant``: see ``FlightWorld``; ``controller``, ``sensing``, ``seed``: see ``FlightWorld.fly``."""
     ref = trajectory.states(np.linspace(0.0, float(trajectory.duration), max(2, int(trajectory.duration * 20) + 2)))[0]
     with FlightWorld(world_map, ref, vehicle, params, plant) as fw:
-        result = fw.fly(trajectory, wind, progress, controller)
+        result = fw.fly(trajectory, wind, progress, controller, sensing, seed)
     r = result.report
     r["clearance_m"] = clearance_m
     _tube(r, result, vehicle.radius_m, clearance_m)

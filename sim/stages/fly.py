@@ -38,7 +38,7 @@ def fly_stage(setup: FlightSetup | None, world_map, clearance_m: float, executed
              f"physics ({setup.params.physics_hz:g} Hz physics, {setup.params.control_hz:g} Hz control) ...")
     try:
         result = fly(world_map, rollout.trajectory, setup.vehicle, setup.params, setup.wind,
-                     clearance_m=clearance_m, progress=progress)
+                     clearance_m=clearance_m, progress=progress, sensing=setup.sensing, seed=setup.seed)
     except FlightError as exc:
         raise ExecutionRefused(str(exc)) from None
     return Flown(result)

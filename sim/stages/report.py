@@ -198,7 +198,10 @@ def _flight_line(f: dict) -> str:
             f"{f['max_tracking_error_m'] * 1000:.2f} mm, RMS {f['rms_tracking_error_m'] * 1000:.2f} mm, max tilt "
             f"{f['max_tilt_deg']:.1f} deg, {f['saturated_fraction'] * 100:.1f} % saturated, {f['contacts']} "
             f"contacts, {f['exact_violations']} exact violations, {f.get('boundary_exits', 0)} steps outside "
-            f"the boundary, {closest(f['min_distance_m'])}, tube {'ok' if f['tube_ok'] else 'EXCEEDED'}")
+            f"the boundary, {closest(f['min_distance_m'])}, tube {'ok' if f['tube_ok'] else 'EXCEEDED'}"
+            + (f"; noisy sensing: estimation error max {f['max_estimation_error_m'] * 1000:.2f} mm, RMS "
+               f"{f['rms_estimation_error_m'] * 1000:.2f} mm, attitude max {f['max_attitude_estimation_error_deg']:.2f} deg"
+               if "max_estimation_error_m" in f else ""))
 
 
 def rendered_line(report: dict, out_dir: str) -> str:
