@@ -144,6 +144,10 @@ class CommonOptions:
     sensing: str = option("ideal", "--sensing", "ideal: the controller reads the true state; noisy: an estimate from "
                           "simulated IMU and motion-capture fixes (seeded by --seed; default ideal)", kind="choice",
                           choices=SENSING_KINDS, check=choice_check(SENSING_KINDS))
+    ground_effect: bool = option(False, "--ground-effect", "rotors near a surface below them give more thrust (the "
+                                 "model gym-pybullet-drones uses; quadrotor only)", kind="on")
+    quadratic_drag: bool = option(False, "--quadratic-drag", "add the body's parasitic drag, quadratic in airspeed "
+                                  "(the vehicle's quadratic_drag_n_per_m2_s2; quadrotor only)", kind="on")
     physics_hz: float = option(FlightParams.physics_hz, "--physics-rate",
                                f"physics steps per second, >= 500 (default {FlightParams.physics_hz:g})")
     control_hz: float = option(FlightParams.control_hz, "--control-rate",

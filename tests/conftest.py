@@ -14,6 +14,7 @@ AREAS = [
     ("tests/bench", "benchmarks and their tables"),
     ("tests/sim/test_flight", "quadrotor flight"),
     ("tests/sim/test_sensing", "quadrotor flight"),
+    ("tests/sim/test_aero", "quadrotor flight"),
     ("tests/sim/test_vehicles", "quadrotor flight"),
     ("tests/sim/test_viewer", "the HTML viewer in a browser"),
     ("tests/sim", "run, validate, execution, rendering, plug-ins"),

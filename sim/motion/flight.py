@@ -72,6 +72,8 @@ class FlightParams:
     query_m: float = 0.5
     load_m: float = 1.0
     gains: ControlGains = field(default_factory=ControlGains)
+    ground_effect: bool = False      # rotors near a surface below them give more thrust (``ground_effect``)
+    quadratic_drag: bool = False     # the body's parasitic drag, -c_D |v| v in the body frame, beside the rotors'
 
     def __post_init__(self) -> None:
         for name, low in (("physics_hz", 500.0), ("control_hz", 100.0)):
@@ -185,6 +187,7 @@ class _Rotors:
         self.lag = 1.0 - math.exp(-dt / vehicle.motor_time_constant_s)
         self.w_max = vehicle.max_rotor_speed
         self.drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
+        self.quadratic = np.asarray(vehicle.quadratic_drag_n_per_m2_s2, dtype=float)
         self.spin_km = vehicle.spin * vehicle.km
 
     def command(self, squared_speeds: np.ndarray) -> None:
@@ -347,6 +350,7 @@ class FlightWorld(OwnedClient):
         result = FlightResult(rows, ref_p, {}, self.plant)
         result.report = self._report(result, log, wind, time.perf_counter() - t_wall)
         result.report["sensing"] = {"kind": "ideal"} if sensing is None else sensing.describe()
+        result.report["aerodynamics"] = {"ground_effect": prm.ground_effect, "quadratic_drag": prm.quadratic_drag}
         if est is not None:
             result.report.update(max_estimation_error_m=float(est_err[:, 0].max()),
                                  rms_estimation_error_m=float(np.sqrt(np.mean(est_err[:, 0] ** 2))),
@@ -378,12 +382,33 @@ class FlightWorld(OwnedClient):
         rp = veh.rotor_positions
         torque_body = np.array([float(rp[:, 1] @ thrusts), -float(rp[:, 0] @ thrusts), float(rotors.spin_km @ w2)])
         R, air = state.R, state.v - wind_v
+        if self.params.ground_effect and R[2, 2] > 0:   # upright (gym-pybullet-drones applies it so)
+            extra = thrusts * ground_effect(veh, state.p[2] + (rp @ R[2]) - self._ground_below(state.p, R))
+            thrusts = thrusts + extra
+            torque_body += np.array([float(rp[:, 1] @ extra), -float(rp[:, 0] @ extra), 0.0])
         force = R[:, 2] * thrusts.sum() - omega.sum() * (R @ (rotors.drag * (R.T @ air)))
+        if self.params.quadratic_drag:
+            air_body = R.T @ air
+            force = force - R @ (rotors.quadratic * float(np.linalg.norm(air_body)) * air_body)
         pybullet.applyExternalForce(body, -1, force.tolist(), state.p.tolist(), pybullet.WORLD_FRAME,
                                     physicsClientId=cid)
         pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
         pybullet.stepSimulation(physicsClientId=cid)
         return force
+
+    def _ground_below(self, p: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """The height (m) of the surface under each rotor: the highest top of a loaded box
+        beneath it (the tops within the rotor's height), else the boundary's floor."""
+        rotors = p + self.plant.rotor_positions @ R.T
+        floor = np.full(len(rotors), float(self.map.boundary[2]))
+        if not len(self.boxes):
+            return floor
+        b = self.boxes
+        under = ((b[None, :, 0] <= rotors[:, None, 0]) & (rotors[:, None, 0] <= b[None, :, 3])
+                 & (b[None, :, 1] <= rotors[:, None, 1]) & (rotors[:, None, 1] <= b[None, :, 4])
+                 & (b[None, :, 5] <= rotors[:, None, 2]))
+        tops = np.where(under, b[None, :, 5], -np.inf).max(axis=1)
+        return np.maximum(floor, tops)
 
     def _near(self, pos: np.ndarray, reach: float) -> list[int]:
         """PyBullet ids of the loaded boxes within ``reach`` m of ``pos`` (their bounds)."""
@@ -457,6 +482,17 @@ def _tube(r: dict, result: FlightResult, radius_m: float, clearance_m: float | N
     r["tube_excess_m"] = float(err.max() - r["tube_m"]) if len(out) else 0.0
     r["tube_ok"] = bool(clearance_m is not None and not len(out) and r["contacts"] == 0
                         and r["exact_violations"] == 0 and r["boundary_exits"] == 0)
+
+
+def ground_effect(vehicle: Vehicle, height_m: np.ndarray) -> np.ndarray:
+    """The thrust a rotor gains at ``height_m`` above a surface, as a fraction of its thrust:
+    C (r / 4 h)^2 with the propeller's radius r and coefficient C (Shi et al. 2019, the model
+    gym-pybullet-drones uses), the height clipped below at 0.25 r sqrt(15 C / N) for N rotors
+    (where gym-pybullet-drones clips it)."""
+    r, c = vehicle.prop_radius_m, vehicle.ground_effect_coefficient
+    low = 0.25 * r * math.sqrt(15.0 * c / vehicle.rotor_count)
+    h = np.maximum(np.asarray(height_m, dtype=float), low)
+    return c * (r / (4.0 * h)) ** 2
 
 
 def write_flight_csv(path, rows: np.ndarray) -> None:

@@ -38,6 +38,9 @@ class Vehicle(Protocol):
     motor_time_constant_s: float
     drag_xy_kg_per_rad: float
     drag_z_kg_per_rad: float
+    prop_radius_m: float            # for the ground effect (--ground-effect)
+    ground_effect_coefficient: float
+    quadratic_drag_n_per_m2_s2: tuple   # body x, y, z (--quadratic-drag)
 
     @property
     def rotor_count(self) -> int: ...
@@ -95,6 +98,11 @@ class Multirotor:
     radius_m: float = 0.065         # 0.0397 arm + 0.0225 rotor (45 mm propeller) + 3 mm
     tracking_margin_m: float = 0.05
     frame: str = "quad_x"
+    # the optional aerodynamics (--ground-effect, --quadratic-drag): gym-pybullet-drones' cf2x.urdf
+    # propeller radius and ground-effect coefficient, RotorPy's Crazyflie parasitic drag
+    prop_radius_m: float = 0.0231348
+    ground_effect_coefficient: float = 11.36859
+    quadratic_drag_n_per_m2_s2: tuple = (0.5e-2, 0.5e-2, 1e-2)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -103,16 +111,19 @@ class Multirotor:
                 if not isinstance(value, str) or not value.strip():
                     raise VehicleError(f"vehicle {f.name} must be a non-empty string")
                 continue
-            values = value if f.name == "inertia_kg_m2" else (value,)
-            if f.name == "inertia_kg_m2" and (not isinstance(value, (tuple, list)) or len(value) != 3):
-                raise VehicleError("inertia_kg_m2 must be three numbers (the diagonal, kg m^2)")
+            triple = f.name in ("inertia_kg_m2", "quadratic_drag_n_per_m2_s2")
+            values = value if triple else (value,)
+            if triple and (not isinstance(value, (tuple, list)) or len(value) != 3):
+                raise VehicleError(f"{f.name} must be three numbers (body x, y, z)")
             for v in values:
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                     raise VehicleError(f"vehicle {f.name} must be a finite number, got {v!r}")
-                lowest = 0.0 if f.name in ("drag_xy_kg_per_rad", "drag_z_kg_per_rad", "tracking_margin_m") else None
+                lowest = 0.0 if f.name in ("drag_xy_kg_per_rad", "drag_z_kg_per_rad", "tracking_margin_m",
+                                           "ground_effect_coefficient", "quadratic_drag_n_per_m2_s2") else None
                 if (lowest is None and v <= 0) or (lowest is not None and v < lowest):
                     raise VehicleError(f"vehicle {f.name} must be {'>= 0' if lowest is not None else '> 0'}, got {v!r}")
         object.__setattr__(self, "inertia_kg_m2", tuple(float(v) for v in self.inertia_kg_m2))
+        object.__setattr__(self, "quadratic_drag_n_per_m2_s2", tuple(float(v) for v in self.quadratic_drag_n_per_m2_s2))
         if self.thrust_to_weight <= 1.0:
             raise VehicleError(f"vehicle thrust_to_weight must be > 1 (it could not hover), got {self.thrust_to_weight!r}")
         if self.radius_m < self.arm_m:
