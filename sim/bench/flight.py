@@ -1,5 +1,6 @@
-"""Flight table: each bundled map's path flown by the quadrotor in calm air, and the largest
-steady wind it stays contact-free and inside its tube in (``scripts/bench_flight.py``)."""
+"""Flight table: each bundled map's path flown by the quadrotor in calm air (with the true
+state, with noisy sensing, and with ground effect and quadratic drag), and the largest steady
+wind in which no flight fails (``scripts/bench_flight.py``)."""
 from __future__ import annotations
 
 import math
@@ -12,6 +13,7 @@ from planners import registry
 from planners.problem import Problem
 from sim.motion.blend import time_blended
 from sim.motion.flight import FlightParams, fly
+from sim.motion.sensing import SensorModel
 from sim.motion.trajectory import Limits, time_polyline
 from sim.motion.vehicle import CRAZYFLIE, Vehicle
 from sim.motion.wind import Wind
@@ -23,28 +25,40 @@ DIRECTIONS = 8
 
 
 def _ok(report: dict) -> bool:
-    return report["contacts"] == 0 and report["exact_violations"] == 0 and report["tube_ok"]
+    """A flight that passes: no contact, no exact violation, inside its tube, and no failure
+    of any kind (boundary, saturation)."""
+    return report["contacts"] == 0 and report["exact_violations"] == 0 and report["tube_ok"] \
+        and report.get("failure") is None
 
 
 def wind_margin(world_map, trajectory, clearance: float, vehicle: Vehicle = CRAZYFLIE,
                 params: FlightParams = FlightParams(), cap: float = WIND_CAP_M_S) -> tuple[float, float | None]:
     """(the largest steady horizontal wind, to WIND_STEP_M_S and at most ``cap``, from which none
-    of DIRECTIONS headings makes the flight touch a box or leave its tube; a heading (degrees,
-    the wind's direction of travel) that fails one step stronger, or None at the cap).
-    Bisection on the grid, taking a wind that fails to fail when stronger; at each speed the
-    headings with the largest errors so far are flown first and the first failure ends it."""
+    of DIRECTIONS headings makes the flight fail (touch a box, leave its tube or the boundary,
+    saturate); the worst heading (degrees, the wind's direction of travel: the largest tracking
+    error of all headings) one step stronger, or None at the cap). Bisection on the grid,
+    taking a wind that fails to fail when stronger; at each speed the headings with the largest
+    errors so far are flown first and the first failure ends it; at the failing speed found,
+    every heading is flown to name the worst."""
     headings = [360.0 * i / DIRECTIONS for i in range(DIRECTIONS)]
     worst: dict[float, float] = {h: 0.0 for h in headings}
 
+    def flown(speed: float, h: float) -> dict:
+        rad = math.radians(h)
+        return fly(world_map, trajectory, vehicle, params, Wind((speed * math.cos(rad), speed * math.sin(rad), 0.0)),
+                   clearance_m=clearance).report
+
     def failing(speed: float) -> float | None:
         for h in sorted(headings, key=lambda h: -worst[h]):
-            rad = math.radians(h)
-            r = fly(world_map, trajectory, vehicle, params, Wind((speed * math.cos(rad), speed * math.sin(rad), 0.0)),
-                    clearance_m=clearance).report
+            r = flown(speed, h)
             worst[h] = max(worst[h], r["max_tracking_error_m"])
             if not _ok(r):
                 return h
         return None
+
+    def worst_heading(speed: float) -> float:
+        errors = {h: flown(speed, h)["max_tracking_error_m"] for h in headings}
+        return max(errors, key=lambda h: errors[h])
 
     lo, hi = 0, int(round(cap / WIND_STEP_M_S))       # in grid steps: lo holds, hi fails
     failed = {hi: failing(hi * WIND_STEP_M_S)}
@@ -54,7 +68,7 @@ def wind_margin(world_map, trajectory, clearance: float, vehicle: Vehicle = CRAZ
         mid = (lo + hi) // 2
         failed[mid] = failing(mid * WIND_STEP_M_S)
         lo, hi = (mid, hi) if failed[mid] is None else (lo, mid)
-    return lo * WIND_STEP_M_S, failed[hi]
+    return lo * WIND_STEP_M_S, worst_heading(hi * WIND_STEP_M_S)
 
 
 def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",), margin: bool = True,
@@ -80,12 +94,18 @@ def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",)
             t0 = time.perf_counter()
             calm = fly(m, traj, clearance_m=clearance).report
             wall = time.perf_counter() - t0
+            noisy = fly(m, traj, clearance_m=clearance, sensing=SensorModel(), seed=seed).report
+            aero = fly(m, traj, clearance_m=clearance,
+                       params=FlightParams(ground_effect=True, quadratic_drag=True)).report
             row = {"map": name, "planner": planner, "seed": seed, "mode": mode, "status": "solved",
                    "duration_s": calm["duration_s"],
                    "wall_s": wall, "max_error_mm": calm["max_tracking_error_m"] * 1e3,
                    "rms_error_mm": calm["rms_tracking_error_m"] * 1e3, "max_tilt_deg": calm["max_tilt_deg"],
                    "contacts": calm["contacts"], "exact_violations": calm["exact_violations"],
-                   "tube_ok": calm["tube_ok"], "min_distance_mm": calm["min_distance_m"] * 1e3}
+                   "tube_ok": calm["tube_ok"], "min_distance_mm": calm["min_distance_m"] * 1e3,
+                   "noisy_max_error_mm": noisy["max_tracking_error_m"] * 1e3,
+                   "noisy_estimate_mm": noisy["max_estimation_error_m"] * 1e3, "noisy_ok": _ok(noisy),
+                   "aero_max_error_mm": aero["max_tracking_error_m"] * 1e3, "aero_ok": _ok(aero)}
             if margin and mode == modes[0] and seed == seeds[0]:
                 row["wind_margin_m_s"], row["failing_heading_deg"] = wind_margin(m, traj, clearance)
             rows.append(row)
@@ -99,18 +119,21 @@ def flight_rows(names, planners=("astar", "birrt"), seeds=(0,), modes=("blend",)
 def flight_table(rows: list[dict]) -> str:
     """Markdown."""
     head = ("| map | planner | seed | mode | flown s | wall s | max error mm | RMS mm | max tilt deg | closest mm | "
-            "contacts | tube | wind margin m/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+            "contacts | tube | noisy sensing: max error / estimate mm | ground effect + quadratic drag: max error mm "
+            "| wind margin m/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         if r["status"] != "solved":
-            lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['status']} | | | | | | | | |")
+            lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['status']} | | | | | | | | | | |")
             continue
-        wind = f"{r['wind_margin_m_s']:g}" + (f" (+0.25 fails from {r['failing_heading_deg']:g} deg)"
+        wind = f"{r['wind_margin_m_s']:g}" + (f" (+0.25 fails; worst from {r['failing_heading_deg']:g} deg)"
                                               if r.get("failing_heading_deg") is not None else "") \
             if "wind_margin_m_s" in r else "-"
         lines.append(f"| {r['map']} | {r['planner']} | {r['seed']} | {r['mode']} | {r['duration_s']:.2f} | {r['wall_s']:.2f} | "
                      f"{r['max_error_mm']:.2f} | {r['rms_error_mm']:.2f} | {r['max_tilt_deg']:.1f} | "
-                     f"{r['min_distance_mm']:.1f} | {r['contacts']} | {'ok' if r['tube_ok'] else 'EXCEEDED'} | {wind} |")
+                     f"{r['min_distance_mm']:.1f} | {r['contacts']} | {'ok' if r['tube_ok'] else 'EXCEEDED'} | "
+                     f"{r['noisy_max_error_mm']:.2f} / {r['noisy_estimate_mm']:.2f}{'' if r['noisy_ok'] else ' FAILED'} | "
+                     f"{r['aero_max_error_mm']:.2f}{'' if r['aero_ok'] else ' FAILED'} | {wind} |")
     return "\n".join(lines)
 
 
