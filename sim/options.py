@@ -25,6 +25,7 @@ from sim.robots import ROBOTS as ROBOT_KINDS
 EXECUTION_MODES = ("blend", "stop")
 ROBOTS = tuple(ROBOT_KINDS)
 VIDEO_CHOICES = ("gif", "mp4", "both")
+YAW_MODES = ("fixed", "follow")
 DEFAULT_PERIOD_S = 0.01   # rollout sampling (control) period
 
 
@@ -144,6 +145,9 @@ class CommonOptions:
     sensing: str = option("ideal", "--sensing", "ideal: the controller reads the true state; noisy: an estimate from "
                           "simulated IMU and motion-capture fixes (seeded by --seed; default ideal)", kind="choice",
                           choices=SENSING_KINDS, check=choice_check(SENSING_KINDS))
+    yaw: str = option("fixed", "--yaw", "fixed: the heading stays 0; follow: the vehicle turns to face its direction of "
+                      "travel (quadrotor only; default fixed)", kind="choice", choices=YAW_MODES,
+                      check=choice_check(YAW_MODES))
     ground_effect: bool = option(False, "--ground-effect", "rotors near a surface below them give more thrust (the "
                                  "model gym-pybullet-drones uses; quadrotor only)", kind="on")
     quadratic_drag: bool = option(False, "--quadratic-drag", "add the body's parasitic drag, quadratic in airspeed "

@@ -23,6 +23,7 @@ THRUST_HEADROOM = 0.9
 FLIGHT_OPTIONS = (("--vehicle", "vehicle", None), ("--wind", "wind", (0.0, 0.0, 0.0)), ("--gust", "gust", 0.0),
                   ("--wind-ramp", "wind_ramp_s", 0.0), ("--sensing", "sensing", "ideal"),
                   ("--ground-effect", "ground_effect", False), ("--quadratic-drag", "quadratic_drag", False),
+                  ("--yaw", "yaw", "fixed"),
                   ("--physics-rate", "physics_hz", FlightParams.physics_hz),
                   ("--control-rate", "control_hz", FlightParams.control_hz))
 
@@ -69,7 +70,8 @@ class Quadrotor:
             vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
             params = FlightParams(physics_hz=opts.physics_hz, control_hz=opts.control_hz,
                                   ground_effect=bool(getattr(opts, "ground_effect", False)),
-                                  quadratic_drag=bool(getattr(opts, "quadratic_drag", False)))
+                                  quadratic_drag=bool(getattr(opts, "quadratic_drag", False)),
+                                  yaw=getattr(opts, "yaw", "fixed"))
             wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed, opts.wind_ramp_s)
         except (VehicleError, FlightError, ValueError) as exc:
             raise BadRobot(str(exc)) from None

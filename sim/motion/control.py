@@ -1,7 +1,8 @@
 """A flown vehicle's controller: the ``Controller`` protocol, and ``SE3Controller``, geometric
 tracking control on SE(3) for a multirotor (Lee, Leok & McClamroch, 2010), with the reference's
 acceleration as thrust feedforward and its jerk as body-rate feedforward (Mellinger & Kumar,
-2011). Yaw is held at 0.
+2011). The heading is the reference's ``yaw`` (0 unless the flight follows the direction of
+travel), its rate fed forward.
 
 A controller sees a ``State`` (what it believes the vehicle's state to be) and a ``Reference``
 (where the trajectory wants it), and gives a ``Command``: rotor thrusts, already clipped to
@@ -20,6 +21,7 @@ vehicle's size. The commanded rotor thrusts go through the vehicle's saturation.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -71,12 +73,15 @@ class State:
 @dataclass(frozen=True)
 class Reference:
     """Where the trajectory wants the vehicle: position ``p`` (m), velocity ``v`` (m/s),
-    acceleration ``a`` (m/s^2) and jerk ``j`` (m/s^3), each (3,)."""
+    acceleration ``a`` (m/s^2) and jerk ``j`` (m/s^3), each (3,); its heading ``yaw`` (rad,
+    body x from world x about world z) and the heading's rate ``yaw_rate`` (rad/s)."""
 
     p: np.ndarray
     v: np.ndarray
     a: np.ndarray
     j: np.ndarray
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
 
 
 class Controller(Protocol):
@@ -134,9 +139,10 @@ class SE3Controller:
         if norm < 1e-9:
             force, norm = m * 1e-3 * E3, m * 1e-3      # free fall asked: keep a defined attitude
         b3 = force / norm
-        b2 = _cross(b3, np.array([1.0, 0.0, 0.0]))
-        if np.linalg.norm(b2) < 1e-6:                 # thrust along x: take the heading from y
-            b2 = _cross(b3, np.array([0.0, 1.0, 0.0]))
+        cy, sy = math.cos(ref.yaw), math.sin(ref.yaw)
+        b2 = _cross(b3, np.array([cy, sy, 0.0]))      # body x toward the heading, in the thrust's plane
+        if np.linalg.norm(b2) < 1e-6:                 # thrust along the heading: take it from its normal
+            b2 = _cross(b3, np.array([-sy, cy, 0.0]))
         b2 /= np.linalg.norm(b2)
         b1 = _cross(b2, b3)
         Rd = np.column_stack([b1, b2, b3])
@@ -144,7 +150,7 @@ class SE3Controller:
         self._last = (np.array(vel, dtype=float), (thrust * R[:, 2] - drag) / m - GRAVITY_M_S2 * E3)
         # body rates the reference's jerk asks for (the thrust direction's rate of change)
         h = m / norm * (ref_j - float(b3 @ ref_j) * b3)
-        omega_d = np.array([-float(h @ b2), float(h @ b1), 0.0])
+        omega_d = np.array([-float(h @ b2), float(h @ b1), ref.yaw_rate * float(b3[2])])
         e_r = 0.5 * _vee(Rd.T @ R - R.T @ Rd)
         e_w = omega_body - R.T @ Rd @ omega_d
         J = self._J

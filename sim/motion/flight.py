@@ -72,6 +72,7 @@ class FlightParams:
     query_m: float = 0.5
     load_m: float = 1.0
     gains: ControlGains = field(default_factory=ControlGains)
+    yaw: str = "fixed"               # fixed: heading 0; follow: the direction of travel (``yaw_reference``)
     ground_effect: bool = False      # rotors near a surface below them give more thrust (``ground_effect``)
     quadratic_drag: bool = False     # the body's parasitic drag, -c_D |v| v in the body frame, beside the rotors'
 
@@ -85,6 +86,8 @@ class FlightParams:
         if self.control_hz > self.physics_hz:
             raise FlightError(f"--control-rate ({self.control_hz:g} Hz) must not exceed --physics-rate "
                               f"({self.physics_hz:g} Hz)")
+        if self.yaw not in ("fixed", "follow"):
+            raise FlightError(f"--yaw must be fixed or follow, got {self.yaw!r}")
 
     @property
     def steps_per_control(self) -> int:
@@ -320,7 +323,9 @@ class FlightWorld(OwnedClient):
         times = np.arange(n_steps + 1) * dt
         ref_p, ref_v, ref_a = reference_states(trajectory, times)
         ref_j = reference_jerk(trajectory, times[::k])
-        self._reset(ref_p[0])
+        yaw, yaw_rate = (yaw_reference(ref_v[::k], k * dt) if prm.yaw == "follow"
+                         else (np.zeros(len(ref_j)), np.zeros(len(ref_j))))
+        self._reset(ref_p[0], float(yaw[0]))
         rotors = _Rotors(self.plant, dt)
         rows = np.empty((n_steps + 1, 14 + self.plant.rotor_count))
         log = _FlightLog()
@@ -332,7 +337,8 @@ class FlightWorld(OwnedClient):
         for n in range(n_steps):
             if n % k == 0:
                 seen = state if est is None else est.state(state.rotor_speed_sum)
-                cmd = ctrl.command(seen, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k]), k * dt)
+                cmd = ctrl.command(seen, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k], float(yaw[n // k]),
+                                                   float(yaw_rate[n // k])), k * dt)
                 rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
                 log.control(bool(cmd.saturated), n * dt)
                 self.load_reachable(state.p, state.v, k * dt)
@@ -351,15 +357,16 @@ class FlightWorld(OwnedClient):
         result.report = self._report(result, log, wind, time.perf_counter() - t_wall)
         result.report["sensing"] = {"kind": "ideal"} if sensing is None else sensing.describe()
         result.report["aerodynamics"] = {"ground_effect": prm.ground_effect, "quadratic_drag": prm.quadratic_drag}
+        result.report["yaw"] = prm.yaw
         if est is not None:
             result.report.update(max_estimation_error_m=float(est_err[:, 0].max()),
                                  rms_estimation_error_m=float(np.sqrt(np.mean(est_err[:, 0] ** 2))),
                                  max_attitude_estimation_error_deg=float(est_err[:, 1].max()))
         return result
 
-    def _reset(self, start: np.ndarray) -> None:
+    def _reset(self, start: np.ndarray, yaw: float = 0.0) -> None:
         c = self._client
-        c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, 0, 1])
+        c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)])
         c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
 
     def _state(self, omega: np.ndarray) -> State:
@@ -482,6 +489,31 @@ def _tube(r: dict, result: FlightResult, radius_m: float, clearance_m: float | N
     r["tube_excess_m"] = float(err.max() - r["tube_m"]) if len(out) else 0.0
     r["tube_ok"] = bool(clearance_m is not None and not len(out) and r["contacts"] == 0
                         and r["exact_violations"] == 0 and r["boundary_exits"] == 0)
+
+
+YAW_SPEED_M_S = 0.1     # below this horizontal speed the heading is held
+YAW_RATE_RAD_S = 3.0    # the heading turns at most this fast (a stop between two directions)
+
+
+def yaw_reference(velocity: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Headings (rad) and their rates (rad/s) that follow the direction of travel of the
+    reference velocities (T, 3) at steps of ``dt`` s: the velocity's horizontal direction
+    while it moves faster than YAW_SPEED_M_S, held when slower (the first direction it will
+    move in at the start), turned toward at no more than YAW_RATE_RAD_S, unwrapped."""
+    v = np.asarray(velocity, dtype=float).reshape(-1, 3)
+    moving = np.hypot(v[:, 0], v[:, 1]) > YAW_SPEED_M_S
+    want = np.arctan2(v[:, 1], v[:, 0])
+    first = int(np.argmax(moving)) if moving.any() else 0
+    yaw = np.zeros(len(v))
+    current = float(want[first]) if moving.any() else 0.0
+    step = YAW_RATE_RAD_S * dt
+    for i in range(len(v)):
+        if moving[i]:
+            turn = (want[i] - current + math.pi) % (2 * math.pi) - math.pi    # the shorter way round
+            current += max(-step, min(step, turn))
+        yaw[i] = current
+    rate = np.append(np.diff(yaw) / dt, 0.0) if len(yaw) else yaw
+    return yaw, rate
 
 
 def ground_effect(vehicle: Vehicle, height_m: np.ndarray) -> np.ndarray:

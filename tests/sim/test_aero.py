@@ -82,3 +82,26 @@ def test_quadratic_drag_is_c_d_v_squared_in_a_steady_wind():
     assert 0.08 <= extra <= 0.1               # c_Dx v^2 = 0.08 N level, more as the tilt brings in c_Dz
     assert _steady_thrust(quad)[0] < _steady_thrust(lin)[0] - 0.05   # it leans further into the wind
     assert quad.tracking_error[-1000:].max() < 5e-3 and quad.report["aerodynamics"]["quadratic_drag"]
+
+
+def test_the_heading_follows_the_direction_of_travel():
+    """--yaw follow on the room: body x points where the vehicle goes (within 10 deg whenever it
+    moves faster than 0.5 m/s), the flight stays in its tube; fixed keeps the heading near 0 (1.2 deg
+    measured: the attitude loop lags in the turns)."""
+    from test_flight import CLEARANCE, _blend
+
+    m, traj = _blend("room")
+    follow = fly(m, traj, clearance_m=CLEARANCE, params=FlightParams(yaw="follow"))
+    fixed = fly(m, traj, clearance_m=CLEARANCE)
+    assert follow.report["failure"] is None and follow.report["tube_ok"] and follow.report["yaw"] == "follow"
+    for result, follows in ((follow, True), (fixed, False)):
+        R = result.rotations()
+        v = result.rows[:, 8:10]
+        fast = np.hypot(v[:, 0], v[:, 1]) > 0.5
+        body_x = R[fast][:, :2, 0]
+        cos = np.sum(body_x * v[fast], axis=1) / (np.linalg.norm(body_x, axis=1) * np.linalg.norm(v[fast], axis=1))
+        heading_err = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+        if follows:
+            assert heading_err.max() < 10.0
+        else:
+            assert np.degrees(np.abs(np.arctan2(R[:, 1, 0], R[:, 0, 0]))).max() < 3.0 and heading_err.max() > 45
