@@ -208,6 +208,8 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     (["--wind", "nan", "0", "0"], "--wind"),
     (["--gust", "-1"], "--gust"),
     (["--wind-ramp", "-1"], "--wind-ramp"),
+    (["--sensing", "perfect"], "--sensing"),
+    (["--yaw", "sideways"], "--yaw"),
     (["--vehicle", "/nonexistent.json"], "no such vehicle file"),
     (["--robot", "blimp"], "--robot"),
     (["--v-max", "10", "--a-max", "20", "--j-max", "200"], "it can fly --a-max 10.05 at most"),
