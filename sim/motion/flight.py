@@ -193,8 +193,10 @@ class _Rotors:
         self.quadratic = np.asarray(vehicle.quadratic_drag_n_per_m2_s2, dtype=float)
         self.spin_km = vehicle.spin * vehicle.km
 
-    def command(self, squared_speeds: np.ndarray) -> None:
+    def command(self, squared_speeds: np.ndarray) -> bool:
+        """Set the rotors' target speeds; whether any is beyond what the rotors can reach."""
         self.target = np.sqrt(squared_speeds)
+        return bool(np.any(self.target > self.w_max))
 
     def advance(self) -> np.ndarray:
         self.omega = np.clip(self.omega + self.lag * (self.target - self.omega), 0.0, self.w_max)
@@ -339,8 +341,8 @@ class FlightWorld(OwnedClient):
                 seen = state if est is None else est.state(state.rotor_speed_sum)
                 cmd = ctrl.command(seen, Reference(ref_p[n], ref_v[n], ref_a[n], ref_j[n // k], float(yaw[n // k]),
                                                    float(yaw_rate[n // k])), k * dt)
-                rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
-                log.control(bool(cmd.saturated), n * dt)
+                beyond = rotors.command(cmd.thrusts / self.vehicle.kf)   # the controller's belief of the rotors
+                log.control(bool(cmd.saturated) or beyond, n * dt)      # clipped by it, or by the real rotors
                 self.load_reachable(state.p, state.v, k * dt)
                 near = self._near(state.p, prm.query_m + self.plant.radius_m)
             force = self._step(state, rotors, wind.at(n * dt))

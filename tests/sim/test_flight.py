@@ -294,6 +294,21 @@ def test_the_log_keeps_the_longest_saturated_run_and_when_it_began():
     assert (log.controls, log.saturated, log.longest_run, log.longest_from) == (6, 3, 2, 0.005)
 
 
+def test_rotors_pinned_at_the_real_vehicles_limit_are_a_saturation_failure():
+    """The controller believes the Crazyflie (thrust to weight 2.25), the physics flies one of
+    1.3: on a 1 m climb the real rotors sit at their maximum for 0.75 s, which the controller's
+    own clipping never sees; the log counts the real rotors, so the flight fails as saturated
+    (the believed vehicle itself saturates 0.07 s there: a moment, not a failure)."""
+    from sim.stages.fly import Flown
+
+    climb = _Reference([0, 0, 1], [0, 0, 1], 4.0)
+    weak = fly(EMPTY, climb, plant=dataclasses.replace(CRAZYFLIE, thrust_to_weight=1.3))
+    assert weak.report["failure"] == "saturation" and weak.report["longest_saturation_s"] > 0.5
+    assert Flown(weak).failed and Flown(weak).verdict.startswith("SATURATED: the crazyflie2's motors were saturated")
+    strong = fly(EMPTY, climb).report
+    assert strong["failure"] is None and 0 < strong["longest_saturation_s"] <= 0.1
+
+
 def test_the_verdict_names_a_saturated_flight():
     from sim.stages.fly import flight_verdict
 
