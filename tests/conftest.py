@@ -82,7 +82,7 @@ def pytest_terminal_summary(terminalreporter):
     tr = terminalreporter
     tr.write_sep("-", "what ran")
     tr.write_line(f"{'area':48s} {'tests':>6s} {'passed':>7s} {'failed':>7s} {'skipped':>8s} {'test-s':>8s}")
-    for _key, name in AREAS + [("", "other")]:
+    for name in dict.fromkeys(name for _key, name in AREAS + [("", "other")]):   # each area once
         if name in rows:
             r = rows[name]
             total = sum(v for k, v in r.items() if k != "seconds")
