@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.geometry.boxtree import BoxTree, boxes_overlapping
+from planners.geometry.boxtree import BoxTree, boxes_overlapping, tree_meets
 
 GAP_M = 1e-9   # a grown face stops this short of a blocking box: the box stays disjoint from it
 
@@ -96,11 +96,22 @@ def boxes_free(obstacles: np.ndarray, boxes: np.ndarray) -> bool:
 
 
 def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
-    """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (one
-    tree query for their union, then every pair exactly)."""
-    if np.any(boxes[:, :3] < boundary[:3]) or np.any(boxes[:, 3:] > boundary[3:]):
-        return False
-    return boxes_free(boxes_overlapping(tree, boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)), boxes)
+    """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (closed
+    boxes; compiled, stopping at the first that meets one)."""
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
+    return bool(_all_free_kernel(tree, np.ascontiguousarray(boundary, dtype=np.float64), boxes))
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_free_kernel(tree, boundary, boxes) -> bool:
+    for k in range(boxes.shape[0]):
+        for a in range(3):
+            if boxes[k, a] < boundary[a] or boxes[k, a + 3] > boundary[a + 3]:
+                return False
+    for k in range(boxes.shape[0]):
+        if tree_meets(tree, boxes[k, :3], boxes[k, 3:]):
+            return False
+    return True
 
 
 def outside_distance(points, box) -> np.ndarray:

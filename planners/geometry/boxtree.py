@@ -367,6 +367,35 @@ def tree_overlapping(tree, lo, hi, out) -> int:
             return found
 
 
+@numba.njit(cache=True, nogil=True)
+def tree_meets(tree, lo, hi) -> bool:
+    """Whether any box of ``tree`` meets the closed box [lo, hi] (closed bounds, as
+    ``tree_overlapping`` tests them), stopping at the first."""
+    geo = tree.geo
+    n_nodes = int(geo[0, 4])
+    b0 = 1 + n_nodes
+    first_leaf = n_nodes // 2
+    per_leaf = int(geo[0, 5]) if first_leaf > 0 else geo.shape[0] - b0
+    i = 0
+    while True:
+        n = 1 + i
+        if first_leaf == 0 or not (geo[n, 0] > hi[0] or geo[n, 3] < lo[0] or geo[n, 1] > hi[1]
+                                   or geo[n, 4] < lo[1] or geo[n, 2] > hi[2] or geo[n, 5] < lo[2]):
+            if i < first_leaf:
+                i = 2 * i + 1
+                continue
+            r0 = b0 + (i - first_leaf) * per_leaf
+            for r in range(r0, min(r0 + per_leaf, geo.shape[0])):
+                if not (geo[r, 0] > hi[0] or geo[r, 3] < lo[0] or geo[r, 1] > hi[1] or geo[r, 4] < lo[1]
+                        or geo[r, 2] > hi[2] or geo[r, 5] < lo[2]):
+                    return True
+        if first_leaf == 0:
+            return False
+        i = _next_subtree(i)
+        if i == 0:
+            return False
+
+
 def overlapping_rows(tree: BoxTree, lo, hi) -> np.ndarray:
     """The rows of ``tree.boxes`` whose closed bounds meet the closed box [lo, hi] (metres)."""
     lo = np.ascontiguousarray(lo, dtype=float).reshape(3)

@@ -278,3 +278,25 @@ def test_raising_v_max_never_slows_a_dense_helix():
     tree = build_tree(HELIX_PILLAR)
     durations = [time_blended(pts, Limits(v_max=v), tree, HELIX_BOUNDARY).duration for v in (0.5, 1.0, 1.7, 2.0, 3.0, 6.0)]
     assert all(b <= a * (1 + 1e-12) for a, b in zip(durations, durations[1:])), durations
+
+
+def test_boxes_all_free_is_the_exact_closed_overlap_test():
+    """The compiled test against the plain one: every query box inside the boundary and meeting
+    no obstacle (closed boxes: a shared face is a meeting), on random worlds."""
+    from planners.corridor import boxes_all_free, boxes_free
+
+    rng = np.random.default_rng(9)
+    agree = {True: 0, False: 0}
+    for n in (1, 30, 3000):
+        lo = np.round(rng.uniform(0, 10, (n, 3)), 1)
+        obstacles = np.hstack([lo, lo + np.round(rng.uniform(0.1, 1.0, (n, 3)), 1)])
+        tree = build_tree(obstacles)
+        boundary = np.array([0, 0, 0, 11, 11, 11.0])
+        for _ in range(300):
+            q = np.round(rng.uniform(-0.5, 11, (int(rng.integers(1, 4)), 3)), 1)
+            boxes = np.hstack([q, q + np.round(rng.uniform(0, 0.6, q.shape), 1)])
+            inside = not (np.any(boxes[:, :3] < boundary[:3]) or np.any(boxes[:, 3:] > boundary[3:]))
+            want = inside and boxes_free(obstacles, boxes)
+            assert boxes_all_free(tree, boundary, boxes) == want
+            agree[want] += 1
+    assert min(agree.values()) > 100      # both answers were tested, shared faces among them (0.1 m grid)
