@@ -340,6 +340,20 @@ def tree_overlapping(tree, lo, hi, out) -> int:
     """Rows of ``tree.boxes`` whose closed bounds meet the closed box [lo, hi], into ``out``
     (sized to the tree's rows); returns how many. For compiled callers (``overlapping_rows``
     is the Python one); padding rows are never among them."""
+    return _walk_overlapping(tree, lo, hi, out, False)
+
+
+@numba.njit(cache=True, nogil=True)
+def tree_meets(tree, lo, hi) -> bool:
+    """Whether any box of ``tree`` meets the closed box [lo, hi] (closed bounds, as
+    ``tree_overlapping`` tests them), stopping at the first."""
+    return _walk_overlapping(tree, lo, hi, np.empty(1, dtype=np.int64), True) > 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _walk_overlapping(tree, lo, hi, out, first_only) -> int:
+    """The stackless walk both use: rows meeting [lo, hi] into ``out``, how many; with
+    ``first_only``, it returns at the first."""
     geo = tree.geo
     n_nodes = int(geo[0, 4])
     b0 = 1 + n_nodes
@@ -360,40 +374,13 @@ def tree_overlapping(tree, lo, hi, out) -> int:
                         or geo[r, 2] > hi[2] or geo[r, 5] < lo[2]):
                     out[found] = r - b0
                     found += 1
+                    if first_only:
+                        return found
         if first_leaf == 0:
             return found
         i = _next_subtree(i)
         if i == 0:
             return found
-
-
-@numba.njit(cache=True, nogil=True)
-def tree_meets(tree, lo, hi) -> bool:
-    """Whether any box of ``tree`` meets the closed box [lo, hi] (closed bounds, as
-    ``tree_overlapping`` tests them), stopping at the first."""
-    geo = tree.geo
-    n_nodes = int(geo[0, 4])
-    b0 = 1 + n_nodes
-    first_leaf = n_nodes // 2
-    per_leaf = int(geo[0, 5]) if first_leaf > 0 else geo.shape[0] - b0
-    i = 0
-    while True:
-        n = 1 + i
-        if first_leaf == 0 or not (geo[n, 0] > hi[0] or geo[n, 3] < lo[0] or geo[n, 1] > hi[1]
-                                   or geo[n, 4] < lo[1] or geo[n, 2] > hi[2] or geo[n, 5] < lo[2]):
-            if i < first_leaf:
-                i = 2 * i + 1
-                continue
-            r0 = b0 + (i - first_leaf) * per_leaf
-            for r in range(r0, min(r0 + per_leaf, geo.shape[0])):
-                if not (geo[r, 0] > hi[0] or geo[r, 3] < lo[0] or geo[r, 1] > hi[1] or geo[r, 4] < lo[1]
-                        or geo[r, 2] > hi[2] or geo[r, 5] < lo[2]):
-                    return True
-        if first_leaf == 0:
-            return False
-        i = _next_subtree(i)
-        if i == 0:
-            return False
 
 
 def overlapping_rows(tree: BoxTree, lo, hi) -> np.ndarray:
