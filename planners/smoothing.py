@@ -102,6 +102,12 @@ def _within(path, i, j, tol) -> bool:
 
 
 @numba.njit(cache=True, nogil=True)
+def _chord_ok(path, boundary, tree, i, j, tol) -> bool:
+    """The chord path[i]-path[j] passes within ``tol`` of the vertices between and is free."""
+    return _within(path, i, j, tol) and _free(boundary, tree, path[i], path[j])
+
+
+@numba.njit(cache=True, nogil=True)
 def _coarsen_kernel(path, boundary, tree, tol, fixed):
     """Greedy chords: from each kept vertex to a far one (galloping, then bisecting) whose chord
     is free and passes within ``tol`` of every vertex it skips; ``fixed`` vertices are never
@@ -119,7 +125,7 @@ def _coarsen_kernel(path, boundary, tree, tol, fixed):
         bad = stop + 1
         while good + step <= stop:      # gallop: i+2, i+3, i+5, i+9, ...
             j = good + step
-            if _within(path, i, j, tol) and _free(boundary, tree, path[i], path[j]):
+            if _chord_ok(path, boundary, tree, i, j, tol):
                 good = j
                 step *= 2
             else:
@@ -127,7 +133,7 @@ def _coarsen_kernel(path, boundary, tree, tol, fixed):
                 break
         while bad - good > 1:           # bisect between the last good and the first bad chord
             j = (good + bad) // 2
-            if _within(path, i, j, tol) and _free(boundary, tree, path[i], path[j]):
+            if _chord_ok(path, boundary, tree, i, j, tol):
                 good = j
             else:
                 bad = j

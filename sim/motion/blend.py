@@ -328,7 +328,7 @@ def _vertex_reach(pts: np.ndarray, limits: Limits, params: BlendParams, force_st
     extra, at most ``max_offset_m``; none where the bend is not rounded) plus the deepest fillet
     the search keeps there (``_depth_caps``: it passes through that fillet's midpoint)."""
     turns = _turns(pts)
-    out = _depth_caps(pts, limits, force_stop)
+    out = _depth_caps(pts, limits, force_stop, turns)
     for k in np.flatnonzero(out):
         if MIN_TURN_RAD < turns[k] < MAX_TURN_RAD:
             depth = Fillet.make(float(turns[k]), limits.v_max, limits).depth_m
@@ -345,13 +345,14 @@ def _turns(pts: np.ndarray) -> np.ndarray:
     return out
 
 
-def _depth_caps(pts: np.ndarray, limits: Limits, force_stop) -> np.ndarray:
+def _depth_caps(pts: np.ndarray, limits: Limits, force_stop, turns: np.ndarray | None = None) -> np.ndarray:
     """The deepest fillet (m) the search keeps at each vertex at speeds up to ``limits.v_max``:
     the one for its bend plus ``TURN_MARGIN_RAD`` at v_max (the sharpest blended turn where the
     bend itself is not rounded); 0 at the ends and the forced stops. Fillets grow with their
-    turn and speed, so the cap bounds every fillet the search could keep there."""
+    turn and speed, so the cap bounds every fillet the search could keep there. ``turns``:
+    ``_turns(pts)`` when the caller has them."""
     out = np.zeros(len(pts))
-    for k, turn in enumerate(_turns(pts)):
+    for k, turn in enumerate(_turns(pts) if turns is None else turns):
         if 0 < k < len(pts) - 1 and k not in force_stop:
             bend = turn + TURN_MARGIN_RAD if MIN_TURN_RAD < turn < MAX_TURN_RAD else MAX_TURN_RAD
             out[k] = Fillet.make(float(min(bend, MAX_TURN_RAD)), limits.v_max, limits).depth_m
@@ -609,25 +610,32 @@ def _change(dv: float, a: float, j: float) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
+def _covered(vp: float, s0: float, s1: float, a: float, j: float) -> float:
+    """Distance (m) covered speeding from s0 up to the peak vp and down to s1 (each change
+    symmetric: its mean speed times its duration)."""
+    return (s0 + vp) / 2 * _change(vp - s0, a, j) + (vp + s1) / 2 * _change(vp - s1, a, j)
+
+
+@numba.njit(cache=True, nogil=True)
 def _estimate_kernel(length, v0, v1, a, j, v_max, out):
     """``_straight_estimate`` element by element (the matrices of every option pair: compiled,
     as they are the search's inner loop)."""
     for i in range(length.shape[0]):
         L, s0, s1 = length[i], v0[i], v1[i]
         lo = max(s0, s1)
-        if (s0 + lo) / 2 * _change(lo - s0, a, j) + (lo + s1) / 2 * _change(lo - s1, a, j) > L + 1e-12:
+        if _covered(lo, s0, s1, a, j) > L + 1e-12:
             out[i] = math.inf
             continue
         lo_, hi_ = lo, v_max
-        if (s0 + hi_) / 2 * _change(hi_ - s0, a, j) + (hi_ + s1) / 2 * _change(hi_ - s1, a, j) <= L:
+        if _covered(hi_, s0, s1, a, j) <= L:
             lo_ = hi_
         for _ in range(30):                # bisection on the peak speed (the distance grows with it)
             mid = (lo_ + hi_) / 2
-            if (s0 + mid) / 2 * _change(mid - s0, a, j) + (mid + s1) / 2 * _change(mid - s1, a, j) <= L:
+            if _covered(mid, s0, s1, a, j) <= L:
                 lo_ = mid
             else:
                 hi_ = mid
-        cruise = max(L - ((s0 + lo_) / 2 * _change(lo_ - s0, a, j) + (lo_ + s1) / 2 * _change(lo_ - s1, a, j)), 0.0)
+        cruise = max(L - _covered(lo_, s0, s1, a, j), 0.0)
         out[i] = _change(lo_ - s0, a, j) + _change(lo_ - s1, a, j) + (cruise / lo_ if lo_ > 0 else 0.0)
 
 
