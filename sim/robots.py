@@ -69,15 +69,13 @@ class Quadrotor:
         try:
             vehicle = load_vehicle(opts.vehicle) if opts.vehicle is not None else CRAZYFLIE
             params = FlightParams(physics_hz=opts.physics_hz, control_hz=opts.control_hz,
-                                  ground_effect=bool(getattr(opts, "ground_effect", False)),
-                                  quadratic_drag=bool(getattr(opts, "quadratic_drag", False)),
-                                  yaw=getattr(opts, "yaw", "fixed"))
+                                  ground_effect=opts.ground_effect, quadratic_drag=opts.quadratic_drag, yaw=opts.yaw)
             wind = Wind(tuple(opts.wind), opts.gust, 0 if opts.seed is None else opts.seed, opts.wind_ramp_s)
         except (VehicleError, FlightError, ValueError) as exc:
             raise BadRobot(str(exc)) from None
         if getattr(opts, "execute", True):
             check_flyable(vehicle, opts.a_max)
-        sensing = SensorModel() if getattr(opts, "sensing", "ideal") == "noisy" else None
+        sensing = SensorModel() if opts.sensing == "noisy" else None
         return FlightSetup(vehicle, params, wind, sensing, 0 if opts.seed is None else opts.seed)
 
     def clearance(self, opts, setup: FlightSetup, default: float = DEFAULT_CLEARANCE_M) -> float:

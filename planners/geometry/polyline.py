@@ -20,6 +20,17 @@ def path_length(path) -> float:
     return float(norms(np.diff(path, axis=0)).sum()) if len(path) > 1 else 0.0
 
 
+def points_along(path, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(arc lengths (count,) m, points (count, 3)) evenly spaced along a polyline (K, 3), its
+    ends included; a single point is returned as it is."""
+    path = np.asarray(path, dtype=float).reshape(-1, 3)
+    if len(path) == 1:
+        return np.zeros(1), path.copy()
+    s = np.concatenate([[0.0], np.cumsum(norms(np.diff(path, axis=0)))])
+    q = np.linspace(0.0, s[-1], count)
+    return q, np.column_stack([np.interp(q, s, path[:, i]) for i in range(3)])
+
+
 def turning_vertices(points) -> np.ndarray:
     """Indices of the vertices of a polyline of distinct points (K, 3) that it does not go
     straight on through, first and last included: a vertex is dropped when the segment to it

@@ -11,6 +11,7 @@ import numpy as np
 import maps
 from planners import registry
 from planners.collision import segments_free
+from planners.geometry.polyline import path_length
 from planners.problem import DEFAULT_CLEARANCE_M, Problem
 from sim.bench.tables import markdown_table
 from sim.motion.blend import BlendParams, _vertex_reach, _visit_length, time_blended
@@ -251,7 +252,7 @@ def long_path_rows(limits: Limits = Limits(), progress=None) -> list[dict]:
         checker = Problem(world, pts[0], pts[-1], clearance=0.0).checker()
         b = time_blended(pts, limits, checker.tree, checker.boundary)
         t, pos = b.sample(0.01)
-        bound = lower_bound_s(float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()), limits)
+        bound = lower_bound_s(path_length(pts), limits)
         rows.append({"path": name, "vertices": len(pts), "corners": len(b.searched) - 2, "stopped": len(b.stopped),
                      "duration_s": b.duration, "bound_s": bound, "compute_s": b.compute_s, "searches": b.searches,
                      "free": bool(segments_free(world, pos[:-1], pos[1:]).all()

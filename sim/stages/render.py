@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from planners.geometry.polyline import norms, path_length
+from planners.geometry.polyline import path_length, points_along
 from sim.outputs import Staging
 from sim.views.lod import Detail, level_of_detail
 from sim.views.plot import plot_map
@@ -77,12 +77,7 @@ def drawable(points, boundary) -> np.ndarray:
 def preview(path: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
     """Times (s) and positions along ``path`` at constant speed ``v_max``: a picture of an
     unexecuted path, not a motion."""
-    path = np.asarray(path, dtype=float).reshape(-1, 3)
-    if len(path) == 1:
-        return np.zeros(1), path.copy()
-    s = np.concatenate([[0.0], np.cumsum(norms(np.diff(path, axis=0)))])
-    q = np.linspace(0.0, s[-1], PREVIEW_SAMPLES)
-    pos = np.column_stack([np.interp(q, s, path[:, i]) for i in range(3)])
+    q, pos = points_along(path, PREVIEW_SAMPLES)
     return q / max(v_max, 1e-9), pos
 
 

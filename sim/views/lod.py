@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from maps import Map
+from planners.geometry.polyline import points_along
 from sim.views.mesh import Surface, surface
 
 MERGE_LIMIT = 240_000        # up to this many boxes, a map whose merged surface fits is drawn whole
@@ -96,12 +97,7 @@ def _chosen(blocks: np.ndarray, path: np.ndarray, count: int) -> np.ndarray:
     left = np.flatnonzero(~taken)
     if need <= 0 or not len(left):
         return np.sort(big)
-    if len(path) == 1:
-        samples = path
-    else:
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-        q = np.linspace(0.0, s[-1], PATH_SAMPLES)
-        samples = np.column_stack([np.interp(q, s, path[:, i]) for i in range(3)])
+    samples = points_along(path, PATH_SAMPLES)[1]
     # the k nearest boxes of each point along the path, closest first: spread along the whole path
     tree = cKDTree(0.5 * (blocks[left, :3] + blocks[left, 3:]))
     k = min(len(left), max(1, -(-2 * need // len(samples))))
