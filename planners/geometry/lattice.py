@@ -111,16 +111,27 @@ def build_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline=No
 def _gap_middles(boundary, boxes, orders, wider_than, narrower_than, middle, width, counts, budget):
     """Per axis a, the gaps narrower than ``narrower_than`` (and wider than ``wider_than``) m
     along a between two boxes whose cross-sections overlap, or between a box and the boundary:
-    their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). Stops adding to an
-    axis once its row is full, and looks no further along it; an axis whose box pairs less
-    than ``narrower_than`` apart exceed ``budget`` is cluttered: counts[a] = -1."""
+    their middles middle[a, :counts[a]] and widths width[a, :counts[a]] (m). An axis whose box
+    pairs less than ``narrower_than`` apart exceed ``budget`` is cluttered: counts[a] = -1;
+    else it stops adding once its row is full, and looks no further along it."""
     n = boxes.shape[0]
     room = middle.shape[1]
     for a in range(3):
         b1, b2 = (a + 1) % 3, (a + 2) % 3
         order = orders[a]
         lows = boxes[order, a]
+        # the pairs counted first, from the sorted low faces alone: a cluttered axis is known
+        # after about budget / (pairs per box) boxes, without visiting a single pair
+        first = np.empty(n, dtype=np.int64)
+        last = np.empty(n, dtype=np.int64)
         pairs = 0
+        for i in range(n):
+            first[i] = np.searchsorted(lows, boxes[i, a + 3] + wider_than, side="right")
+            last[i] = np.searchsorted(lows, boxes[i, a + 3] + narrower_than, side="left")
+            pairs += last[i] - first[i]
+            if pairs > budget:
+                counts[a] = -1
+                break
         for i in range(n):
             if counts[a] >= room or counts[a] < 0:
                 break
@@ -131,13 +142,7 @@ def _gap_middles(boundary, boxes, orders, wider_than, narrower_than, middle, wid
                     width[a, counts[a]] = gap
                     counts[a] += 1
             # the boxes whose low face lies within the gap widths above box i's high face
-            lo_i = np.searchsorted(lows, boxes[i, a + 3] + wider_than, side="right")
-            hi_i = np.searchsorted(lows, boxes[i, a + 3] + narrower_than, side="left")
-            pairs += hi_i - lo_i
-            if pairs > budget:
-                counts[a] = -1
-                break
-            for s in range(lo_i, hi_i):
+            for s in range(first[i], last[i]):
                 j = order[s]
                 gap = boxes[j, a] - boxes[i, a + 3]
                 if not wider_than < gap < narrower_than or counts[a] >= room:

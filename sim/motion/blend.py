@@ -403,9 +403,9 @@ def _search(pts, limits, tree, boundary, params: BlendParams, force_stop) -> _Ch
     opts = [[_Option(0.0, pts[k])] if k in (0, K - 1) or k in force_stop else
             _estimated_options(pts, k, limits, tree, boundary, params) for k in range(K)]
     caps = _depth_caps(pts, limits, force_stop)
-    best = None
+    best, frees = None, {}     # the rounds move no option's vertex: their segments are checked once
     for rnd in range(params.rounds):
-        choice = _dp(opts, limits, tree, boundary, exact=False)
+        choice = _dp(opts, limits, tree, boundary, exact=False, frees=frees)
         w = np.array([opts[k][choice[k]].vertex for k in range(K)])
         chain = _timed_on(w, limits, tree, boundary, params, caps)
         if best is None or chain.duration < best.duration:
@@ -526,15 +526,15 @@ def _timed_on(w: np.ndarray, limits: Limits, tree, boundary, params: BlendParams
     return _Chain(chosen, [None if m == "none" else m for m in lines])
 
 
-def _dp(opts, limits, tree, boundary, exact: bool, moves: dict | None = None) -> list[int]:
+def _dp(opts, limits, tree, boundary, exact: bool, moves: dict | None = None, frees: dict | None = None) -> list[int]:
     """The index of each vertex's option in the fastest chain (by the options' tangents and
-    durations); ``exact`` and ``moves`` as for ``_pair_costs``. Raises TrajectoryError when no
+    durations); ``exact``, ``moves`` and ``frees`` as for ``_pair_costs``. Raises TrajectoryError when no
     chain is feasible (cannot happen while the stops at the verified vertices are options)."""
     K = len(opts)
     best = np.zeros(1)
     back = []
     for k in range(K - 1):
-        total = best[:, None] + _pair_costs(opts[k], opts[k + 1], limits, tree, boundary, exact, moves)
+        total = best[:, None] + _pair_costs(opts[k], opts[k + 1], limits, tree, boundary, exact, moves, frees)
         back.append(np.argmin(total, axis=0))
         best = total[back[-1], np.arange(total.shape[1])]
     if not np.isfinite(best[0]):
@@ -545,15 +545,26 @@ def _dp(opts, limits, tree, boundary, exact: bool, moves: dict | None = None) ->
     return choice
 
 
-def _pair_costs(A: list, B: list, limits, tree, boundary, exact: bool, moves: dict | None = None) -> np.ndarray:
+def _pair_costs(A: list, B: list, limits, tree, boundary, exact: bool, moves: dict | None = None,
+                frees: dict | None = None) -> np.ndarray:
     """Time (s) from each option of a vertex to each of the next one's (the straight plus the
     next fillet); inf where the segment between them is blocked or the straight infeasible.
     ``exact``: the straights timed by ruckig (``_line``, kept in ``moves`` by the options'
-    ids when given), else by ``_straight_estimate``."""
+    ids when given), else by ``_straight_estimate``. ``frees``: the segments' verdicts between
+    the two vertex sets, kept by their coordinates, when given."""
     va = np.array([o.vertex for o in A])
     vb = np.array([o.vertex for o in B])
-    free = segments_free_tree(boundary, tree, np.repeat(va, len(B), axis=0),
-                              np.tile(vb, (len(A), 1))).reshape(len(A), len(B))
+    # many options share a vertex (every speed of an unmoved one): each segment checked once
+    ua, ia = np.unique(va, axis=0, return_inverse=True)
+    ub, ib = np.unique(vb, axis=0, return_inverse=True)
+    key = ua.tobytes(), ub.tobytes()
+    free = None if frees is None else frees.get(key)
+    if free is None:
+        free = segments_free_tree(boundary, tree, np.repeat(ua, len(ub), axis=0),
+                                  np.tile(ub, (len(ua), 1))).reshape(len(ua), len(ub))
+        if frees is not None:
+            frees[key] = free
+    free = free[np.ix_(ia.ravel(), ib.ravel())]
     length = np.linalg.norm(vb[None, :, :] - va[:, None, :], axis=2) \
         - np.array([o.tangent for o in A])[:, None] - np.array([o.tangent for o in B])[None, :]
     v0 = np.repeat(np.array([o.speed for o in A])[:, None], len(B), axis=1)

@@ -116,16 +116,33 @@ class Fillet:
         return p, tan, nor
 
     @cached_property
+    def _mid(self) -> tuple[float, float]:
+        """The midpoint (m, own frame), in scalar arithmetic: the fillet's tangent and depth,
+        asked of every option the blend weighs, need nothing else."""
+        scale = math.sqrt(math.pi / self.rate)
+        s1, c1 = (float(v) for v in _fresnel(self.clothoid_m / scale))
+        x, y = scale * c1, scale * s1
+        if self.arc_m > 0.0:
+            h1 = self.rate * self.clothoid_m ** 2 / 2.0
+            h = h1 + self.kappa * self.arc_m / 2.0
+            x += (math.sin(h) - math.sin(h1)) / self.kappa
+            y += (math.cos(h1) - math.cos(h)) / self.kappa
+        return x, y
+
+    @cached_property
     def tangent_m(self) -> float:
         """Distance from the fillet's ends to the vertex (where its end tangents meet)."""
-        end = self.local([self.length])[0][0]
-        return float(end[1] / math.sin(self.turn))
+        # the end is the start (the origin) mirrored across the symmetry axis d through the midpoint
+        x, y = self._mid
+        dy = math.cos(self.turn / 2)
+        end_y = 2.0 * y - 2.0 * dy * (-math.sin(self.turn / 2) * x + dy * y)
+        return end_y / math.sin(self.turn)
 
     @cached_property
     def depth_m(self) -> float:
         """Distance from the vertex to the fillet's midpoint (how far it cuts inside)."""
-        mid = self.local([self.length / 2.0])[0][0]
-        return float(np.hypot(mid[0] - self.tangent_m, mid[1]))
+        x, y = self._mid
+        return math.hypot(x - self.tangent_m, y)
 
 
 class FilletMotion:
