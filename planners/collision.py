@@ -19,7 +19,7 @@ import numpy as np
 from planners.geometry.boxtree import BoxTree, as_points, build_tree, tree_hits
 from planners.geometry.kernels import hits_box
 from planners.geometry.lattice import low_face_orders
-from planners.geometry.world import cached_tree, inflated_tree, map_arrays, merged_blocks, world_tree
+from planners.geometry.world import cached_tree, inflated_tree, map_arrays, merged_blocks, merged_split, world_tree
 
 __all__ = ["BoxChecker", "segments_free", "segment_free", "points_free", "segments_free_tree",
            "segments_free_arrays", "segment_free_kernel", "segment_free_brute", "checker_arrays"]
@@ -160,9 +160,9 @@ class BoxChecker:
         """The ``BoxTree`` of the inflated boxes, built on first use with the split of the map's
         own tree (``world_tree``, built once per map): O(N) for each clearance."""
         if "tree" not in self._shared:
-            # the map's own tree's split, reused for every clearance (when the boxes are the map's)
+            # the map's own tree's split, reused for every clearance (carried over to merged boxes)
             def make():
-                order = None if self._merged else world_tree(self._world).index
+                order = merged_split(self._world) if self._merged else world_tree(self._world).index
                 return build_tree(self.boxes, order=order)
             self._shared["tree"] = inflated_tree(self._world, self.clearance, make)
         return self._shared["tree"]

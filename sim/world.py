@@ -8,9 +8,9 @@ that touches a box is never called free.
 
 Bodies are created on demand: before a query, every box whose padded bounds overlap the
 bounding box of a queried segment (grown by the validator's reach) is loaded, found by a plain
-comparison of bounds (numpy, boxes sorted by xmin). A box outside a segment's bounding box
-cannot touch the segment, so the answers are those of a world holding every box, while a
-million-box map costs only the boxes near the path (PyBullet needs ~140 us and ~10 KB a body).
+comparison of bounds (numpy, boxes sorted into columns by xmin and by ymin within a column).
+A box outside a segment's bounding box cannot touch the segment, so the answers are those of a
+world holding every box, while a million-box map costs only the boxes near the path (PyBullet needs ~140 us and ~10 KB a body).
 Maps of up to ``EAGER_BOXES`` boxes are loaded whole at once, as before.
 """
 from __future__ import annotations
@@ -57,6 +57,7 @@ with quiet_stdio():
 log = logging.getLogger(__name__)
 
 PAD_M = 4e-4            # added to every half-extent of the PyBullet boxes
+BATCH_BODIES = 4096     # boxes of one size and colour created by one call
 PROBE_RADIUS_M = 2e-4   # radius of the sphere used for point queries
 # A segment that passes farther than this from every box is never called blocked (the pad and
 # the probe's reach stay below it); planners keep a clearance at least this large by default.
@@ -131,9 +132,7 @@ class World(OwnedClient):
         blocks = np.asarray(self.map.blocks, dtype=float).reshape(-1, 6)
         self._blocks = blocks
         self._loaded = np.zeros(len(blocks), dtype=bool)
-        self._by_xmin = np.argsort(blocks[:, 0], kind="stable")
-        self._xmin_sorted = blocks[self._by_xmin, 0]
-        self._max_width = float((blocks[:, 3] - blocks[:, 0]).max()) if len(blocks) else 0.0
+        self._index_blocks(blocks)
         probe_shape = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS_M * SCALE)
         lo = self.map.boundary[:3]
         self._probe = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=probe_shape,
@@ -145,36 +144,77 @@ class World(OwnedClient):
         c.performCollisionDetection()
 
     def _create(self, indices: np.ndarray) -> None:
-        """One static body per box index (padded collision shape, true-size visual shape)."""
+        """One static body per box index (padded collision shape, true-size visual shape);
+        boxes of one size and colour share their shapes and are created in batches."""
         import time
 
         c = self._client
-        t_last = time.perf_counter()
-        for n, i in enumerate(indices):
-            box, rgb = self._blocks[i], self.map.colors[i]
+        t_last, done = time.perf_counter(), 0
+        indices = np.asarray(indices, dtype=np.int64)
+        keys = np.hstack([self._blocks[indices, 3:] - self._blocks[indices, :3], self.map.colors[indices]])
+        _, group = np.unique(keys, axis=0, return_inverse=True)
+        for g in np.unique(group.reshape(-1)):
+            members = indices[group.reshape(-1) == g]
+            box, rgb = self._blocks[members[0]], self.map.colors[members[0]]
             half = ((box[3:] - box[:3]) / 2.0 + PAD_M) * SCALE
-            center = (box[3:] + box[:3]) / 2.0 * SCALE
             col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
             vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=(half - PAD_M * SCALE).tolist(),
                                       rgbaColor=[*(np.clip(rgb, 0, 255) / 255.0).tolist(), 1.0])
-            body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
-                                     baseVisualShapeIndex=vis, basePosition=center.tolist())
-            if body < 0:
-                raise RuntimeError(f"PyBullet refused box {box.tolist()}")
-            self.box_ids.append(body)
-            if self._progress is not None and time.perf_counter() - t_last > 5.0:
-                self._progress(f"PyBullet: created {n + 1} of {len(indices)} box bodies ...")
-                t_last = time.perf_counter()
+            centres = (self._blocks[members, 3:] + self._blocks[members, :3]) / 2.0 * SCALE
+            for s in range(0, len(members), BATCH_BODIES):
+                chunk = centres[s:s + BATCH_BODIES]
+                if len(chunk) == 1:
+                    bodies = [c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
+                                                baseVisualShapeIndex=vis, basePosition=chunk[0].tolist())]
+                else:
+                    bodies = list(c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                                    batchPositions=chunk.tolist()))
+                if len(bodies) != len(chunk) or min(bodies) < 0:
+                    raise RuntimeError(f"PyBullet refused a box of size {(box[3:] - box[:3]).tolist()}")
+                self.box_ids += bodies
+                done += len(chunk)
+                if self._progress is not None and time.perf_counter() - t_last > 5.0:
+                    self._progress(f"PyBullet: created {done} of {len(indices)} box bodies ...")
+                    t_last = time.perf_counter()
         self._loaded[indices] = True
+
+    def _index_blocks(self, blocks: np.ndarray) -> None:
+        """The boxes sorted by the column (of ``_columns`` equal ones across x) their xmin
+        falls in and, within a column, by ymin: ``_near`` reads a few columns' runs."""
+        n = len(blocks)
+        self._x0 = float(blocks[:, 0].min()) if n else 0.0
+        span = float(blocks[:, 0].max()) - self._x0 if n else 0.0
+        self._columns = int(np.clip(np.sqrt(n) / 4, 1, 4096))
+        self._column_m = span / self._columns if span > 0 else 1.0
+        col = self._column_of(blocks[:, 0]).astype(np.int16)   # < 4096 columns: numpy radix-sorts int16
+        by_y = np.argsort(blocks[:, 1])
+        self._order = by_y[np.argsort(col[by_y], kind="stable")]
+        self._ymin_sorted = blocks[self._order, 1]
+        self._column_start = np.searchsorted(col[self._order], np.arange(self._columns + 1))
+        self._max_width = (blocks[:, 3:5] - blocks[:, 0:2]).max(axis=0) if n else np.zeros(2)
+
+    def _column_of(self, xmin) -> np.ndarray:
+        # monotone in xmin (IEEE operations are), so a range of xmin maps to a range of columns
+        return np.clip(np.floor((np.asarray(xmin, dtype=float) - self._x0) / self._column_m),
+                       0, self._columns - 1).astype(np.int64)
 
     def _near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices of boxes not loaded yet whose bounds come within the validator's reach of
         the box lo..hi (metres)."""
         reach = 2 * VALIDATOR_MARGIN_M
         lo, hi = lo - reach, hi + reach
-        first = np.searchsorted(self._xmin_sorted, lo[0] - self._max_width, side="left")
-        last = np.searchsorted(self._xmin_sorted, hi[0], side="right")
-        cand = self._by_xmin[first:last]
+        c0, c1 = self._column_of([lo[0] - self._max_width[0], hi[0]])
+        runs = []
+        for c in range(int(c0), int(c1) + 1):
+            a, b = self._column_start[c], self._column_start[c + 1]
+            ys = self._ymin_sorted[a:b]
+            first = a + np.searchsorted(ys, lo[1] - self._max_width[1], side="left")
+            last = a + np.searchsorted(ys, hi[1], side="right")
+            if last > first:
+                runs.append(self._order[first:last])
+        if not runs:
+            return np.zeros(0, dtype=np.int64)
+        cand = np.concatenate(runs)
         cand = cand[~self._loaded[cand]]
         b = self._blocks[cand]
         keep = np.all(b[:, :3] <= hi, axis=1) & np.all(b[:, 3:] >= lo, axis=1)

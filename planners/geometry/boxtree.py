@@ -168,6 +168,13 @@ def _gather_rows(boxes, order, out):
     return index
 
 
+def tree_rows(n: int) -> int:
+    """The rows (boxes and padding) of a ``BoxTree`` over n boxes: two sets of boxes with as
+    many rows can share a split (``build_tree``'s ``order``)."""
+    per_leaf, leaves = _layout(n)
+    return per_leaf * leaves
+
+
 def _layout(n: int) -> tuple[int, int]:
     """(boxes per leaf, leaves) for n boxes."""
     per_leaf = max(n, 1) if n <= SMALL_WORLD_BOXES else LEAF_BOXES

@@ -7,7 +7,7 @@ import weakref
 
 import numpy as np
 
-from planners.geometry.boxtree import BoxTree, build_tree
+from planners.geometry.boxtree import BoxTree, build_tree, tree_rows
 from planners.geometry.merge import merge_boxes
 
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -51,7 +51,26 @@ def world_tree(world) -> BoxTree:
 
 def merged_blocks(world) -> np.ndarray:
     """``merge_boxes`` of a map's blocks, once per map object."""
-    return _once(world, "merged", lambda: merge_boxes(map_arrays(world)[1]))
+    return _merged(world)[0]
+
+
+def _merged(world) -> tuple[np.ndarray, np.ndarray]:
+    return _once(world, "merged", lambda: merge_boxes(map_arrays(world)[1], with_source=True))
+
+
+def merged_split(world) -> np.ndarray | None:
+    """The split of the map's tree (``world_tree``'s ``index``) carried over to its merged
+    blocks: each merged box in the row of one of its pieces, the other pieces' rows empty, so
+    a tree over the merged blocks costs O(N). None when their trees would have different row
+    counts (most pieces merged: the merged blocks need a split of their own)."""
+    merged, source = _merged(world)
+    blocks = len(map_arrays(world)[1])
+    if tree_rows(len(merged)) != tree_rows(blocks):
+        return None
+    index = world_tree(world).index
+    row_of = np.full(blocks + 1, -1, dtype=np.int64)   # the last entry: for the padding rows
+    row_of[source] = np.arange(len(merged))
+    return row_of[np.where(index >= 0, index, len(row_of) - 1)]
 
 
 def inflated_tree(world, clearance: float, make) -> BoxTree:

@@ -112,3 +112,29 @@ def test_pieces_among_a_dust_of_unmergeable_boxes_still_merge():
     assert _rows(merge_boxes(mixed)) == _rows(np.vstack([dust, m.blocks]))
     signed = np.array([[-0.0, 0, 0, 1, 1, 1], [0.0, 0, 1, 1, 1, 2]])
     assert _rows(merge_boxes(signed)) == [(0.0, 0.0, 0.0, 1.0, 1.0, 2.0)]
+
+
+def test_a_few_merges_in_a_large_map_keep_the_maps_split():
+    """A large map of which a few pieces merge: each merged box contains the piece named as its
+    source, and the checker's tree, built on the map's own split carried over to the merged
+    boxes, answers as a tree with a split of its own does."""
+    from planners.geometry.boxtree import build_tree
+    from planners.geometry.world import merged_split
+    from planners.collision import segments_free_tree
+
+    rng = np.random.default_rng(5)
+    lo = np.round(rng.uniform(0, 9, (30_000, 3)), 3)
+    dust = np.hstack([lo, lo + 0.002])
+    pieces = np.array([[1, 1, 1, 2, 2, 2], [2, 1, 1, 3, 2, 2], [5, 5, 5, 6, 6, 6], [5, 5, 6, 6, 6, 7.0]])
+    blocks = np.vstack([dust[:100], pieces, dust[100:]])
+    merged, source = merge_boxes(blocks, with_source=True)
+    assert len(merged) == len(blocks) - 2
+    assert np.all(merged[:, :3] <= blocks[source, :3]) and np.all(merged[:, 3:] >= blocks[source, 3:])
+    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=blocks)
+    assert merged_split(m) is not None
+    checker = BoxChecker(m, 0.01)
+    own = build_tree(checker.boxes)
+    a = rng.uniform(0, 10, (3000, 3))
+    b = a + rng.normal(0, 1.0, a.shape)
+    assert np.array_equal(checker.segments_free(a, b), segments_free_tree(checker.boundary, own, a, b))
+    assert not checker.segments_free([[1.5, 1.5, 1.5]], [[2.5, 1.5, 1.5]])[0]

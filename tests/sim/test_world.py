@@ -111,3 +111,23 @@ def test_lazy_world_keeps_the_guarantees_on_a_large_map(name, monkeypatch):
     with World(m) as eager:
         assert int(eager._loaded.sum()) == len(m.blocks)
         assert np.array_equal(eager.segments_free(p0, p1), rays)
+
+
+def test_lazy_loading_finds_exactly_the_boxes_near_a_query():
+    """The column index of a lazy world gives the same boxes as comparing every box's bounds,
+    for boxes of very different sizes (a few long ones among many small ones)."""
+    import sim.world
+
+    rng = np.random.default_rng(11)
+    lo = rng.uniform(0, 9, (sim.world.EAGER_BOXES + 3000, 3))
+    size = rng.exponential(0.05, lo.shape)
+    size[:20, 0] = 8.0                      # long bars: their xmin lies far left of the query
+    m = maps.Map(boundary=[0, 0, 0, 10, 10, 10], blocks=np.hstack([lo, lo + size]))
+    reach = 2 * sim.world.VALIDATOR_MARGIN_M
+    with World(m) as w:
+        for _ in range(200):
+            a = rng.uniform(0, 10, 3)
+            b = a + rng.exponential(0.4, 3)
+            want = np.flatnonzero(np.all(m.blocks[:, :3] <= b + reach, axis=1)
+                                  & np.all(m.blocks[:, 3:] >= a - reach, axis=1))
+            assert np.array_equal(np.sort(w._near(a, b)), want)
