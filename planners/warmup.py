@@ -1,7 +1,7 @@
 """Compile (or load from numba's on-disk cache) every kernel before anything is timed."""
 from __future__ import annotations
 
-import functools
+import threading
 
 import numpy as np
 
@@ -9,13 +9,40 @@ import maps
 from planners import registry
 from planners.problem import Problem
 
+_LOCK = threading.Lock()
+_WARM: set = set()
 
-@functools.lru_cache(maxsize=None)
+
 def warm_up(name: str | None = None) -> None:
     """Solve two small problems with our planner ``name`` (a variant: its planner's defaults,
     which run the same kernels) once per process, so that later plans time only planning;
     ``name`` None: every one of ours. A peer's or a user's planner plans in its own process:
-    nothing of ours to warm here."""
+    nothing of ours to warm here. A warm-up already running (``start_warm_up``) is waited for."""
+    with _LOCK:
+        if name not in _WARM and None not in _WARM:
+            _warm(name)
+            _WARM.add(name)
+
+
+def is_warm(name: str | None = None) -> bool:
+    """Whether ``warm_up(name)`` has run in this process."""
+    return name in _WARM or None in _WARM
+
+
+def start_warm_up(name: str | None = None) -> None:
+    """``warm_up(name)`` in a background thread, for a caller with other work first (indexing a
+    large map: its kernels release the GIL, so the two share the cores). A failure there is
+    left for the caller's own ``warm_up`` to meet and report."""
+    def quietly() -> None:
+        try:
+            warm_up(name)
+        except Exception:   # noqa: BLE001  (warm_up in the caller raises it again, in its own thread)
+            pass
+
+    threading.Thread(target=quietly, name="warm-up", daemon=True).start()
+
+
+def _warm(name: str | None) -> None:
     if name is None:
         chosen = registry.bases()
     else:

@@ -15,7 +15,7 @@ from planners import registry
 from planners.geometry.exact import PathJudgement
 from planners.geometry.polyline import path_length
 from planners.problem import InvalidProblem, Status
-from planners.warmup import warm_up
+from planners.warmup import is_warm, warm_up
 from sim.options import BadInput
 from sim.stages.load import Loaded
 
@@ -64,7 +64,7 @@ def warm_kernels(name: str | None = None, progress=None) -> None:
     (loading the cache takes a second; only an empty or stale cache takes longer)."""
     slow = threading.Timer(COMPILE_NOTICE_S, lambda: progress("compiling the planning kernels (the first run after "
                                                               "an install or a change: about a minute) ..."))
-    if progress is not None and warm_up.cache_info().currsize == 0:
+    if progress is not None and not is_warm(name):
         slow.start()
     try:
         warm_up(name)

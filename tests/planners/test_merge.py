@@ -118,9 +118,9 @@ def test_a_few_merges_in_a_large_map_keep_the_maps_split():
     """A large map of which a few pieces merge: each merged box contains the piece named as its
     source, and the checker's tree, built on the map's own split carried over to the merged
     boxes, answers as a tree with a split of its own does."""
+    from planners.collision import segments_free_tree
     from planners.geometry.boxtree import build_tree
     from planners.geometry.world import merged_split
-    from planners.collision import segments_free_tree
 
     rng = np.random.default_rng(5)
     lo = np.round(rng.uniform(0, 9, (30_000, 3)), 3)
