@@ -10,10 +10,12 @@ Every failure is a ``PathFileError`` naming the file, and the line where there i
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -148,7 +150,39 @@ def _header(p: Path, lineno: int, line: str, tokens: list[str]) -> tuple[list[in
     raise PathFileError(f"{p}:{lineno}: a header must name columns x, y and z (got {line[:80]!r})")
 
 
+def _fast_rows(text: str, sep: str | None) -> np.ndarray | None:
+    """``_rows`` for the common file (rows of numbers, an optional header naming the columns,
+    ``#`` comments) by numpy's C reader, reading no more rows than a path may have; None for
+    anything else, which the line parser then reads or names the line of. numpy parses each
+    number as ``float`` does (correctly rounded), so both give the same values."""
+    if any(c in text for c in "\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029") or text.count("\r") != text.count("\r\n"):
+        return None   # line breaks other than \n and \r\n: numpy would count the lines otherwise
+    for lineno, raw in enumerate(text.split("\n", 64)[:64], start=1):   # the header, if any, comes first
+        line = raw.split("#", 1)[0].strip()
+        if line:
+            break
+    else:
+        return None
+    tokens = [t.strip() for t in line.split(sep)] if sep else line.split()
+    header = any(_number(t) is None for t in tokens)
+    try:
+        columns, width = _header(Path("-"), lineno, line, tokens) if header else ([0, 1, 2], 3)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # "input contained no data": the line parser says it better
+            rows = np.loadtxt(io.BytesIO(text.encode("utf-8")), dtype=np.float64, delimiter=sep, comments="#",
+                              encoding="utf-8",
+                              skiprows=lineno if header else 0, max_rows=MAX_PATH_POINTS + 1, ndmin=2)
+    except (PathFileError, ValueError):
+        return None
+    if rows.shape[0] > MAX_PATH_POINTS or rows.shape[1] != width or not np.isfinite(rows).all():
+        return None
+    return np.ascontiguousarray(rows[:, columns])
+
+
 def _rows(p: Path, text: str, sep: str | None) -> np.ndarray:
+    fast = _fast_rows(text, sep)
+    if fast is not None and len(fast):
+        return fast
     try:
         lines = _data_lines(text)
     except _TooMany as exc:

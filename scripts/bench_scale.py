@@ -29,8 +29,11 @@ def _end_to_end(args) -> int:
         sys.stderr.write(f"bench_scale: error: {exc}\n")
         return 2
     t0 = time.perf_counter()
-    rows = scale.end_to_end_rows(progress=lambda msg: sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n"))
-    table = scale.end_to_end_markdown(rows)
+    def say(msg: str) -> None:
+        sys.stderr.write(f"[{time.perf_counter() - t0:6.1f}s] {msg}\n")
+
+    rows = scale.end_to_end_rows(progress=say)
+    table = scale.end_to_end_markdown(rows) + "\n" + LONG_PATHS + scale.validate_markdown(scale.validate_rows(say))
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "end_to_end.md", table)
     if args.results_md:
@@ -89,6 +92,9 @@ def main(argv=None) -> int:
 
 
 END_TO_END = "## End to end on worlds that cannot be merged"
+LONG_PATHS = ("### Long path files\n\n`validate.py --no-render` (both checkers on every segment, the blended "
+              "execution, the report with every segment's record) in a process of its own per file, on the room map; "
+              "the path is 100 m of 1 mm steps, a zigzag along a diagonal (no two steps in line).\n\n")
 
 
 def end_to_end_section(table: str, t0: float) -> str:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import io
 import json
 import math
 import os
@@ -27,6 +28,8 @@ import stat
 import tempfile
 import threading
 from pathlib import Path
+
+from sim.rows import Rows
 
 _STAGING_PREFIX = ".boxplan-staging-"
 _COMMIT_LOCK = threading.Lock()   # held while a staged set is moved into place
@@ -144,22 +147,41 @@ def report_json(value) -> str:
     """``value`` as standard JSON (no infinities: those become null), indented as
     ``json.dumps(indent=2)`` would, except that a list of more than COMPACT_LIST items (a long
     path's points and segments) has one compact item per line, written by the C encoder: a
-    100,000-point report in a second, not ten."""
+    100,000-point report in a second, not ten. ``sim.rows`` views count as the lists they stand for."""
+    out = io.StringIO()
+    write_report_json(value, out)
+    return out.getvalue()
+
+
+def write_report_json(value, fh) -> None:
+    """``report_json(value)`` written to the text file ``fh`` piece by piece (a long list one
+    item at a time), so the text of a long report is never whole in memory. ``fh`` must be
+    seekable: a non-finite float met on the way starts the file again from the null-ed value."""
+    start = fh.tell()
     try:
-        return _dumps(value, 0)
+        _write(value, 0, fh)
     except ValueError:   # a non-finite float somewhere: the slow walk that nulls them
-        return _dumps(json_safe(value), 0)
+        fh.seek(start)
+        fh.truncate()
+        _write(json_safe(value), 0, fh)
 
 
-def _dumps(v, level: int) -> str:
+def _write(v, level: int, fh) -> None:
     pad = "  " * level
     if isinstance(v, dict) and v and all(isinstance(k, str) for k in v):
-        return "{\n" + ",\n".join(f"{pad}  {json.dumps(str(k))}: {_dumps(x, level + 1)}" for k, x in v.items()) + \
-            "\n" + pad + "}"
-    if isinstance(v, (list, tuple)) and len(v) > COMPACT_LIST:
+        fh.write("{\n")
+        for n, (k, x) in enumerate(v.items()):
+            fh.write(f"{',' if n else ''}{chr(10) if n else ''}{pad}  {json.dumps(str(k))}: ")
+            _write(x, level + 1, fh)
+        fh.write("\n" + pad + "}")
+    elif isinstance(v, (list, tuple, Rows)) and len(v) > COMPACT_LIST:
         item = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
-        return "[\n" + ",\n".join(pad + "  " + item(x) for x in v) + "\n" + pad + "]"
-    return json.dumps(v, indent=2, allow_nan=False).replace("\n", "\n" + pad)
+        fh.write("[\n")
+        for n, x in enumerate(v):
+            fh.write((",\n" if n else "") + pad + "  " + item(x))
+        fh.write("\n" + pad + "]")
+    else:
+        fh.write(json.dumps(list(v) if isinstance(v, Rows) else v, indent=2, allow_nan=False).replace("\n", "\n" + pad))
 
 
 def json_safe(value):
@@ -169,7 +191,7 @@ def json_safe(value):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple, Rows)):
         return [json_safe(v) for v in value]
     return value
 

@@ -292,19 +292,21 @@ class World(OwnedClient):
         # bound once: the client's attribute lookup costs more than a query of an empty region
         overlapping, reset, closest = c.getOverlappingObjects, c.resetBasePositionAndOrientation, c.getClosestPoints
         reach = (PAD_M + 2 * PROBE_RADIUS_M) * SCALE
-        index = np.flatnonzero(free)
-        scaled = pts[index] * SCALE
-        for i, near_lo, near_hi, p in zip(index.tolist(), (scaled - reach).tolist(), (scaled + reach).tolist(),
-                                          scaled.tolist()):
-            near = overlapping(near_lo, near_hi) or ()
-            candidates = {body for body, _link in near if body != self._probe}
-            if not candidates:
-                continue
-            reset(self._probe, p, [0, 0, 0, 1])
-            for body in candidates:
-                if closest(self._probe, body, distance=0.0):
-                    free[i] = False
-                    break
+        inside = np.flatnonzero(free)
+        for first in range(0, len(inside), RAY_CHUNK):   # lists of a chunk at a time: bounded memory
+            index = inside[first:first + RAY_CHUNK]
+            scaled = pts[index] * SCALE
+            for i, near_lo, near_hi, p in zip(index.tolist(), (scaled - reach).tolist(), (scaled + reach).tolist(),
+                                              scaled.tolist()):
+                near = overlapping(near_lo, near_hi) or ()
+                candidates = {body for body, _link in near if body != self._probe}
+                if not candidates:
+                    continue
+                reset(self._probe, p, [0, 0, 0, 1])
+                for body in candidates:
+                    if closest(self._probe, body, distance=0.0):
+                        free[i] = False
+                        break
         return free
 
     def segments_free(self, p0, p1) -> np.ndarray:

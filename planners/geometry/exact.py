@@ -204,7 +204,7 @@ def boxes_near(tree: BoxTree, lo, hi) -> np.ndarray:
     return np.sort(idx[idx >= 0])
 
 
-@dataclass
+@dataclass(slots=True)   # one per segment: 100,000 of them take 10 MB, not 50
 class SegmentVerdict:
     """One segment's exact verdict (lengths in metres; ``block`` an index into the map's blocks)."""
 

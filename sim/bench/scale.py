@@ -287,7 +287,18 @@ def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float 
     return m, np.array([1.0, 1.0, 1.5]), np.array([9.0, 9.0, 1.5])
 
 
-def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 900, render: bool = False) -> dict:
+def _child(cmd: list, cwd: Path) -> tuple[float, float, int, str]:
+    """Run ``cmd`` in a process of its own: (wall s, its own peak RSS MB (wait4), exit, stderr)."""
+    with tempfile.TemporaryFile("w+") as err:
+        t = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, cwd=cwd)
+        _pid, status, usage = os.wait4(proc.pid, 0)   # this child's own peak RSS
+        wall = time.perf_counter() - t
+        err.seek(0)
+        return wall, usage.ru_maxrss / 1024.0, os.waitstatus_to_exitcode(status), err.read()
+
+
+def end_to_end(world: maps.Map, start, goal, planner: str, render: bool = False) -> dict:
     """``run_sim --no-render`` (or with every picture, ``render``) on ``world`` in a process of
     its own: its stages' seconds (from its progress lines, 0.1 s resolution), the whole run's,
     its peak RSS (MB), plan time, exit."""
@@ -295,23 +306,15 @@ def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 90
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{world.name}.txt"
         path.write_text(maps.format_map(world))
-        err_path = Path(tmp) / "stderr"
         cmd = [sys.executable, str(root / "scripts" / "run_sim.py"), "--map", str(path), "--planner", planner,
                "--start", *map(str, start), "--goal", *map(str, goal), "--out", str(Path(tmp) / "o")]
         cmd += [] if render else ["--no-render"]
-        t = time.perf_counter()
-        with open(err_path, "w") as err:
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, cwd=root)
-            _pid, status, usage = os.wait4(proc.pid, 0)   # this child's own peak RSS
-        wall = time.perf_counter() - t
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        stamps = [(float(mt[1]), mt[2]) for line in err_path.read_text().splitlines() if (mt := _STAMP.match(line))]
+        wall, rss, code, err = _child(cmd, root)
+        stamps = [(float(mt[1]), mt[2]) for line in err.splitlines() if (mt := _STAMP.match(line))]
         report_file = Path(tmp) / "o" / "report.json"
         report = json.loads(report_file.read_text()) if report_file.exists() else {}
     row = {"world": world.name + (" (pictures)" if render else ""), "boxes": len(world.blocks), "planner": planner,
-           "total_s": wall,
-           "peak_rss_mb": usage.ru_maxrss / 1024.0, "exit": proc.returncode,
-           "plan_time_s": report.get("plan_time_s")}
+           "total_s": wall, "peak_rss_mb": rss, "exit": code, "plan_time_s": report.get("plan_time_s")}
     starts = {}
     for seconds, text in stamps:
         for prefix, key in STAGES:
@@ -322,6 +325,48 @@ def end_to_end(world: maps.Map, start, goal, planner: str, timeout_s: float = 90
     for (key, s0), (_next, s1) in zip(marks[:-1], marks[1:]):
         row[f"{key}_s"] = s1 - s0
     return row
+
+
+LONG_PATH_POINTS = 100_000
+
+
+def zigzag_path(points: int = LONG_PATH_POINTS) -> np.ndarray:
+    """``points`` points across the room map from (1, 5, 1.5) to (1.5, 5.5, 1.5), each 1 mm above
+    or on the diagonal in turn: 100 m of 1 mm steps, none of which lines up with the next (no
+    collinear run to drop), every segment free."""
+    t = np.linspace(0.0, 1.0, points)
+    p = np.column_stack([1.0 + 0.5 * t, 5.0 + 0.5 * t, np.full(points, 1.5)])
+    p[1:-1:2, 2] += 1e-3
+    return p
+
+
+def validate_rows(progress=None, points: int = LONG_PATH_POINTS) -> list[dict]:
+    """``validate.py --no-render`` (execution included) on the room map with ``zigzag_path`` as
+    a CSV, a JSON and a .npy file, each in a process of its own: wall s, peak RSS MB, exit."""
+    root = Path(__file__).resolve().parents[2]
+    pts = zigzag_path(points)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        files = {"csv": Path(tmp) / "path.csv", "json": Path(tmp) / "path.json", "npy": Path(tmp) / "path.npy"}
+        np.savetxt(files["csv"], pts, delimiter=",", fmt="%.17g")
+        files["json"].write_text(json.dumps(pts.tolist()))
+        np.save(files["npy"], pts)
+        for kind, f in files.items():
+            if progress is not None:
+                progress(f"validating a {len(pts):,}-point {kind} path on the room ...")
+            cmd = [sys.executable, str(root / "scripts" / "validate.py"), "--map", "room", "--path", str(f),
+                   "--start", *map(str, pts[0]), "--goal", *map(str, pts[-1]), "--no-render",
+                   "--out", str(Path(tmp) / f"o_{kind}")]
+            wall, rss, code, _err = _child(cmd, root)
+            rows.append({"file": f"{len(pts):,} points, .{kind} ({f.stat().st_size / 2**20:.1f} MB)",
+                         "total_s": wall, "peak_rss_mb": rss, "exit": code})
+    return rows
+
+
+def validate_markdown(rows: list[dict]) -> str:
+    return markdown_table(["path file (room, 1 mm zigzag)", "total s", "peak RSS MB", "exit"],
+                          [[r["file"], cell(r["total_s"], ".2f"), cell(r["peak_rss_mb"], ".0f"), str(r["exit"])]
+                           for r in rows])
 
 
 def end_to_end_rows(planners=("astar", "birrt"), progress=None) -> list[dict]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,23 @@ def sample_times(total_s: float, period_s: float) -> np.ndarray:
     return np.append(times, total_s) if times[-1] < total_s else times
 
 
+class Segments(Sequence):
+    """The moving segments of a timed polyline, as (a, b, length, ruckig trajectory) tuples made
+    when asked from arrays: a 100,000-point path's take 5 MB, not 40 (its moves are shared
+    by the segments of one length)."""
+
+    def __init__(self, starts: np.ndarray, ends: np.ndarray, lengths: np.ndarray, moves: list, move_of: np.ndarray):
+        self.starts, self.ends, self.lengths, self.moves, self.move_of = starts, ends, lengths, moves, move_of
+
+    def __len__(self) -> int:
+        return len(self.lengths)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        return self.starts[i].copy(), self.ends[i].copy(), float(self.lengths[i]), self.moves[self.move_of[i]]
+
+
 @dataclass
 class PolylineTrajectory:
     """A timed polyline: segment i runs from ``t0[i]`` for ``durations[i]`` seconds."""
@@ -59,7 +77,7 @@ class PolylineTrajectory:
     points: np.ndarray          # (K, 3) the polyline
     t0: np.ndarray              # (S,) start time of each moving segment
     durations: np.ndarray       # (S,)
-    segments: list              # (a, b, length, ruckig.Trajectory) per moving segment
+    segments: Segments          # (a, b, length, ruckig.Trajectory) per moving segment
 
     @property
     def duration(self) -> float:
@@ -111,25 +129,29 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if not len(pts) or not np.all(np.isfinite(pts)):
         raise TrajectoryError("polyline must be a non-empty (K, 3) array of finite numbers")
-    segments, t0, durations = [], [], []
-    clock = 0.0
-    moves: dict = {}    # one ruckig move per distinct length (a densely sampled path repeats a few)
-    for a, b in zip(pts[:-1], pts[1:]):
+    n = max(len(pts) - 1, 0)
+    lengths, durations, move_of = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    moving = np.zeros(n, dtype=bool)
+    moves: list = []
+    index: dict = {}    # one ruckig move per distinct length (a densely sampled path repeats a few)
+    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
         length = float(np.linalg.norm(b - a))
         if length == 0.0:
             continue
-        traj = moves.get(length)
-        if traj is None:
+        k = index.get(length)
+        if k is None:
             try:
-                traj = moves[length] = ruckig_move([0.0], [length], limits)
+                moves.append(ruckig_move([0.0], [length], limits))
             except TrajectoryError as exc:
                 raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with "
                                       f"{_limits_text(limits)}: {exc}") from None
-        segments.append((a.copy(), b.copy(), length, traj))
-        t0.append(clock)
-        durations.append(traj.duration)
-        clock += traj.duration
-    return PolylineTrajectory(pts, np.array(t0), np.array(durations), segments)
+            k = index[length] = len(moves) - 1
+        lengths[i], durations[i], move_of[i], moving[i] = length, moves[k].duration, k, True
+    durations = durations[moving]
+    t0 = np.zeros(len(durations))
+    t0[1:] = np.cumsum(durations[:-1])   # the running clock (accumulate adds in order, as the motion runs)
+    segments = Segments(pts[:-1][moving], pts[1:][moving], lengths[moving], moves, move_of[moving])
+    return PolylineTrajectory(pts, t0, durations, segments)
 
 
 def ruckig_move(start, end, limits: Limits, v0=None, v1=None):

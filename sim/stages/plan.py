@@ -17,6 +17,7 @@ from planners.geometry.polyline import path_length
 from planners.problem import InvalidProblem, Status
 from planners.warmup import is_warm, warm_up
 from sim.options import BadInput
+from sim.rows import PointRows
 from sim.stages.load import Loaded
 
 COMPILE_NOTICE_S = 3.0   # warming up longer than this means numba is compiling: say so
@@ -52,7 +53,7 @@ class Planned:
         return len(self.path) > 0 and self.status in (Status.SOLVED, Status.INVALID)
 
     def report(self) -> dict:
-        out = {"status": self.status.value, "path": self.path.tolist(), "length": path_length(self.path),
+        out = {"status": self.status.value, "path": PointRows(self.path), "length": path_length(self.path),
                "plan_time_s": self.plan_time_s, "stats": self.stats}
         if self.message:
             out["message"] = self.message

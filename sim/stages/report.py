@@ -11,7 +11,8 @@ import numpy as np
 
 from sim.artifacts import OutputPlan, drawn
 from sim.motion.flight import write_flight_csv
-from sim.outputs import Staging, report_json
+from sim.outputs import Staging, write_report_json
+from sim.rows import PointRows
 from sim.stages.execute import Executed
 from sim.stages.fly import Flown, closest
 from sim.stages.load import Loaded
@@ -112,7 +113,7 @@ def path_report(loaded: Loaded, planned: Planned, out: Outcome) -> dict:
     report = {"map": loaded.map.name, "path_file": planned.path_file, "start": loaded.start.tolist(),
               "goal": loaded.goal.tolist(),
               "params": {"clearance": loaded.clearance, "goal_tolerance": opts.goal_tolerance_m,
-                         "execution": opts.execution}, "path": planned.path.tolist()}
+                         "execution": opts.execution}, "path": PointRows(planned.path)}
     report.update(out.verified.report)
     report["verdict"] = out.verified.verdict()
     report["execution"] = _execution(out)
@@ -136,7 +137,8 @@ def commit(report: dict, outputs: OutputPlan, staging: Staging) -> dict:
         report["report_path"] = str(outputs.report)
         staged = staging.path("report.json") if outputs.report_in_out else staging.external(outputs.report)
         with open(staged, "w") as fh:
-            fh.write(report_json(report) + "\n")
+            write_report_json(report, fh)
+            fh.write("\n")
             fh.flush()
             os.fsync(fh.fileno())
         staging.commit(last=outputs.report)
@@ -273,7 +275,8 @@ def path_summary(report: dict) -> str:
     n = len(report["segments"])
     lines = [f"{report['map']} / {report['path_file']}: {n} segment{'s' if n != 1 else ''}, "
              f"{report['length']:.4f} m; clearance {report['params']['clearance']:g} m"]
-    bad = [s for s in report["segments"] if not s["free_exact"]]
+    segments = report["segments"]   # a SegmentRecords
+    bad = [segments[i] for i in np.flatnonzero(~segments.free_exact).tolist()]
     for s in bad[:5]:
         p = s["entry_point"]
         line = f" (map line {s['map_line']})" if s.get("map_line") else ""

@@ -9,12 +9,12 @@ own (one of the two checkers is wrong), so the path is not called valid.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from planners.geometry.exact import judge_path
+from sim.rows import SegmentRecords
 from sim.world import VALIDATOR_MARGIN_M
 
 
@@ -52,17 +52,18 @@ class Verified:
         val = self.report
         if val["valid"]:
             n = len(val["segments"])
-            c = [s["clearance_m"] for s in val["segments"] if s["clearance_m"] is not None]
-            near = f", closest {min(c):.4g} m to a box" if c else ""
+            c = val["segments"].finite_clearances()
+            near = f", closest {float(c.min()):.4g} m to a box" if len(c) else ""
             return f"VALID: {n} segment{'s' if n != 1 else ''}, {val['length']:.4f} m, free of every box{near}"
         more = f" (+{len(val['reasons']) - 1} more reasons)" if len(val["reasons"]) > 1 else ""
         return "INVALID: " + val["reasons"][0] + more
 
     def bad_segments(self) -> tuple[np.ndarray, np.ndarray]:
         """(colliding segments (S, 2, 3), their entry points (S, 3))."""
-        bad = [s for s in self.report["segments"] if not s["free_exact"]]
-        segs = np.array([[s["p0"], s["p1"]] for s in bad], dtype=float).reshape(-1, 2, 3)
-        entries = np.array([s["entry_point"] for s in bad], dtype=float).reshape(-1, 3)
+        records = self.report["segments"]
+        bad = np.flatnonzero(~records.free_exact)
+        segs = np.stack([records.p0[bad], records.p1[bad]], axis=1).reshape(-1, 2, 3)
+        entries = np.array([records.extra[i]["entry_point"] for i in bad.tolist()], dtype=float).reshape(-1, 3)
         return segs, entries
 
 
@@ -75,9 +76,11 @@ def verify(world, world_map, path: np.ndarray, start, goal, clearance: float = 0
     j = judgement if judgement is not None else judge_path(world_map, path, start, goal, clearance, goal_tolerance)
     p0, p1 = (path[:-1], path[1:]) if len(path) > 1 else (path, path)
     rays = world.segments_free(p0, p1)
-    segments, warnings, disagree = [], [], []
-    for v, a, b, ray_free in zip(j.segments, p0.tolist(), p1.tolist(), rays.tolist()):   # lists: one conversion
-        segments.append(_segment(v, a, b, ray_free, world_map.lines))
+    clearance = np.array([v.clearance_m for v in j.segments], dtype=np.float64)
+    free = np.array([v.free for v in j.segments], dtype=bool)
+    warnings, disagree = [], []
+    for i in np.flatnonzero((clearance == 0.0) | ~rays).tolist():   # the few segments a checker blocks
+        v, ray_free = j.segments[i], bool(rays[i])
         if v.clearance_m == 0.0 and ray_free:
             disagree.append(f"segment {v.index}: the exact test finds it touching block {v.block}, PyBullet's rays "
                             "find it free")
@@ -87,6 +90,8 @@ def verify(world, world_map, path: np.ndarray, start, goal, clearance: float = 0
         elif not ray_free and v.free:
             warnings.append(f"segment {v.index} passes {v.clearance_m:.3g} m from a box, inside PyBullet's "
                             f"{VALIDATOR_MARGIN_M:g} m ray margin: PyBullet blocks it, the exact test does not")
+    extra = {i: _collision(j.segments[i], world_map.lines) for i in np.flatnonzero(~free).tolist()}
+    segments = SegmentRecords([v.index for v in j.segments], p0, p1, free, rays, clearance, extra)
     reasons = list(j.reasons)
     if disagree:
         reasons.append("the checkers disagree: " + "; ".join(disagree[:3])
@@ -97,11 +102,7 @@ def verify(world, world_map, path: np.ndarray, start, goal, clearance: float = 0
                      "goal_error_m": j.goal_error_m, "ray_hits": int((~rays).sum()), "warnings": warnings})
 
 
-def _segment(v, a: list, b: list, ray_free: bool, lines) -> dict:
-    """One segment's entry of the report (``a``, ``b``: its ends as lists, m)."""
-    seg = {"index": v.index, "p0": a, "p1": b, "free_exact": v.free, "free_pybullet": ray_free,
-           "clearance_m": float(v.clearance_m) if math.isfinite(v.clearance_m) else None}
-    if not v.free:
-        seg.update(block=v.block, map_line=int(lines[v.block]) or None, entry_point=v.entry_point,
-                   entry_t=v.entry_t, depth_m=v.depth_m, penetration_m=v.penetration_m)
-    return seg
+def _collision(v, lines) -> dict:
+    """A colliding segment's further fields of the report."""
+    return dict(block=v.block, map_line=int(lines[v.block]) or None, entry_point=v.entry_point,
+                entry_t=v.entry_t, depth_m=v.depth_m, penetration_m=v.penetration_m)

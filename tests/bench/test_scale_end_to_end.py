@@ -28,3 +28,20 @@ def test_an_end_to_end_row_times_every_stage_of_one_run():
     assert pictured["exit"] == 0 and pictured["render_s"] > 0 and pictured["world"] == "dust2000 (pictures)"
     assert sum(pictured[k] for k in pictured if k.endswith("_s") and k not in ("total_s", "plan_time_s")) \
         == pytest.approx(pictured["total_s"])
+
+
+def test_the_long_path_is_free_and_has_no_collinear_run():
+    import maps
+    from planners.collision import segments_free
+    from planners.geometry.polyline import turning_vertices
+
+    p = scale.zigzag_path(5001)
+    assert segments_free(maps.load_map("room"), p[:-1], p[1:]).all()
+    assert len(turning_vertices(p)) == len(p)
+
+
+@pytest.mark.slow
+def test_validate_rows_time_each_file_format():
+    rows = scale.validate_rows(points=3000)
+    assert [r["exit"] for r in rows] == [0, 0, 0] and all(r["peak_rss_mb"] > 50 for r in rows)
+    assert ".json" in scale.validate_markdown(rows)

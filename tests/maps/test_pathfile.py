@@ -65,3 +65,51 @@ def test_bad_npy_and_missing_files(tmp_path):
 def test_a_single_point_is_a_path(tmp_path):
     (tmp_path / "one.txt").write_text("1 2 3\n")
     assert load_path(tmp_path / "one.txt").shape == (1, 3)
+
+
+def test_the_fast_reader_agrees_with_the_line_parser(tmp_path, monkeypatch):
+    """numpy's reader (the common file) and the line-by-line parser give the same doubles, or
+    the fast one steps aside and the line parser names the error, on generated files of every
+    text shape: headers picking columns, comments, blank lines, odd spacing, awkward numbers."""
+    import maps.pathfile as pf
+
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-1e3, 1e3, (500, 3)) * 10.0 ** rng.integers(-6, 6, (500, 1))
+    body = [",".join(repr(float(v)) for v in p) for p in pts]
+    texts = {
+        "plain.csv": "\n".join(body) + "\n",
+        "header.csv": "x,y,z\n" + "\n".join(body),
+        "traj.csv": "t,x,y,z\n" + "\n".join(f"{i * 0.01!r},{b}" for i, b in enumerate(body)),
+        "comments.csv": "# a path\n\n" + "\n".join(b + ("  # note" if i % 7 == 0 else "") for i, b in enumerate(body)),
+        "spaced.csv": "\n".join(" , ".join(b.split(",")) for b in body),
+        "white.txt": "\n".join("  ".join(b.split(",")) for b in body),
+        "awkward.txt": "1e5 .5 -0.\n+1 1. 1E-3\n",
+        "ragged.csv": "\n".join(body[:5]) + "\n1,2\n",
+        "nan.txt": "1 2 3\n1 nan 3\n",
+        "word.csv": "x,y,z\n1,2,3\n1,two,3\n",
+        "underscore.txt": "1_0 2 3\n",
+        "two_headers.csv": "x,y,z\nx,y,z\n1,2,3\n",
+        "too_many.txt": "0 0 0\n" * (pf.MAX_PATH_POINTS + 1),
+        "crlf.csv": "x,y,z\r\n" + "\r\n".join(body),
+        "cr.csv": "x,y,z\r" + "\r".join(body),
+        "formfeed.txt": "1 2 3\x0c4 5 6\n",
+    }
+    for name, text in texts.items():
+        f = tmp_path / name
+        f.write_text(text)
+        try:
+            fast = load_path(f)
+        except PathFileError as exc:
+            fast = str(exc)
+        monkeypatch.setattr(pf, "_fast_rows", lambda text, sep: None)
+        try:
+            slow = load_path(f)
+        except PathFileError as exc:
+            slow = str(exc)
+        monkeypatch.undo()
+        if isinstance(slow, str):
+            assert fast == slow, name
+        else:
+            assert isinstance(fast, np.ndarray) and np.array_equal(fast, slow), name
+    for name in ("plain.csv", "header.csv", "traj.csv", "comments.csv", "white.txt", "awkward.txt", "crlf.csv"):   # read fast
+        assert pf._fast_rows(texts[name], None if name.endswith(".txt") else ",") is not None, name

@@ -335,3 +335,35 @@ def test_the_report_writer_is_json_dumps_indent_2_with_long_lists_one_item_a_lin
     lines = text.splitlines()
     assert '    [0.0, 0.5, 1.0],' in lines and '    {"index": 3, "clearance_m": null},' in lines
     assert len(lines) == 2 * (COMPACT_LIST + 1) + 6
+
+
+def test_the_reports_long_lists_as_arrays_write_as_the_lists_they_stand_for(tmp_path):
+    """PointRows and SegmentRecords (a long report's arrays) behave as their lists and are
+    written byte for byte as those lists would be, to a string or streamed to a file (also
+    when a non-finite number elsewhere sends the writer back to the start)."""
+    from sim.outputs import COMPACT_LIST, report_json, write_report_json
+    from sim.rows import PointRows, SegmentRecords
+
+    rng = np.random.default_rng(4)
+    for n in (3, COMPACT_LIST + 5):
+        pts = rng.uniform(-5, 5, (n + 1, 3))
+        clear = rng.uniform(0, 1, n)
+        clear[1] = np.inf
+        free = clear > 0.2
+        extra = {i: {"block": i, "map_line": None, "entry_point": pts[i].tolist(), "entry_t": 0.5, "depth_m": 0.1,
+                     "penetration_m": 0.0} for i in np.flatnonzero(~free).tolist()}
+        records = SegmentRecords(np.arange(n), pts[:-1], pts[1:], free, np.ones(n, bool), clear, extra)
+        plain = [{"index": i, "p0": pts[i].tolist(), "p1": pts[i + 1].tolist(), "free_exact": bool(free[i]),
+                  "free_pybullet": True, "clearance_m": None if i == 1 else float(clear[i]), **extra.get(i, {})}
+                 for i in range(n)]
+        assert records == plain and records[-1] == plain[-1] and records[1:3] == plain[1:3]
+        assert PointRows(pts) == pts.tolist() and PointRows(pts)[-2] == pts[-2].tolist()
+        for bad in (1.0, float("inf")):
+            viewed = {"path": PointRows(pts), "segments": records, "x": bad}
+            listed = {"path": pts.tolist(), "segments": plain, "x": bad}
+            assert report_json(viewed) == report_json(listed)
+            with open(tmp_path / "r.json", "w") as fh:
+                write_report_json(viewed, fh)
+            assert (tmp_path / "r.json").read_text() == report_json(listed)
+    with pytest.raises(IndexError):
+        PointRows(pts)[len(pts)]
