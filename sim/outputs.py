@@ -175,10 +175,11 @@ def _write(v, level: int, fh) -> None:
             _write(x, level + 1, fh)
         fh.write("\n" + pad + "}")
     elif isinstance(v, (list, tuple, Rows)) and len(v) > COMPACT_LIST:
-        item = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+        encode = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+        items = v.json_items() if isinstance(v, Rows) else (encode(x) for x in v)
         fh.write("[\n")
-        for n, x in enumerate(v):
-            fh.write((",\n" if n else "") + pad + "  " + item(x))
+        for n, text in enumerate(items):
+            fh.write((",\n" if n else "") + pad + "  " + text)
         fh.write("\n" + pad + "]")
     else:
         fh.write(json.dumps(list(v) if isinstance(v, Rows) else v, indent=2, allow_nan=False).replace("\n", "\n" + pad))

@@ -7,6 +7,8 @@ building the list.
 """
 from __future__ import annotations
 
+import json
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -43,6 +45,11 @@ class Rows(Sequence):
     def __repr__(self) -> str:
         return f"{type(self).__name__}({len(self)} rows)"
 
+    def json_items(self):
+        """Each item as compact JSON (``", "`` and ``": "`` separators), in order."""
+        encode = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+        return (encode(x) for x in self)
+
 
 class PointRows(Rows):
     """The rows of a (K, 3) array (m) as [x, y, z] lists of floats."""
@@ -56,6 +63,12 @@ class PointRows(Rows):
 
     def item(self, i: int) -> list:
         return self.points[i].tolist()
+
+    def json_items(self):
+        # repr(float) is what json writes for a float; a non-finite one raises as json would
+        if not np.isfinite(self.points).all():
+            raise ValueError("Out of range float values are not JSON compliant")
+        return (f"[{x!r}, {y!r}, {z!r}]" for x, y, z in self.points.tolist())
 
 
 class SegmentRecords(Rows):
@@ -83,6 +96,23 @@ class SegmentRecords(Rows):
                "clearance_m": c if np.isfinite(c) else None}
         seg.update(self.extra.get(i, {}))
         return seg
+
+    def json_items(self):
+        # the plain records formatted directly (json writes floats as repr does); the few with
+        # further fields through the encoder
+        if not (np.isfinite(self.p0).all() and np.isfinite(self.p1).all()):
+            raise ValueError("Out of range float values are not JSON compliant")
+        encode = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+        word = {True: "true", False: "false"}
+        rows = zip(self.index.tolist(), self.p0.tolist(), self.p1.tolist(), self.free_exact.tolist(),
+                   self.free_pybullet.tolist(), self.clearance_m.tolist())
+        for i, (index, a, b, fe, fp, c) in enumerate(rows):
+            if i in self.extra:
+                yield encode(self.item(i))
+                continue
+            clear = repr(c) if math.isfinite(c) else "null"
+            yield (f'{{"index": {index}, "p0": [{a[0]!r}, {a[1]!r}, {a[2]!r}], "p1": [{b[0]!r}, {b[1]!r}, {b[2]!r}], '
+                   f'"free_exact": {word[fe]}, "free_pybullet": {word[fp]}, "clearance_m": {clear}}}')
 
     def finite_clearances(self) -> np.ndarray:
         """The clearances (m) of the segments that have a box to be clear of."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import resource
 import subprocess
@@ -287,29 +286,45 @@ def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float 
     return m, np.array([1.0, 1.0, 1.5]), np.array([9.0, 9.0, 1.5])
 
 
-def _child(cmd: list, cwd: Path) -> tuple[float, float, int, str]:
-    """Run ``cmd`` in a process of its own: (wall s, its own peak RSS MB (wait4), exit, stderr)."""
+# The child's own peak: wait4's ru_maxrss would count the parent's pages too (the child is forked
+# from this process, whose size at that moment the kernel keeps as the child's maximum), so the
+# script runs under a wrapper that reads its own high-water mark (VmHWM) at exit.
+_PEAK_MARK = "@@peak-rss-kb "
+_WRAPPER = ("import atexit, runpy, sys\n"
+            "def _peak():\n"
+            "    with open('/proc/self/status') as f:\n"
+            "        kb = next(line.split()[1] for line in f if line.startswith('VmHWM'))\n"
+            f"    sys.stderr.write('\\n{_PEAK_MARK}' + kb + '\\n')\n"
+            "atexit.register(_peak)\n"
+            "sys.argv = sys.argv[1:]\n"
+            "runpy.run_path(sys.argv[0], run_name='__main__')\n")
+
+
+def _child(script: Path, args: list, cwd: Path) -> tuple[float, float, int, str]:
+    """Run the Python ``script`` with ``args`` in a process of its own: (wall s, its own peak
+    RSS MB, exit, stderr without the peak's line)."""
     with tempfile.TemporaryFile("w+") as err:
         t = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, cwd=cwd)
-        _pid, status, usage = os.wait4(proc.pid, 0)   # this child's own peak RSS
+        proc = subprocess.run([sys.executable, "-c", _WRAPPER, str(script), *map(str, args)],
+                              stdout=subprocess.DEVNULL, stderr=err, cwd=cwd)
         wall = time.perf_counter() - t
         err.seek(0)
-        return wall, usage.ru_maxrss / 1024.0, os.waitstatus_to_exitcode(status), err.read()
+        text = err.read()
+    peaks = [line[len(_PEAK_MARK):] for line in text.splitlines() if line.startswith(_PEAK_MARK)]
+    rss = float(peaks[-1]) / 1024.0 if peaks else float("nan")
+    return wall, rss, proc.returncode, "\n".join(line for line in text.splitlines() if not line.startswith(_PEAK_MARK))
 
 
 def end_to_end(world: maps.Map, start, goal, planner: str, render: bool = False) -> dict:
     """``run_sim --no-render`` (or with every picture, ``render``) on ``world`` in a process of
     its own: its stages' seconds (from its progress lines, 0.1 s resolution), the whole run's,
-    its peak RSS (MB), plan time, exit."""
+    its own peak RSS (MB, ``_child``), plan time, exit."""
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{world.name}.txt"
         path.write_text(maps.format_map(world))
-        cmd = [sys.executable, str(root / "scripts" / "run_sim.py"), "--map", str(path), "--planner", planner,
-               "--start", *map(str, start), "--goal", *map(str, goal), "--out", str(Path(tmp) / "o")]
-        cmd += [] if render else ["--no-render"]
-        wall, rss, code, err = _child(cmd, root)
+        args = ["--map", path, "--planner", planner, "--start", *start, "--goal", *goal, "--out", Path(tmp) / "o"]
+        wall, rss, code, err = _child(root / "scripts" / "run_sim.py", args + ([] if render else ["--no-render"]), root)
         stamps = [(float(mt[1]), mt[2]) for line in err.splitlines() if (mt := _STAMP.match(line))]
         report_file = Path(tmp) / "o" / "report.json"
         report = json.loads(report_file.read_text()) if report_file.exists() else {}
@@ -354,10 +369,9 @@ def validate_rows(progress=None, points: int = LONG_PATH_POINTS) -> list[dict]:
         for kind, f in files.items():
             if progress is not None:
                 progress(f"validating a {len(pts):,}-point {kind} path on the room ...")
-            cmd = [sys.executable, str(root / "scripts" / "validate.py"), "--map", "room", "--path", str(f),
-                   "--start", *map(str, pts[0]), "--goal", *map(str, pts[-1]), "--no-render",
-                   "--out", str(Path(tmp) / f"o_{kind}")]
-            wall, rss, code, _err = _child(cmd, root)
+            args = ["--map", "room", "--path", f, "--start", *pts[0].tolist(), "--goal", *pts[-1].tolist(),
+                    "--no-render", "--out", Path(tmp) / f"o_{kind}"]
+            wall, rss, code, _err = _child(root / "scripts" / "validate.py", args, root)
             rows.append({"file": f"{len(pts):,} points, .{kind} ({f.stat().st_size / 2**20:.1f} MB)",
                          "total_s": wall, "peak_rss_mb": rss, "exit": code})
     return rows

@@ -129,28 +129,24 @@ def time_polyline(points, limits: Limits = Limits()) -> PolylineTrajectory:
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if not len(pts) or not np.all(np.isfinite(pts)):
         raise TrajectoryError("polyline must be a non-empty (K, 3) array of finite numbers")
-    n = max(len(pts) - 1, 0)
-    lengths, durations, move_of = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
-    moving = np.zeros(n, dtype=bool)
-    moves: list = []
-    index: dict = {}    # one ruckig move per distinct length (a densely sampled path repeats a few)
-    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
-        length = float(np.linalg.norm(b - a))
-        if length == 0.0:
-            continue
-        k = index.get(length)
-        if k is None:
-            try:
-                moves.append(ruckig_move([0.0], [length], limits))
-            except TrajectoryError as exc:
-                raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with "
-                                      f"{_limits_text(limits)}: {exc}") from None
-            k = index[length] = len(moves) - 1
-        lengths[i], durations[i], move_of[i], moving[i] = length, moves[k].duration, k, True
-    durations = durations[moving]
+    d = np.diff(pts, axis=0)
+    # summed in the order np.linalg.norm(b - a) sums them: the same doubles
+    lengths = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+    moving = lengths > 0.0
+    distinct, first, move_of = np.unique(lengths[moving], return_index=True, return_inverse=True)
+    moves: list = [None] * len(distinct)   # one ruckig move per distinct length (a dense path repeats a few)
+    for k in np.argsort(first, kind="stable").tolist():   # in the path's order: its first bad segment is named
+        length = float(distinct[k])
+        try:
+            moves[k] = ruckig_move([0.0], [length], limits)
+        except TrajectoryError as exc:
+            raise TrajectoryError(f"ruckig could not time a {length:.3g} m segment with "
+                                  f"{_limits_text(limits)}: {exc}") from None
+    move_of = move_of.reshape(-1)
+    durations = np.array([m.duration for m in moves], dtype=float)[move_of] if moves else np.zeros(0)
     t0 = np.zeros(len(durations))
     t0[1:] = np.cumsum(durations[:-1])   # the running clock (accumulate adds in order, as the motion runs)
-    segments = Segments(pts[:-1][moving], pts[1:][moving], lengths[moving], moves, move_of[moving])
+    segments = Segments(pts[:-1][moving], pts[1:][moving], lengths[moving], moves, move_of)
     return PolylineTrajectory(pts, t0, durations, segments)
 
 
