@@ -98,10 +98,13 @@ def _line_of(text: str, token: str) -> str:
     return f":{text.count(chr(10), 0, pos) + 1}" if pos >= 0 else ""
 
 
-def parse_json(text: str, source: str, nonfinite: bool = False):
+def parse_json(text: str, source: str, nonfinite: bool = False, max_numbers: int | None = None):
     """Strict JSON (see the module docstring); raises UserFileError naming ``source`` and the line.
     ``nonfinite``: NaN, Infinity and numbers beyond a double's range are read (as NaN and
-    infinities) for the caller to refuse with its own message, instead of here."""
+    infinities) for the caller to refuse with its own message, instead of here. ``max_numbers``:
+    refuse, as soon as it is passed, a document holding more numbers than this (the memory of
+    the parse stays bounded by what the caller could use)."""
+    count = [0]
     def pairs(items):
         seen = {}
         for key, value in items:
@@ -112,6 +115,9 @@ def parse_json(text: str, source: str, nonfinite: bool = False):
         return seen
 
     def number(token: str, kind):
+        count[0] += 1
+        if max_numbers is not None and count[0] > max_numbers:
+            raise UserFileError(f"{source}{_line_of(text, token)}: more than {max_numbers} numbers")
         if len(token) > MAX_JSON_NUMBER_CHARS:
             raise UserFileError(f"{source}{_line_of(text, token)}: a number of {len(token)} characters "
                                 f"({token[:12]}...) is not a usable value")

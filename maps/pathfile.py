@@ -85,11 +85,20 @@ def _npy(p: Path, data: bytes) -> np.ndarray:
     return arr
 
 
+# a report.json holds its path and about eight numbers per segment record (more where one collides)
+JSON_NUMBERS_PER_POINT = 20
+
+
 def _json(p: Path, text: str) -> np.ndarray:
+    # refused before parsing: a list of more triples than a path may have (its brackets say so),
+    # and, while parsing, a document of more numbers than a path or our report of one could hold
+    if text.lstrip()[:1] == "[" and text.count("[") > MAX_PATH_POINTS + 1:
+        raise PathFileError(f"{p}: {too_many_points(text.count('[') - 1)}")
     try:
-        doc = parse_json(text, str(p), nonfinite=True)
+        doc = parse_json(text, str(p), nonfinite=True, max_numbers=JSON_NUMBERS_PER_POINT * MAX_PATH_POINTS)
     except UserFileError as exc:
-        raise PathFileError(str(exc)) from None
+        raise PathFileError(str(exc) + (f" (a path has at most {MAX_PATH_POINTS} points)"
+                                        if "more than" in str(exc) and "numbers" in str(exc) else "")) from None
     if isinstance(doc, dict):
         if "path" not in doc:
             raise PathFileError(f"{p}: a JSON object must have a \"path\" list (keys: {', '.join(map(str, doc))[:200]})")

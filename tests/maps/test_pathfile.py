@@ -113,3 +113,29 @@ def test_the_fast_reader_agrees_with_the_line_parser(tmp_path, monkeypatch):
             assert isinstance(fast, np.ndarray) and np.array_equal(fast, slow), name
     for name in ("plain.csv", "header.csv", "traj.csv", "comments.csv", "white.txt", "awkward.txt", "crlf.csv"):   # read fast
         assert pf._fast_rows(texts[name], None if name.endswith(".txt") else ",") is not None, name
+
+
+def test_a_json_path_too_long_is_refused_before_or_while_parsing(tmp_path, monkeypatch):
+    """A list of more triples than a path may have is refused from its brackets, before any
+    number is parsed; an object (a report.json) as soon as it holds more numbers than such a
+    path's report could; a path at the limit still reads."""
+    import maps.pathfile as pf
+
+    monkeypatch.setattr(pf, "MAX_PATH_POINTS", 10)
+    calls, real = [], pf.parse_json
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pf, "parse_json", counted)
+    f = tmp_path / "long.json"
+    f.write_text(json.dumps([[0.0, 0.0, float(i)] for i in range(11)]))
+    with pytest.raises(PathFileError, match="11 points is more than the 10"):
+        load_path(f)
+    assert not calls                                      # refused before parsing
+    f.write_text(json.dumps({"path": [[0.0, 0.0, float(i)] for i in range(pf.JSON_NUMBERS_PER_POINT * 10)]}))
+    with pytest.raises(PathFileError, match="more than 200 numbers"):
+        load_path(f)
+    f.write_text(json.dumps([[0.0, 0.0, float(i)] for i in range(10)]))
+    assert load_path(f).shape == (10, 3)
