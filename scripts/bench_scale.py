@@ -107,7 +107,7 @@ def end_to_end_section(table: str, t0: float) -> str:
             "start-up before the first line; reading and indexing are said only for large maps, and a stage not "
             "said is counted in the one before it; `execute` runs to the rendering or the process's end (blend, "
             "rollout, report), `render` to the end. "
-            "Peak RSS is the run's own (wait4).\n\n" + table + "\n")
+            "Peak RSS is the run's own (its VmHWM at exit).\n\n" + table + "\n")
 
 
 def results_page(target: Path, out: Path, table: str, t0: float) -> None:

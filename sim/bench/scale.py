@@ -109,8 +109,18 @@ def measure(family: str, size: int) -> dict:
             rollout = execute(world, trajectory, 0.01)
             row["rollout_check_s"] = time.perf_counter() - t
             row["verified"] = exact_ok and ray_hits == 0 and rollout.collisions == 0
-    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    row["peak_rss_mb"] = own_peak_mb()
     return row
+
+
+def own_peak_mb() -> float:
+    """This process's own peak RSS (MB): its memory's high-water mark (VmHWM), which begins at
+    its exec; ``getrusage``'s ru_maxrss also holds the size of the process it was forked from."""
+    try:
+        with open("/proc/self/status") as f:
+            return float(next(line.split()[1] for line in f if line.startswith("VmHWM"))) / 1024.0
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def sizes() -> list[tuple[str, int]]:
@@ -288,13 +298,12 @@ def point_cloud(rng: np.random.Generator, voxel_m: float = 0.03, noise_m: float 
 
 # The child's own peak: wait4's ru_maxrss would count the parent's pages too (the child is forked
 # from this process, whose size at that moment the kernel keeps as the child's maximum), so the
-# script runs under a wrapper that reads its own high-water mark (VmHWM) at exit.
-_PEAK_MARK = "@@peak-rss-kb "
+# script runs under a wrapper that reads its own high-water mark (``own_peak_mb``) at exit.
+_PEAK_MARK = "@@peak-rss-mb "
 _WRAPPER = ("import atexit, runpy, sys\n"
             "def _peak():\n"
-            "    with open('/proc/self/status') as f:\n"
-            "        kb = next(line.split()[1] for line in f if line.startswith('VmHWM'))\n"
-            f"    sys.stderr.write('\\n{_PEAK_MARK}' + kb + '\\n')\n"
+            "    from sim.bench.scale import own_peak_mb\n"
+            f"    sys.stderr.write('\\n{_PEAK_MARK}%r\\n' % own_peak_mb())\n"
             "atexit.register(_peak)\n"
             "sys.argv = sys.argv[1:]\n"
             "runpy.run_path(sys.argv[0], run_name='__main__')\n")
@@ -311,7 +320,7 @@ def _child(script: Path, args: list, cwd: Path) -> tuple[float, float, int, str]
         err.seek(0)
         text = err.read()
     peaks = [line[len(_PEAK_MARK):] for line in text.splitlines() if line.startswith(_PEAK_MARK)]
-    rss = float(peaks[-1]) / 1024.0 if peaks else float("nan")
+    rss = float(peaks[-1]) if peaks else float("nan")
     return wall, rss, proc.returncode, "\n".join(line for line in text.splitlines() if not line.startswith(_PEAK_MARK))
 
 
