@@ -41,6 +41,7 @@ class Vehicle(Protocol):
     prop_radius_m: float            # for the ground effect (--ground-effect)
     ground_effect_coefficient: float
     quadratic_drag_n_per_m2_s2: tuple   # body x, y, z (--quadratic-drag)
+    max_body_rate_rad_s: float      # the fastest rotation it may be asked for
 
     @property
     def rotor_count(self) -> int: ...
@@ -103,6 +104,9 @@ class Multirotor:
     prop_radius_m: float = 0.0231348
     ground_effect_coefficient: float = 11.36859
     quadratic_drag_n_per_m2_s2: tuple = (0.5e-2, 0.5e-2, 1e-2)
+    # the fastest rotation it can measure (its BMI088 gyroscope's range, 2000 deg/s): no flight
+    # may ask for more (``sim.robots.check_flyable``)
+    max_body_rate_rad_s: float = 34.9
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -213,6 +213,8 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
     (["--vehicle", "/nonexistent.json"], "no such vehicle file"),
     (["--robot", "blimp"], "--robot"),
     (["--v-max", "10", "--a-max", "20", "--j-max", "200"], "it can fly --a-max 10.05 at most"),
+    (["--j-max", "200"], "it can fly --j-max 153.4 at this --a-max"),
+    (["--a-max", "9.9"], "no thrust to steer by"),
 ])
 def test_bad_flight_options_are_one_line_exit_2(args, words):
     extra = [] if args[0] == "--robot" else ["--robot", "quadrotor"]
@@ -347,6 +349,32 @@ def test_the_thrust_a_trajectory_may_ask_is_checked_before_flying():
     weak = dataclasses.replace(CRAZYFLIE, thrust_to_weight=1.05)
     with pytest.raises(BadRobot, match="cannot even hover with that headroom"):
         check_flyable(weak, 0.5)
+
+
+def test_the_body_rates_a_trajectory_may_ask_are_checked_before_flying():
+    """The thrust axis turns at up to j / (g - a) and that rate steps by twice it when the jerk
+    reverses: the rate against the vehicle's gyroscope range, the step against what its rotors
+    make within the 0.1 s of saturation a flight may have. The largest --j-max named flies, a
+    little more does not; a_max >= g leaves no thrust to steer by."""
+    from sim.robots import BadRobot, check_flyable, check_rates, roll_acceleration
+
+    check_flyable(CRAZYFLIE, 2.0, 10.0)
+    alpha = roll_acceleration(CRAZYFLIE, 2.0)
+    # the X frame's weakest axis is a diagonal: two rotors an arm from it, each with the headroom
+    # left at the climb's thrust, over the inertia
+    headroom = CRAZYFLIE.max_rotor_thrust_n - CRAZYFLIE.mass_kg * (2.0 + GRAVITY_M_S2) / 4
+    assert alpha == pytest.approx(2 * headroom * CRAZYFLIE.arm_m / CRAZYFLIE.inertia_kg_m2[0], rel=1e-6)
+    with pytest.raises(BadRobot, match=r"step the crazyflie2's body rate by 51.2 rad/s.* --j-max 153.4 at this"):
+        check_rates(CRAZYFLIE, 2.0, 200.0)
+    check_rates(CRAZYFLIE, 2.0, 153.4)
+    with pytest.raises(BadRobot):
+        check_rates(CRAZYFLIE, 2.0, 153.6)
+    with pytest.raises(BadRobot, match=r"turn at 110 rad/s .* more than its 34.9 rad/s; it can fly --j-max 14.7"):
+        check_rates(CRAZYFLIE, 8.0, 200.0)
+    check_rates(CRAZYFLIE, 8.0, 14.7)
+    with pytest.raises(BadRobot, match=r"at least g .* it can fly --a-max 8.44 at this --j-max"):
+        check_flyable(CRAZYFLIE, 10.0, 10.0)
+    check_rates(CRAZYFLIE, 8.44, 10.0)
 
 
 def test_the_engine_sees_a_floor_far_from_the_reference_when_the_vehicle_falls_to_it():
