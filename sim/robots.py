@@ -77,7 +77,11 @@ class Quadrotor:
             raise BadRobot(str(exc)) from None
         if getattr(opts, "execute", True):
             check_flyable(vehicle, opts.a_max, opts.j_max)
-        sensing = SensorModel() if opts.sensing == "noisy" else None
+        try:
+            sensing = SensorModel.of(vehicle.sensors, f"{opts.vehicle or vehicle.name}: sensors") \
+                if opts.sensing == "noisy" else None
+        except ValueError as exc:
+            raise BadRobot(str(exc)) from None
         return FlightSetup(vehicle, params, wind, sensing, 0 if opts.seed is None else opts.seed)
 
     def clearance(self, opts, setup: FlightSetup, default: float = DEFAULT_CLEARANCE_M) -> float:

@@ -47,6 +47,30 @@ class SensorModel:
     attitude_gain: float = 0.2
     process_accel: float = 0.3
 
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            v = getattr(self, name)
+            lowest_ok = name in ("accel_bias", "gyro_bias", "accel_density", "gyro_density", "fix_position_m",
+                                 "fix_attitude_rad")   # 0: that noise off
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0 or (v == 0 and not lowest_ok):
+                raise ValueError(f"sensor {name} must be a finite number {'>= 0' if lowest_ok else '> 0'}, got {v!r}")
+        if self.attitude_gain > 1:
+            raise ValueError(f"sensor attitude_gain must be at most 1, got {self.attitude_gain!r}")
+
+    @staticmethod
+    def of(values: dict, source: str = "vehicle sensors") -> "SensorModel":
+        """The model with ``values`` (field names to numbers) over the defaults; ValueError
+        naming ``source`` for an unknown name or a bad value."""
+        unknown = sorted(set(values) - set(SensorModel.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"{source}: unknown sensor parameter {unknown[0]!r} (known: "
+                             f"{', '.join(SensorModel.__dataclass_fields__)})")
+        try:
+            return SensorModel(**values)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
     def describe(self) -> dict:
         return {"kind": "noisy", **{k: getattr(self, k) for k in self.__dataclass_fields__}}
 

@@ -11,7 +11,7 @@ and the physics alike. The frame (where the rotors sit, which way they spin) is 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -42,6 +42,7 @@ class Vehicle(Protocol):
     ground_effect_coefficient: float
     quadratic_drag_n_per_m2_s2: tuple   # body x, y, z (--quadratic-drag)
     max_body_rate_rad_s: float      # the fastest rotation it may be asked for
+    sensors: dict                   # its sensors' noise (sim.motion.sensing.SensorModel fields)
 
     @property
     def rotor_count(self) -> int: ...
@@ -107,6 +108,9 @@ class Multirotor:
     # the fastest rotation it can measure (its BMI088 gyroscope's range, 2000 deg/s): no flight
     # may ask for more (``sim.robots.check_flyable``)
     max_body_rate_rad_s: float = 34.9
+    # its sensors' noise for --sensing noisy: fields of sim.motion.sensing.SensorModel (missing
+    # ones: that model's defaults, the Crazyflie's IMU and a motion-capture fix)
+    sensors: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -114,6 +118,10 @@ class Multirotor:
             if f.name in ("name", "frame"):
                 if not isinstance(value, str) or not value.strip():
                     raise VehicleError(f"vehicle {f.name} must be a non-empty string")
+                continue
+            if f.name == "sensors":
+                if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+                    raise VehicleError("vehicle sensors must be a JSON object of sensor model parameters")
                 continue
             triple = f.name in ("inertia_kg_m2", "quadratic_drag_n_per_m2_s2")
             values = value if triple else (value,)
@@ -205,7 +213,8 @@ class Multirotor:
         return np.diag(self.inertia_kg_m2)
 
     def describe(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {f.name: dict(getattr(self, f.name)) if f.name == "sensors" else getattr(self, f.name)
+                for f in fields(self)}
 
     def outline(self, rotation: np.ndarray, position: np.ndarray, scale: float = 1.0) -> list[np.ndarray]:
         """Polylines (each (N, 3), world metres) that draw the vehicle at an attitude

@@ -66,3 +66,29 @@ def test_run_sim_flies_on_noisy_sensing_and_says_so(tmp_path):
     assert "noisy sensing: estimation error max" in r.stdout
     bad = run_sim("--map", "room", "--sensing", "noisy", "--no-render", "--out", str(tmp_path / "p"))
     assert bad.returncode == 2 and "--sensing is for --robot quadrotor" in bad.stderr
+
+
+def test_a_vehicle_file_sets_its_sensors_noise(tmp_path):
+    """--vehicle's "sensors" object sets the noise --sensing noisy flies on (the rest are the
+    defaults); an unknown name or a bad value is one line, exit 2, before any work."""
+    import json
+
+    from sim.motion.vehicle import load_vehicle
+
+    f = tmp_path / "v.json"
+    f.write_text(json.dumps({"name": "cf-gnss", "sensors": {"fix_hz": 10, "fix_position_m": 0.02}}))
+    model = SensorModel.of(load_vehicle(f).sensors)
+    assert model.fix_hz == 10 and model.fix_position_m == 0.02 and model.gyro_density == SensorModel().gyro_density
+    r = run_sim("--map", "single_cube", "--robot", "quadrotor", "--sensing", "noisy", "--vehicle", str(f),
+                "--no-render", "--out", str(tmp_path / "o"))
+    assert r.returncode in (0, 1), r.stderr
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    sensing = report["execution"]["flight"]["sensing"]
+    assert sensing["fix_hz"] == 10 and sensing["fix_position_m"] == 0.02
+    for sensors, words in (({"gps_hz": 5}, "unknown sensor parameter 'gps_hz'"),
+                           ({"fix_hz": -1}, "sensor fix_hz must be a finite number > 0"),
+                           ([1, 2], "vehicle sensors must be a JSON object")):
+        f.write_text(json.dumps({"sensors": sensors}))
+        bad = run_sim("--map", "single_cube", "--robot", "quadrotor", "--sensing", "noisy", "--vehicle", str(f),
+                      "--no-render", "--out", str(tmp_path / "b"))
+        assert bad.returncode == 2 and words in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
