@@ -1,6 +1,7 @@
 """Compile (or load from numba's on-disk cache) every kernel before anything is timed."""
 from __future__ import annotations
 
+import os
 import threading
 
 import numpy as np
@@ -11,6 +12,15 @@ from planners.problem import Problem
 
 _LOCK = threading.Lock()
 _WARM: set = set()
+
+
+def _after_fork_in_child() -> None:
+    # a process forked while a warm-up thread held the lock must not wait for a thread it lacks
+    global _LOCK
+    _LOCK = threading.Lock()
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def warm_up(name: str | None = None) -> None:

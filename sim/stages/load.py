@@ -21,7 +21,6 @@ from planners import registry
 from planners.foreign import SpecError, check_memory_limit, effective_memory_limit
 from planners.geometry.world import world_tree
 from planners.problem import DEFAULT_CLEARANCE_M, InvalidProblem, Problem
-from planners.warmup import start_warm_up
 from sim.artifacts import OutputPlan, check_outputs
 from sim.motion.trajectory import Limits, TrajectoryError, check_limits
 from sim.options import BadInput, CommonOptions, RunOptions, ValidateOptions, check_options
@@ -120,7 +119,6 @@ def load_run(opts: RunOptions, progress=None) -> Loaded:
     world_map = read_map(opts.map, progress)
     start, goal = start_goal(opts)
     flight, clearance = robot_setup(opts, DEFAULT_CLEARANCE_M)
-    start_warm_up(opts.planner)   # the plan stage waits for it; meanwhile the indexing runs beside it
     if progress is not None and len(world_map.blocks) > BIG_INDEX_BOXES:
         progress(f"indexing {len(world_map.blocks)} boxes ...")   # the problem merges them and builds the trees
     try:
