@@ -364,9 +364,10 @@ def zigzag_path(points: int = LONG_PATH_POINTS) -> np.ndarray:
     return p
 
 
-def validate_rows(progress=None, points: int = LONG_PATH_POINTS) -> list[dict]:
+def validate_rows(progress=None, points: int = LONG_PATH_POINTS, repeats: int = 1) -> list[dict]:
     """``validate.py --no-render`` (execution included) on the room map with ``zigzag_path`` as
-    a CSV, a JSON and a .npy file, each in a process of its own: wall s, peak RSS MB, exit."""
+    a CSV, a JSON and a .npy file, each in a process of its own (``repeats`` times, medians):
+    wall s, peak RSS MB, exit."""
     root = Path(__file__).resolve().parents[2]
     pts = zigzag_path(points)
     rows = []
@@ -380,9 +381,12 @@ def validate_rows(progress=None, points: int = LONG_PATH_POINTS) -> list[dict]:
                 progress(f"validating a {len(pts):,}-point {kind} path on the room ...")
             args = ["--map", "room", "--path", f, "--start", *pts[0].tolist(), "--goal", *pts[-1].tolist(),
                     "--no-render", "--out", Path(tmp) / f"o_{kind}"]
-            wall, rss, code, _err = _child(root / "scripts" / "validate.py", args, root)
-            rows.append({"file": f"{len(pts):,} points, .{kind} ({f.stat().st_size / 2**20:.1f} MB)",
-                         "total_s": wall, "peak_rss_mb": rss, "exit": code})
+            runs = []
+            for _ in range(repeats):
+                wall, rss, code, _err = _child(root / "scripts" / "validate.py", args, root)
+                runs.append({"file": f"{len(pts):,} points, .{kind} ({f.stat().st_size / 2**20:.1f} MB)",
+                             "total_s": wall, "peak_rss_mb": rss, "exit": code})
+            rows.append(median_row(runs))
     return rows
 
 
@@ -392,21 +396,34 @@ def validate_markdown(rows: list[dict]) -> str:
                            for r in rows])
 
 
-def end_to_end_rows(planners=("astar", "birrt"), progress=None) -> list[dict]:
+def median_row(runs: list[dict]) -> dict:
+    """One row from repeated runs of one configuration: each number the median of its runs (a
+    stage a run did not say counts as missing there), the rest from the first; ``runs`` and
+    ``exit`` (the worst) added."""
+    row = dict(runs[0])
+    for key, value in runs[0].items():
+        if isinstance(value, float) or key.endswith("_s"):
+            values = [r[key] for r in runs if isinstance(r.get(key), (int, float))]
+            row[key] = float(np.median(values)) if values else value
+    row["exit"] = max(r["exit"] for r in runs)
+    row["runs"] = len(runs)
+    return row
+
+
+def end_to_end_rows(planners=("astar", "birrt"), progress=None, repeats: int = 1) -> list[dict]:
     """The non-mergeable series: dust of each DUST_SIZES (those of RENDERED_SIZES also with the
-    pictures, A* only), and the voxelised point cloud."""
+    pictures, A* only), and the voxelised point cloud; each configuration run ``repeats``
+    times in a row, its medians (``median_row``)."""
     worlds = [(*dust(n, np.random.default_rng(n)), n in RENDERED_SIZES) for n in DUST_SIZES]
     worlds.append((*point_cloud(np.random.default_rng(7)), False))
     rows = []
     for world, start, goal, pictures in worlds:
-        for planner in planners:
+        configs = [(planner, False) for planner in planners] + ([("astar", True)] if pictures else [])
+        for planner, render in configs:
             if progress is not None:
-                progress(f"{world.name} ({len(world.blocks):,} boxes) with {planner} ...")
-            rows.append(end_to_end(world, start, goal, planner))
-        if pictures:
-            if progress is not None:
-                progress(f"{world.name} with astar, rendering every picture ...")
-            rows.append(end_to_end(world, start, goal, "astar", render=True))
+                what = "rendering every picture" if render else f"{len(world.blocks):,} boxes"
+                progress(f"{world.name} with {planner} ({what}), {repeats} run{'s' if repeats > 1 else ''} ...")
+            rows.append(median_row([end_to_end(world, start, goal, planner, render=render) for _ in range(repeats)]))
     return rows
 
 

@@ -45,3 +45,11 @@ def test_validate_rows_time_each_file_format():
     rows = scale.validate_rows(points=3000)
     assert [r["exit"] for r in rows] == [0, 0, 0] and all(r["peak_rss_mb"] > 50 for r in rows)
     assert ".json" in scale.validate_markdown(rows)
+
+
+def test_repeated_runs_give_their_medians():
+    runs = [{"world": "w", "total_s": t, "plan_s": p, "peak_rss_mb": r, "exit": e, "plan_time_s": 0.1}
+            for t, p, r, e in ((3.0, 1.0, 100.0, 0), (1.0, None, 300.0, 0), (2.0, 3.0, 200.0, 1))]
+    row = scale.median_row(runs)
+    assert row["total_s"] == 2.0 and row["peak_rss_mb"] == 200.0 and row["plan_s"] == 2.0
+    assert row["exit"] == 1 and row["runs"] == 3 and row["world"] == "w"
