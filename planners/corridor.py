@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.geometry.boxtree import BoxTree, boxes_overlapping, tree_meets
+from planners.geometry.boxtree import BoxTree, tree_box, tree_meets, tree_overlapping
 
 GAP_M = 1e-9   # a grown face stops this short of a blocking box: the box stays disjoint from it
 
@@ -39,46 +39,51 @@ def grow_box(tree: BoxTree, boundary: np.ndarray, seed,
         return None
     cap_lo = np.maximum(boundary[:3], lo - params.reach_m)
     cap_hi = np.minimum(boundary[3:], hi + params.reach_m)
-    near = boxes_overlapping(tree, cap_lo, cap_hi)
-    if not box_free(near, lo, hi):
+    if not boxes_all_free(tree, boundary, np.concatenate([lo, hi])[None, :]):
         return None
-    nlo, nhi = near[:, :3], near[:, 3:]
-    _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, params.step_m)
+    rows = np.empty(max(len(tree.boxes), 1), dtype=np.int64)
+    _grow_kernel(tree, lo, hi, cap_lo, cap_hi, float(params.step_m), GAP_M, rows)
     box = np.concatenate([lo, hi])
     return box if boxes_all_free(tree, boundary, box[None, :]) else None   # the certificate, on the tree
 
 
-def _grow_faces(lo, hi, nlo, nhi, cap_lo, cap_hi, step) -> None:
-    """Grow every face of [lo, hi] in place, by at most ``step`` a round, until each is blocked
-    by a box (nlo, nhi) or its cap."""
-    _grow_kernel(lo, hi, np.ascontiguousarray(nlo), np.ascontiguousarray(nhi), cap_lo, cap_hi, float(step), GAP_M)
-
-
 @numba.njit(cache=True, nogil=True)
-def _grow_kernel(lo, hi, nlo, nhi, cap_lo, cap_hi, step, gap):
-    """``_grow_faces`` compiled: each round, per axis, the upper face moves to the nearest box
-    ahead of it that overlaps the face across (less ``gap``), by at most ``step``; likewise the
-    lower face. The rounds end when no face moves."""
+def _grow_kernel(tree, lo, hi, cap_lo, cap_hi, step, gap, rows):
+    """Grow every face of [lo, hi] in place: each round, per axis, the upper face moves to the
+    nearest box ahead of it that overlaps the face across (less ``gap``), by at most ``step``;
+    likewise the lower face; the rounds end when no face moves. Only the boxes in the slab a
+    face could move through this round (``step`` and ``gap`` deep) can stop it, so each face
+    asks the tree for that slab alone: the cost follows the boxes round the corridor, not
+    those within its reach."""
+    slab_lo = np.empty(3)
+    slab_hi = np.empty(3)
     growing = True
     while growing:
         growing = False
         for axis in range(3):
-            o1, o2 = (axis + 1) % 3, (axis + 2) % 3
-            ahead, behind = np.inf, -np.inf
-            for i in range(nlo.shape[0]):
-                if nlo[i, o1] <= hi[o1] and nhi[i, o1] >= lo[o1] and nlo[i, o2] <= hi[o2] and nhi[i, o2] >= lo[o2]:
-                    if nlo[i, axis] > hi[axis] and nlo[i, axis] < ahead:
-                        ahead = nlo[i, axis]
-                    if nhi[i, axis] < lo[axis] and nhi[i, axis] > behind:
-                        behind = nhi[i, axis]
-            limit = min(cap_hi[axis], ahead - gap)
-            new = min(hi[axis] + step, limit)
-            if new > hi[axis]:
-                hi[axis], growing = new, True
-            limit = max(cap_lo[axis], behind + gap)
-            new = max(lo[axis] - step, limit)
-            if new < lo[axis]:
-                lo[axis], growing = new, True
+            for upper in (True, False):
+                for d in range(3):
+                    slab_lo[d], slab_hi[d] = lo[d], hi[d]
+                if upper:   # no further than the cap: a box beyond it cannot stop the face
+                    slab_lo[axis], slab_hi[axis] = hi[axis], min(hi[axis] + step + 2 * gap, cap_hi[axis])
+                else:
+                    slab_lo[axis], slab_hi[axis] = max(lo[axis] - step - 2 * gap, cap_lo[axis]), lo[axis]
+                found = tree_overlapping(tree, slab_lo, slab_hi, rows)
+                nearest = np.inf if upper else -np.inf
+                for q in range(found):
+                    b = tree_box(tree, rows[q])
+                    if upper and b[axis] > hi[axis] and b[axis] < nearest:
+                        nearest = b[axis]
+                    if not upper and b[axis + 3] < lo[axis] and b[axis + 3] > nearest:
+                        nearest = b[axis + 3]
+                if upper:
+                    new = min(hi[axis] + step, min(cap_hi[axis], nearest - gap))
+                    if new > hi[axis]:
+                        hi[axis], growing = new, True
+                else:
+                    new = max(lo[axis] - step, max(cap_lo[axis], nearest + gap))
+                    if new < lo[axis]:
+                        lo[axis], growing = new, True
 
 
 def box_free(boxes: np.ndarray, lo, hi) -> bool:

@@ -200,6 +200,48 @@ def test_grown_boxes_are_free_and_hold_their_seed():
     assert grown > 20
 
 
+def _grown_by_comparing_every_box(boxes, boundary, p, reach=2.0, step=0.25, gap=1e-9):
+    """grow_box's growth written plainly: every box within reach compared at every round."""
+    lo, hi = p.copy(), p.copy()
+    cap_lo, cap_hi = np.maximum(boundary[:3], lo - reach), np.minimum(boundary[3:], hi + reach)
+    near = boxes[np.all(boxes[:, :3] <= cap_hi, axis=1) & np.all(boxes[:, 3:] >= cap_lo, axis=1)]
+    growing = True
+    while growing:
+        growing = False
+        for a in range(3):
+            o = [(a + 1) % 3, (a + 2) % 3]
+            across = np.all(near[:, o] <= hi[o], axis=1) & np.all(near[:, [k + 3 for k in o]] >= lo[o], axis=1)
+            ahead = near[across & (near[:, a] > hi[a]), a]
+            behind = near[across & (near[:, a + 3] < lo[a]), a + 3]
+            new = min(hi[a] + step, cap_hi[a], (ahead.min() if len(ahead) else np.inf) - gap)
+            if new > hi[a]:
+                hi[a], growing = new, True
+            new = max(lo[a] - step, cap_lo[a], (behind.max() if len(behind) else -np.inf) + gap)
+            if new < lo[a]:
+                lo[a], growing = new, True
+    return np.concatenate([lo, hi])
+
+
+def test_a_box_grows_as_comparing_every_box_within_reach_would_grow_it():
+    """Each face asks the tree only for the slab it could cross in a round: the same box as
+    comparing every box within reach, among dust and among large boxes."""
+    rng = np.random.default_rng(8)
+    boundary = np.array([0, 0, 0, 10, 10, 10.0])
+    checked = 0
+    for size in (0.02, 0.4):
+        lo = rng.uniform(0, 10, (2000, 3))
+        boxes = np.hstack([lo, lo + rng.exponential(size, lo.shape)])
+        tree = build_tree(boxes)
+        for _ in range(40):
+            p = rng.uniform(0, 10, 3)
+            box = grow_box(tree, boundary, p)
+            if box is None:
+                continue
+            checked += 1
+            assert np.array_equal(box, _grown_by_comparing_every_box(boxes, boundary, p))
+    assert checked > 40
+
+
 def test_the_corridor_holds_every_fillet_and_is_free():
     pts, boxes = _bend(90)
     traj = time_blended(pts, LIMITS, build_tree(boxes), BOUNDARY)
