@@ -10,7 +10,8 @@ Bodies are created on demand: before a query, every box whose padded bounds over
 bounding box of a queried segment (grown by the validator's reach) is loaded, found by a plain
 comparison of bounds (numpy, boxes sorted into columns by xmin and by ymin within a column).
 A box outside a segment's bounding box cannot touch the segment, so the answers are those of a
-world holding every box, while a million-box map costs only the boxes near the path (PyBullet needs ~140 us and ~10 KB a body).
+world holding every box, while a million-box map costs only the boxes near the path (PyBullet
+needs ~140 us and ~10 KB a body; boxes of one size and colour are created in batches).
 Maps of up to ``EAGER_BOXES`` boxes are loaded whole at once, as before.
 """
 from __future__ import annotations
@@ -151,10 +152,13 @@ class World(OwnedClient):
         c = self._client
         t_last, done = time.perf_counter(), 0
         indices = np.asarray(indices, dtype=np.int64)
+        if not len(indices):
+            return
         keys = np.hstack([self._blocks[indices, 3:] - self._blocks[indices, :3], self.map.colors[indices]])
         _, group = np.unique(keys, axis=0, return_inverse=True)
-        for g in np.unique(group.reshape(-1)):
-            members = indices[group.reshape(-1) == g]
+        by_group = np.argsort(group.reshape(-1), kind="stable")   # each group's boxes in a run, in index order
+        starts = np.flatnonzero(np.diff(group.reshape(-1)[by_group], prepend=-1))
+        for members in np.split(indices[by_group], starts[1:]):
             box, rgb = self._blocks[members[0]], self.map.colors[members[0]]
             half = ((box[3:] - box[:3]) / 2.0 + PAD_M) * SCALE
             col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half.tolist())
