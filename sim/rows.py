@@ -1,4 +1,5 @@
-"""Long lists of a report kept as arrays: a path's points and its per-segment records.
+"""Long lists kept as arrays: a report's path points and per-segment records (and a timed
+polyline's segments, ``sim.motion.trajectory.Segments``).
 
 A 100,000-point path as Python lists and dicts takes some 70 MB; as these views it takes the
 arrays' 7 MB. Each behaves as the list it stands for (``len``, indexing, iteration, ``==``

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import ruckig
+
+from sim.rows import Rows
 
 
 class TrajectoryError(ValueError):
@@ -53,7 +54,7 @@ def sample_times(total_s: float, period_s: float) -> np.ndarray:
     return np.append(times, total_s) if times[-1] < total_s else times
 
 
-class Segments(Sequence):
+class Segments(Rows):
     """The moving segments of a timed polyline, as (a, b, length, ruckig trajectory) tuples made
     when asked from arrays: a 100,000-point path's take 5 MB, not 40 (its moves are shared
     by the segments of one length)."""
@@ -64,9 +65,7 @@ class Segments(Sequence):
     def __len__(self) -> int:
         return len(self.lengths)
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
+    def item(self, i: int) -> tuple:
         return self.starts[i].copy(), self.ends[i].copy(), float(self.lengths[i]), self.moves[self.move_of[i]]
 
 
