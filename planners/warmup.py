@@ -29,7 +29,7 @@ def warm_up(name: str | None = None) -> None:
     ``name`` None: every one of ours. A peer's or a user's planner plans in its own process:
     nothing of ours to warm here. A warm-up already running (``start_warm_up``) is waited for."""
     with _LOCK:
-        if name not in _WARM and None not in _WARM:
+        if not is_warm(name):
             _warm(name)
             _WARM.add(name)
 

@@ -92,6 +92,4 @@ def merge_boxes(boxes: np.ndarray, with_source: bool = False):
                 source = np.concatenate([source[~cand], source[cand][order][first]])
         if len(out) == n:
             break
-    if len(out) == len(b):
-        out, source = b, np.arange(len(b))
-    return (out, source) if with_source else out
+    return (out, source) if with_source else out   # nothing merged: ``b`` itself, in its order
