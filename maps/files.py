@@ -26,6 +26,10 @@ class MissingFileError(UserFileError):
     """The file named does not exist."""
 
 
+class TooManyNumbersError(UserFileError):
+    """A JSON document holding more numbers than its reader allowed (``parse_json``'s ``max_numbers``)."""
+
+
 def _kind(mode: int) -> str:
     for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
                        (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
@@ -117,7 +121,7 @@ def parse_json(text: str, source: str, nonfinite: bool = False, max_numbers: int
     def number(token: str, kind):
         count[0] += 1
         if max_numbers is not None and count[0] > max_numbers:
-            raise UserFileError(f"{source}{_line_of(text, token)}: more than {max_numbers} numbers")
+            raise TooManyNumbersError(f"{source}{_line_of(text, token)}: more than {max_numbers} numbers")
         if len(token) > MAX_JSON_NUMBER_CHARS:
             raise UserFileError(f"{source}{_line_of(text, token)}: a number of {len(token)} characters "
                                 f"({token[:12]}...) is not a usable value")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maps.files import UserFileError, parse_json, read_user_file
+from maps.files import TooManyNumbersError, UserFileError, parse_json, read_user_file
 
 MAX_PATH_BYTES = 64 * 1024 * 1024    # 100,000 points take 3-8 MB as text
 MAX_PATH_POINTS = 100_000     # validating, executing and reporting cost about 0.1 ms and 6 KB a point
@@ -96,9 +96,10 @@ def _json(p: Path, text: str) -> np.ndarray:
         raise PathFileError(f"{p}: {too_many_points(text.count('[') - 1)}")
     try:
         doc = parse_json(text, str(p), nonfinite=True, max_numbers=JSON_NUMBERS_PER_POINT * MAX_PATH_POINTS)
+    except TooManyNumbersError as exc:
+        raise PathFileError(f"{exc} (a path has at most {MAX_PATH_POINTS} points)") from None
     except UserFileError as exc:
-        raise PathFileError(str(exc) + (f" (a path has at most {MAX_PATH_POINTS} points)"
-                                        if "more than" in str(exc) and "numbers" in str(exc) else "")) from None
+        raise PathFileError(str(exc)) from None
     if isinstance(doc, dict):
         if "path" not in doc:
             raise PathFileError(f"{p}: a JSON object must have a \"path\" list (keys: {', '.join(map(str, doc))[:200]})")
