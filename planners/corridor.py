@@ -86,20 +86,6 @@ def _grow_kernel(tree, lo, hi, cap_lo, cap_hi, step, gap, rows):
                         lo[axis], growing = new, True
 
 
-def box_free(boxes: np.ndarray, lo, hi) -> bool:
-    """True when the closed box [lo, hi] meets none of ``boxes`` (N, 6), all closed."""
-    return boxes_free(boxes, np.concatenate([lo, hi])[None, :])
-
-
-def boxes_free(obstacles: np.ndarray, boxes: np.ndarray) -> bool:
-    """True when none of the closed ``boxes`` (M, 6) meets any closed ``obstacles`` (N, 6)."""
-    if not len(obstacles) or not len(boxes):
-        return True
-    meet = np.all(obstacles[None, :, :3] <= boxes[:, None, 3:], axis=2) & \
-        np.all(obstacles[None, :, 3:] >= boxes[:, None, :3], axis=2)
-    return not bool(meet.any())
-
-
 def boxes_all_free(tree, boundary: np.ndarray, boxes: np.ndarray) -> bool:
     """True when every box (n, 6) lies inside ``boundary`` and meets no box of ``tree`` (closed
     boxes; compiled, stopping at the first that meets one)."""

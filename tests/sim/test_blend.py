@@ -8,7 +8,7 @@ import pytest
 import maps
 from planners import registry
 from planners.collision import segments_free, segments_free_tree
-from planners.corridor import box_free, grow_box
+from planners.corridor import grow_box
 from planners.geometry.boxtree import build_tree, distance_to_boxes
 from planners.problem import InvalidProblem, Problem
 from sim.bench.execution import helix
@@ -18,6 +18,20 @@ from sim.motion.trajectory import Limits, lower_bound_s, polyline_deviation, tim
 
 LIMITS = Limits()
 BOUNDARY = np.array([-20, -20, -20, 20, 20, 20.0])
+
+
+def boxes_free(obstacles: np.ndarray, boxes: np.ndarray) -> bool:
+    """The plain test: none of the closed ``boxes`` (M, 6) meets any closed ``obstacles`` (N, 6)."""
+    if not len(obstacles) or not len(boxes):
+        return True
+    meet = np.all(obstacles[None, :, :3] <= boxes[:, None, 3:], axis=2) & \
+        np.all(obstacles[None, :, 3:] >= boxes[:, None, :3], axis=2)
+    return not bool(meet.any())
+
+
+def box_free(boxes: np.ndarray, lo, hi) -> bool:
+    """The closed box [lo, hi] meets none of ``boxes``, by the plain test."""
+    return boxes_free(boxes, np.concatenate([lo, hi])[None, :])
 
 
 def _bend(angle_deg: float):
@@ -325,7 +339,7 @@ def test_raising_v_max_never_slows_a_dense_helix():
 def test_boxes_all_free_is_the_exact_closed_overlap_test():
     """The compiled test against the plain one: every query box inside the boundary and meeting
     no obstacle (closed boxes: a shared face is a meeting), on random worlds."""
-    from planners.corridor import boxes_all_free, boxes_free
+    from planners.corridor import boxes_all_free
 
     rng = np.random.default_rng(9)
     agree = {True: 0, False: 0}
