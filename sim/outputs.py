@@ -171,7 +171,7 @@ def _write(v, level: int, fh) -> None:
     if isinstance(v, dict) and v and all(isinstance(k, str) for k in v):
         fh.write("{\n")
         for n, (k, x) in enumerate(v.items()):
-            fh.write(f"{',' if n else ''}{chr(10) if n else ''}{pad}  {json.dumps(str(k))}: ")
+            fh.write((",\n" if n else "") + f"{pad}  {json.dumps(str(k))}: ")
             _write(x, level + 1, fh)
         fh.write("\n" + pad + "}")
     elif isinstance(v, (list, tuple, Rows)) and len(v) > COMPACT_LIST:
