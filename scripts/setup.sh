@@ -47,6 +47,10 @@ if [ ! -f "$stamp" ]; then
     touch "$stamp"
 fi
 
+# The project's bytecode, written now even where PYTHONDONTWRITEBYTECODE is set: otherwise every
+# script (and the test suite's hundreds of them) compiles the sources again at start-up (0.1 s each).
+.venv/bin/python -m compileall -q -j 0 maps planners sim scripts >/dev/null
+
 # Compile the numba kernels into their on-disk cache now, by running the real pipeline once per
 # planner on a small map, so that the first run_sim.py is as quick as the second. Redone when
 # the compiled sources change.

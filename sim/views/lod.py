@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from maps import Map
 from planners.geometry.polyline import points_along
@@ -97,6 +96,8 @@ def _chosen(blocks: np.ndarray, path: np.ndarray, count: int) -> np.ndarray:
     left = np.flatnonzero(~taken)
     if need <= 0 or not len(left):
         return np.sort(big)
+    from scipy.spatial import cKDTree  # on first use: a small map's run does not pay its 0.3 s import
+
     samples = points_along(path, PATH_SAMPLES)[1]
     # the k nearest boxes of each point along the path, closest first: spread along the whole path
     tree = cKDTree(0.5 * (blocks[left, :3] + blocks[left, 3:]))
