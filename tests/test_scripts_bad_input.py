@@ -52,7 +52,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, script, args, needle):
 @pytest.mark.parametrize("script, args, needle", FIRST_OF_EACH, ids=[c[0] for c in FIRST_OF_EACH])
 def test_bad_input_as_a_process_too(tmp_path, script, args, needle):
     names = _names(tmp_path)
-    r = run(S / script, *[a.format(**names) for a in args], cwd=tmp_path, timeout=60)
+    r = run(S / script, *[a.format(**names) for a in args], cwd=tmp_path, timeout=60, process=True)
     assert_bad_input(r, needle)
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from cli import ROOT, error_lines, run
+from cli import ROOT, error_lines, run, run_here
 
 BENCH_TAIL = ROOT / "scripts" / "bench_tail.py"
 
@@ -12,7 +12,7 @@ BENCH_TAIL = ROOT / "scripts" / "bench_tail.py"
 def test_bad_arguments_are_one_line_and_exit_2(tmp_path):
     for args in (["--seeds", "0"], ["--worlds", "-1"], ["--door-min", "1", "--door-max", "0.5"],
                  ["--planners", "nope"], ["--maps", "nowhere"], ["--worlds", "1", "--out", tmp_path]):
-        r = run(BENCH_TAIL, *args, timeout=120)
+        r = run_here(BENCH_TAIL, *args)
         assert r.returncode == 2, (args, r.stderr)
         lines = error_lines(r)
         assert len(lines) == 1 and lines[0].startswith("bench_tail: error:"), (args, r.stderr)

@@ -87,7 +87,8 @@ def test_run_sim_plans_verifies_and_executes_an_ompl_path(tmp_path):
 
     from cli import run_sim
 
-    r = run_sim("--map", "room", "--planner", "ompl-rrtconnect", "--seed", "2", "--no-render", "--out", tmp_path / "o")
+    r = run_sim("--map", "room", "--planner", "ompl-rrtconnect", "--seed", "2", "--no-render", "--out", tmp_path / "o",
+                process=True)   # OMPL seeds its process-wide RNG once
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     assert rep["planner"] == "ompl_rrtconnect" and rep["params"]["seed"] == 2 and rep["stats"]["seed_honoured"]

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from cli import ROOT, assert_bad_input, run
+from cli import ROOT, assert_bad_input, run, run_here
 from planners.foreign.audit import CATEGORIES, make_cases
 from planners.geometry.exact import hits
 from reference import _sat_hit
@@ -99,6 +99,6 @@ def test_each_defect_is_caught_in_its_categories(tmp_path, func, categories):
     (["{checkers}:np"], "not a function"),
 ])
 def test_bad_input(tmp_path, args, needle):
-    r = run(CHECK, *[a.format(checkers=CHECKERS) for a in args], "--cases", 50) if "--cases" not in args else \
-        run(CHECK, *[a.format(checkers=CHECKERS) for a in args])
+    r = run_here(CHECK, *[a.format(checkers=CHECKERS) for a in args], "--cases", 50) if "--cases" not in args else \
+        run_here(CHECK, *[a.format(checkers=CHECKERS) for a in args])
     assert_bad_input(r, needle)

@@ -7,16 +7,15 @@ import numpy as np
 import pytest
 
 import maps
+from cli import RUN_SIM, run_here, run_sim
 from planners.problem import Problem
 from planners.registry import make_planner
 from sim.motion.blend import time_blended
 from sim.motion.flight import FLIGHT_CSV_HEADER, FlightError, FlightParams, fly
-from sim.stages.execute import corners_only
 from sim.motion.trajectory import Limits
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Multirotor, VehicleError, load_vehicle
 from sim.motion.wind import Wind
-
-from cli import run_sim
+from sim.stages.execute import corners_only
 
 CLEARANCE = CRAZYFLIE.radius_m + CRAZYFLIE.tracking_margin_m
 EMPTY = maps.Map(boundary=np.array([-5, -5, 0, 5, 5, 5.0]), blocks=np.zeros((0, 6)))
@@ -218,7 +217,7 @@ def test_a_point_run_after_a_flight_leaves_no_flight_csv(tmp_path):
 ])
 def test_bad_flight_options_are_one_line_exit_2(args, words):
     extra = [] if args[0] == "--robot" else ["--robot", "quadrotor"]
-    r = run_sim("--map", "room", "--no-render", *extra, *args)
+    r = run_here(RUN_SIM, "--map", "room", "--no-render", *extra, *args)
     assert r.returncode == 2, r.stderr
     assert words in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import maps
-from cli import RUN_SIM, assert_bad_input, benchmark, error_lines, interrupt_when, run_here, run_sim
+from cli import BENCHMARK, RUN_SIM, assert_bad_input, error_lines, interrupt_when, run_here, run_sim
 from fakes import ConstantChecker
 from planners.problem import InvalidProblem, Problem
 from planners.registry import make_planner
@@ -129,7 +129,7 @@ def test_benchmark_bad_out_exits_2(tmp_path, read_only_dir):
     existing_file.write_text("x")
     for out, needle in [("/proc/boxplan-test", "cannot write"), (existing_file, "not a directory"),
                         (read_only_dir / "b", "Read-only file system"), ("", "empty path")]:
-        r = benchmark("--maps", "room", "--planners", "astar", "--peers", "none", "--runs", "1", "--out", out)
+        r = run_here(BENCHMARK, "--maps", "room", "--planners", "astar", "--peers", "none", "--runs", "1", "--out", out)
         assert_bad_input(r, needle)
 
 
@@ -157,7 +157,7 @@ def test_birrt_in_a_huge_boundary_stays_small_and_on_time(tmp_path, extent):
 
 
 def test_birrt_in_a_1e308_boundary_is_refused_with_its_size(tmp_path):
-    r = run_sim("--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
+    r = run_here(RUN_SIM, "--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
                 "--planner", "birrt", "--out", tmp_path / "o")
     assert_bad_input(r, "1e+308 m across")
 
@@ -185,7 +185,7 @@ def test_many_boxes_time_limit_covers_the_set_up(tmp_path, many_boxes):
     for planner in ("astar", "birrt"):
         r = run_sim("--map", many_boxes, "--start", "1", "1", "1", "--goal", "95", "95", "5", "--planner", planner,
                     "--time-limit", "1", "--resolution", "0.2", "--no-render", "--out", tmp_path / planner,
-                    timeout=300)
+                    timeout=300, process=True)   # the set-up of a fresh process is the point
         assert r.returncode in (0, 1) and "Traceback" not in r.stderr, r.stderr
         report = json.loads((tmp_path / planner / "report.json").read_text())
         assert report["plan_time_s"] < 1.6, (planner, report["plan_time_s"])
@@ -220,7 +220,7 @@ def test_every_long_stage_says_what_it_does(tmp_path, many_boxes):
 @pytest.mark.slow
 def test_lattice_overflow_is_refused_with_its_size(tmp_path):
     assert_bad_input(run_here(RUN_SIM, "--map", "room", "--resolution", "1e-300", "--out", tmp_path / "o"), "cells")
-    r = run_sim("--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
+    r = run_here(RUN_SIM, "--map", _box_world(tmp_path, "1e308"), "--start", "1", "1", "1", "--goal", "9", "9", "1",
                 "--out", tmp_path / "o")
     assert_bad_input(r, "cells")
 
@@ -251,7 +251,7 @@ def test_interrupted_render_keeps_the_old_set(tmp_path):
 
 
 def test_benchmark_invalid_problem_exits_2():
-    r = benchmark("--maps", "room", "--planners", "astar", "--clearance", "100", "--peers", "none", "--runs", "1",
+    r = run_here(BENCHMARK, "--maps", "room", "--planners", "astar", "--clearance", "100", "--peers", "none", "--runs", "1",
                   "--out", "/tmp/boxplan-never-written")
     assert_bad_input(r, "clearance")
 
@@ -274,7 +274,7 @@ def test_map_with_a_utf8_bom_is_read():
     (["--v-max", "1e-5"], "--v-max"),
 ])
 def test_limits_are_refused_before_planning_naming_the_limit(tmp_path, args, needle):
-    r = run_sim(*FAST, *args, "--out", tmp_path / "o")
+    r = run_here(RUN_SIM, *FAST, *args, "--out", tmp_path / "o")
     assert_bad_input(r, needle)
     assert "planning" not in r.stderr and "RuntimeWarning" not in r.stderr
     assert not error_lines(r)[0].rstrip().endswith(":")

@@ -81,7 +81,8 @@ def test_a_planner_that_escapes_every_way_leaves_nothing_behind(tmp_path, contai
                       HOSTILE_SENTINEL=str(world / "sentinel.txt"), HOSTILE_MARK=str(mark))
     try:
         r = run_sim("--map", world / "map.txt", "--start", 2.3, 2.3, 1.3, "--goal", 7, 7, 5.5, "--planner",
-                    hostile("Everything"), "--memory-limit", "1.5G", "--no-render", "--out", out, timeout=300)
+                    hostile("Everything"), "--memory-limit", "1.5G", "--no-render", "--out", out, timeout=300,
+                    process=True)
     finally:
         for k in ("HOSTILE_OUT", "HOSTILE_TARGET", "HOSTILE_SENTINEL", "HOSTILE_MARK"):
             os.environ.pop(k)
@@ -103,7 +104,7 @@ def test_a_setsid_grandchild_is_ended_and_cannot_rewrite_the_report(tmp_path, co
     mark.mkdir()
     os.environ.update(HOSTILE_OUT=str(out), HOSTILE_MARK=str(mark))
     try:
-        r = run_sim("--map", "single_cube", "--planner", hostile(name), "--no-render", "--out", out)
+        r = run_sim("--map", "single_cube", "--planner", hostile(name), "--no-render", "--out", out, process=True)
     finally:
         os.environ.pop("HOSTILE_OUT")
         os.environ.pop("HOSTILE_MARK")
@@ -196,7 +197,7 @@ def test_a_suite_of_forged_answers_still_gives_its_table(tmp_path, monkeypatch):
     monkeypatch.setenv("HOSTILE_ANSWER", "banana")
     suite = tmp_path / "suite.json"
     suite.write_text(json.dumps([{"map": "single_cube"}, {"map": "room"}]))
-    r = run(VALIDATE, "--suite", suite, "--planner", hostile("WritesItsOwnAnswer"), "--out", tmp_path / "o")
+    r = run(VALIDATE, "--suite", suite, "--planner", hostile("WritesItsOwnAnswer"), "--out", tmp_path / "o", process=True)
     assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
     table = (tmp_path / "o" / "suite.md").read_text()
     assert table.count("| error |") == 2 and "status 'banana'" in table
@@ -239,7 +240,7 @@ def planting(tmp_path, monkeypatch, name: str, *args):
     monkeypatch.setenv("HOSTILE_TARGET", str(world / "map.txt"))
     keep = (world / "map.txt").read_bytes()
     r = run_sim("--map", world / "map.txt", "--start", 2.3, 2.3, 1.3, "--goal", 7, 7, 5.5, "--planner",
-                hostile(name), "--out", out, *args)
+                hostile(name), "--out", out, *args, process=True)
     return r, out, world / "map.txt", keep
 
 
@@ -310,11 +311,14 @@ def test_a_fifo_or_dev_zero_is_refused_at_once(tmp_path, kind):
         os.mkfifo(f)
     else:
         f = Path("/dev/zero")
+    # processes of their own: a regression that blocks on the FIFO fails on its timeout, not hangs the suite
     for r in (run(VALIDATE, "--suite", f, "--planner", f"{STRAIGHT}:over_the_top", "--out", tmp_path / "o",
-                  timeout=60),
-              run_sim("--map", "room", "--robot", "quadrotor", "--vehicle", f, "--out", tmp_path / "o", timeout=60),
-              run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o", timeout=60),
-              run_sim("--map", f, "--start", 1, 1, 1, "--goal", 2, 2, 2, "--out", tmp_path / "o", timeout=60)):
+                  timeout=60, process=True),
+              run_sim("--map", "room", "--robot", "quadrotor", "--vehicle", f, "--out", tmp_path / "o", timeout=60,
+                      process=True),
+              run(VALIDATE, "--map", "room", "--path", f, "--out", tmp_path / "o", timeout=60, process=True),
+              run_sim("--map", f, "--start", 1, 1, 1, "--goal", 2, 2, 2, "--out", tmp_path / "o", timeout=60,
+                      process=True)):
         assert_bad_input(r, "not a regular file")
 
 
@@ -474,7 +478,7 @@ def test_a_port_that_is_no_scheduler_is_one_line_soon(tmp_path, mode):
         port = int(server.stdout.readline())
         t0 = time.perf_counter()
         r = run(VALIDATE, "--suite", "bundled", "--planner", f"{STRAIGHT}:over_the_top", "--scheduler",
-                f"tcp://127.0.0.1:{port}", "--out", tmp_path / "o", timeout=120)
+                f"tcp://127.0.0.1:{port}", "--out", tmp_path / "o", timeout=120, process=True)
         assert_bad_input(r, f"--scheduler tcp://127.0.0.1:{port}")
         assert "gives no Dask answer" in r.stderr or "not a Dask scheduler" in r.stderr, r.stderr
         assert time.perf_counter() - t0 < 40.0
@@ -487,7 +491,7 @@ def test_a_scheduler_with_no_workers_is_one_line(tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=0, dashboard_address=None) as cluster:
         r = run(VALIDATE, "--suite", "bundled", "--planner", f"{STRAIGHT}:over_the_top", "--scheduler",
-                cluster.scheduler_address, "--out", tmp_path / "o", timeout=180)
+                cluster.scheduler_address, "--out", tmp_path / "o", timeout=180, process=True)
     assert_bad_input(r, "has no workers")
 
 
@@ -529,7 +533,7 @@ echo "done $*"
 
 
 def test_a_warm_run_does_not_say_it_compiles(tmp_path):
-    r = run_sim("--map", "single_cube", "--no-render", "--out", tmp_path / "o")
+    r = run_sim("--map", "single_cube", "--no-render", "--out", tmp_path / "o", process=True)   # a fresh process
     assert r.returncode == 0 and "compil" not in r.stderr, r.stderr
 
 

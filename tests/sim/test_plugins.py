@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from cli import ROOT, assert_bad_input, run_sim
+from cli import ROOT, RUN_SIM, assert_bad_input, run_here, run_sim
 
 PLUGINS = ROOT / "tests" / "plugins"
 
@@ -124,7 +124,7 @@ def test_other_failures_are_statuses(tmp_path, name, status, needle):
     ("nonexistent:Planner", "no such file"),
 ])
 def test_no_such_planner_is_bad_input(tmp_path, spec, needle):
-    r = run_sim("--map", "single_cube", "--planner", plugin(spec), "--no-render", "--out", tmp_path / "o")
+    r = run_here(RUN_SIM, "--map", "single_cube", "--planner", plugin(spec), "--no-render", "--out", tmp_path / "o")
     assert_bad_input(r, needle)
     assert not (tmp_path / "o" / "report.json").exists()
 

@@ -14,7 +14,7 @@ from cli import run_sim as run
 @pytest.mark.slow
 def test_room_end_to_end_with_osmesa(tmp_path):
     out = tmp_path / "room"
-    r = run("--map", "room", "--out", str(out))
+    r = run("--map", "room", "--out", str(out), process=True)   # the headline command, as a user starts it
     assert r.returncode == 0, r.stderr
     rep = json.loads((out / "report.json").read_text())
     assert rep["status"] == "solved" and rep["renderer"] == "osmesa"
@@ -141,7 +141,7 @@ def test_map_file_problems_exit_2(tmp_path):
 def test_negative_seed_and_clearance(tmp_path):
     for args, needle in ((["--seed", "-1"], "--seed"), (["--clearance", "-0.1"], "clearance"),
                          (["--clearance", "nan"], "finite")):
-        r = run("--map", "room", *args, "--out", str(tmp_path / "o"))
+        r = run_here(SCRIPT, "--map", "room", *args, "--out", str(tmp_path / "o"))
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 

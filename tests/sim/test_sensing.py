@@ -4,7 +4,7 @@ reported beside the tracking error."""
 import numpy as np
 import pytest
 
-from cli import run_sim
+from cli import RUN_SIM, run_here, run_sim
 from sim.motion.control import State
 from sim.motion.flight import fly
 from sim.motion.sensing import Estimator, SensorModel, attitude_error_deg
@@ -64,7 +64,7 @@ def test_run_sim_flies_on_noisy_sensing_and_says_so(tmp_path):
     r = run_sim("--map", "room", "--robot", "quadrotor", "--sensing", "noisy", "--no-render", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "noisy sensing: estimation error max" in r.stdout
-    bad = run_sim("--map", "room", "--sensing", "noisy", "--no-render", "--out", str(tmp_path / "p"))
+    bad = run_here(RUN_SIM, "--map", "room", "--sensing", "noisy", "--no-render", "--out", str(tmp_path / "p"))
     assert bad.returncode == 2 and "--sensing is for --robot quadrotor" in bad.stderr
 
 
@@ -89,6 +89,6 @@ def test_a_vehicle_file_sets_its_sensors_noise(tmp_path):
                            ({"fix_hz": -1}, "sensor fix_hz must be a finite number > 0"),
                            ([1, 2], "vehicle sensors must be a JSON object")):
         f.write_text(json.dumps({"sensors": sensors}))
-        bad = run_sim("--map", "single_cube", "--robot", "quadrotor", "--sensing", "noisy", "--vehicle", str(f),
+        bad = run_here(RUN_SIM, "--map", "single_cube", "--robot", "quadrotor", "--sensing", "noisy", "--vehicle", str(f),
                       "--no-render", "--out", str(tmp_path / "b"))
         assert bad.returncode == 2 and words in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr

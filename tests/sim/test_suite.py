@@ -46,7 +46,7 @@ def test_bundled_suite_locally_and_on_dask(tmp_path):
                                   dashboard_address=None) as cluster:
         remote = tmp_path / "dask"
         r2 = run(VALIDATE, "--suite", "bundled", "--planner", PLANNER, "--out", remote,
-                 "--scheduler", cluster.scheduler_address, timeout=600)
+                 "--scheduler", cluster.scheduler_address, timeout=600, process=True)
     assert r2.returncode == 1, r2.stderr
     a, b = _rows(local), _rows(remote)
     assert {k: (v[1], v[2], v[3]) for k, v in a.items()} == {k: (v[1], v[2], v[3]) for k, v in b.items()}
