@@ -41,15 +41,21 @@ def test_bundled_suite_locally_and_on_dask(tmp_path):
             assert cells[2].startswith("INVALID: segment")
     assert f"{sum(s == 'solved' for s in statuses.values())} of 7 problems valid" in r.stdout
 
+    # on the scheduler: one solved and one invalid problem of the same suite, as a suite file of
+    # the bundled names (what is compared is the rows, not the seven maps again)
     distributed = pytest.importorskip("distributed")
+    picked = [next(k for k, v in statuses.items() if v == status) for status in ("solved", "invalid")]
+    suite = tmp_path / "two.json"
+    suite.write_text(json.dumps({"problems": [{"map": k, "name": k} for k in picked]}))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         remote = tmp_path / "dask"
-        r2 = run(VALIDATE, "--suite", "bundled", "--planner", PLANNER, "--out", remote,
+        r2 = run(VALIDATE, "--suite", suite, "--planner", PLANNER, "--out", remote,
                  "--scheduler", cluster.scheduler_address, timeout=600, process=True)
     assert r2.returncode == 1, r2.stderr
     a, b = _rows(local), _rows(remote)
-    assert {k: (v[1], v[2], v[3]) for k, v in a.items()} == {k: (v[1], v[2], v[3]) for k, v in b.items()}
+    assert list(b) == picked
+    assert {k: (a[k][1], a[k][2], a[k][3]) for k in picked} == {k: (v[1], v[2], v[3]) for k, v in b.items()}
 
 
 @pytest.mark.slow
