@@ -110,6 +110,7 @@ class SE3Controller:
         self._kp = np.asarray(gains.kp, dtype=float)
         self._kv = np.asarray(gains.kv, dtype=float)
         self._ki = np.asarray(gains.ki, dtype=float)
+        self._integral_max = gains.integral_limit_m_s / np.maximum(self._ki, 1e-12)   # per axis
         self._J = vehicle.inertia
         self._drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
         self._integral = np.zeros(3)
@@ -124,10 +125,9 @@ class SE3Controller:
         veh = self.vehicle
         m = veh.mass_kg
         err = pos - ref_p
-        limit = self.gains.integral_limit_m_s
         small = np.abs(err) < self.gains.integrate_within_m     # conditional integration: no wind-up on a step
-        self._integral = np.clip(self._integral + np.where(small, err, 0.0) * dt,
-                                 -limit / np.maximum(self._ki, 1e-12), limit / np.maximum(self._ki, 1e-12))
+        top = self._integral_max
+        self._integral = np.minimum(np.maximum(self._integral + np.where(small, err, 0.0) * dt, -top), top)
         drag = rotor_speed_sum * (R @ (self._drag * (R.T @ ref_v)))
         if self._last is not None and dt > 0 and self.gains.observer_s > 0:
             # disturbance observer: the measured acceleration minus what the last command asked for
@@ -135,17 +135,17 @@ class SE3Controller:
             self._dist += min(1.0, dt / self.gains.observer_s) * (seen - self._dist)
         force = m * (-self._kp * err - self._kv * (vel - ref_v) - self._ki * self._integral + ref_a
                      + GRAVITY_M_S2 * E3 - self._dist) + drag
-        norm = float(np.linalg.norm(force))
+        norm = math.sqrt(float(force @ force))     # np.linalg.norm's own arithmetic, without its wrapper
         if norm < 1e-9:
             force, norm = m * 1e-3 * E3, m * 1e-3      # free fall asked: keep a defined attitude
         b3 = force / norm
         cy, sy = math.cos(ref.yaw), math.sin(ref.yaw)
         b2 = _cross(b3, np.array([cy, sy, 0.0]))      # body x toward the heading, in the thrust's plane
-        if np.linalg.norm(b2) < 1e-6:                 # thrust along the heading: take it from its normal
+        if math.sqrt(float(b2 @ b2)) < 1e-6:          # thrust along the heading: take it from its normal
             b2 = _cross(b3, np.array([-sy, cy, 0.0]))
-        b2 /= np.linalg.norm(b2)
+        b2 /= math.sqrt(float(b2 @ b2))
         b1 = _cross(b2, b3)
-        Rd = np.column_stack([b1, b2, b3])
+        Rd = np.array([b1, b2, b3]).T
         thrust = float(force @ R[:, 2])
         self._last = (np.array(vel, dtype=float), (thrust * R[:, 2] - drag) / m - GRAVITY_M_S2 * E3)
         # body rates the reference's jerk asks for (the thrust direction's rate of change)

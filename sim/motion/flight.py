@@ -192,6 +192,9 @@ class _Rotors:
         self.drag = np.array([vehicle.drag_xy_kg_per_rad, vehicle.drag_xy_kg_per_rad, vehicle.drag_z_kg_per_rad])
         self.quadratic = np.asarray(vehicle.quadratic_drag_n_per_m2_s2, dtype=float)
         self.spin_km = vehicle.spin * vehicle.km
+        self.kf = vehicle.kf                            # the vehicle's derived constants, once
+        self.rp = vehicle.rotor_positions
+        self.rp_x, self.rp_y = self.rp[:, 0], self.rp[:, 1]
 
     def command(self, squared_speeds: np.ndarray) -> bool:
         """Set the rotors' target speeds; whether any is beyond what the rotors can reach."""
@@ -199,7 +202,8 @@ class _Rotors:
         return bool(np.any(self.target > self.w_max))
 
     def advance(self) -> np.ndarray:
-        self.omega = np.clip(self.omega + self.lag * (self.target - self.omega), 0.0, self.w_max)
+        # np.clip's own values, without its wrapper's cost (this runs every physics step)
+        self.omega = np.minimum(np.maximum(self.omega + self.lag * (self.target - self.omega), 0.0), self.w_max)
         return self.omega
 
 
@@ -301,7 +305,8 @@ class FlightWorld(OwnedClient):
         within ``horizon_s`` (s, the time to the next call), at any acceleration the plant's
         rotors and gravity allow, with ``load_m`` to spare: so the engine sees each box before
         the vehicle can touch it, however far from the reference it strays."""
-        reach = (self.plant.radius_m + self.params.load_m + float(np.linalg.norm(velocity)) * horizon_s
+        v = np.asarray(velocity, dtype=float)
+        reach = (self.plant.radius_m + self.params.load_m + math.sqrt(float(v @ v)) * horizon_s
                  + 0.5 * self._max_accel * horizon_s ** 2)
         self._add(self._rows_near(np.asarray(position, float).reshape(1, 3), reach))
 
@@ -333,7 +338,7 @@ class FlightWorld(OwnedClient):
         log = _FlightLog()
         t_wall = t_last = time.perf_counter()
         state = self._state(rotors.omega)
-        rows[0] = [0.0, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
+        self._log_row(rows[0], 0.0, state, rotors.omega)
         est = None if sensing is None else Estimator(sensing, dt, np.random.default_rng(seed), state)
         est_err = np.zeros((n_steps + 1, 2))     # position (m), attitude (deg)
         for n in range(n_steps):
@@ -351,7 +356,7 @@ class FlightWorld(OwnedClient):
             if est is not None:
                 est.step(state, force / self.plant.mass_kg)
                 est_err[n + 1] = float(np.linalg.norm(est.p - state.p)), attitude_error_deg(est.R, state.R)
-            rows[n + 1] = [(n + 1) * dt, *state.p, *self._quat, *state.v, *state.w, *rotors.omega]
+            self._log_row(rows[n + 1], (n + 1) * dt, state, rotors.omega)
             if progress is not None and time.perf_counter() - t_last > 5.0:
                 progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
                 t_last = time.perf_counter()
@@ -366,6 +371,15 @@ class FlightWorld(OwnedClient):
                                  max_attitude_estimation_error_deg=float(est_err[:, 1].max()))
         return result
 
+    def _log_row(self, row: np.ndarray, t: float, state: State, omega: np.ndarray) -> None:
+        """One row of the flight log: t, position, quaternion, velocity, body rates, rotor speeds."""
+        row[0] = t
+        row[1:4] = state.p
+        row[4:8] = self._quat
+        row[8:11] = state.v
+        row[11:14] = state.w
+        row[14:] = omega
+
     def _reset(self, start: np.ndarray, yaw: float = 0.0) -> None:
         c = self._client
         c.resetBasePositionAndOrientation(self.body, start.tolist(), [0, 0, math.sin(yaw / 2), math.cos(yaw / 2)])
@@ -378,7 +392,7 @@ class FlightWorld(OwnedClient):
         lin, ang = pybullet.getBaseVelocity(body, physicsClientId=cid)
         R = np.array(pybullet.getMatrixFromQuaternion(quat)).reshape(3, 3)
         self._quat = np.array(quat)
-        return State(np.array(pos), np.array(lin), R, R.T @ np.array(ang), float(omega.sum()))
+        return State(np.array(pos), np.array(lin), R, R.T @ np.array(ang), float(np.add.reduce(omega)))
 
     def _step(self, state: State, rotors: "_Rotors", wind_v: np.ndarray) -> np.ndarray:
         """One physics step: the rotors follow their commands; their thrusts, moments and reaction
@@ -387,18 +401,19 @@ class FlightWorld(OwnedClient):
         veh, cid, body = self.plant, self._client._client, self.body
         omega = rotors.advance()
         w2 = omega * omega
-        thrusts = veh.kf * w2
-        rp = veh.rotor_positions
-        torque_body = np.array([float(rp[:, 1] @ thrusts), -float(rp[:, 0] @ thrusts), float(rotors.spin_km @ w2)])
+        thrusts = rotors.kf * w2
+        rp, rp_x, rp_y = rotors.rp, rotors.rp_x, rotors.rp_y
+        torque_body = np.array([float(rp_y @ thrusts), -float(rp_x @ thrusts), float(rotors.spin_km @ w2)])
         R, air = state.R, state.v - wind_v
         if self.params.ground_effect and R[2, 2] > 0:   # upright (gym-pybullet-drones applies it so)
             extra = thrusts * ground_effect(veh, state.p[2] + (rp @ R[2]) - self._ground_below(state.p, R))
             thrusts = thrusts + extra
-            torque_body += np.array([float(rp[:, 1] @ extra), -float(rp[:, 0] @ extra), 0.0])
-        force = R[:, 2] * thrusts.sum() - omega.sum() * (R @ (rotors.drag * (R.T @ air)))
+            torque_body += np.array([float(rp_y @ extra), -float(rp_x @ extra), 0.0])
+        # np.add.reduce: ndarray.sum's own arithmetic without its wrapper (every physics step)
+        force = R[:, 2] * np.add.reduce(thrusts) - np.add.reduce(omega) * (R @ (rotors.drag * (R.T @ air)))
         if self.params.quadratic_drag:
             air_body = R.T @ air
-            force = force - R @ (rotors.quadratic * float(np.linalg.norm(air_body)) * air_body)
+            force = force - R @ (rotors.quadratic * math.sqrt(float(air_body @ air_body)) * air_body)
         pybullet.applyExternalForce(body, -1, force.tolist(), state.p.tolist(), pybullet.WORLD_FRAME,
                                     physicsClientId=cid)
         pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
