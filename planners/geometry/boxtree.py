@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from planners.geometry.grid import GRID_MAX_TESTS, GRID_QUERY_CELLS, _build_grid, _grid_cell
-from planners.geometry.kernels import ROUNDING_GUARD_M, hits_box
+from planners.geometry.kernels import ROUNDING_GUARD_M, hits_box, read_only
 
 LEAF_BOXES = 4          # boxes per leaf of a BoxTree
 SMALL_WORLD_BOXES = 32  # up to this many boxes the tree is one leaf: a plain loop is fastest
@@ -206,7 +206,7 @@ def build_tree(boxes, order: np.ndarray | None = None) -> BoxTree:
     n_nodes = 2 * leaves - 1
     geo = np.empty((1 + n_nodes + rows, 6))
     sorted_boxes = geo[1 + n_nodes:]
-    index = _gather_rows(boxes, np.asarray(order, dtype=np.int64), sorted_boxes)
+    index = _gather_rows(read_only(boxes), np.asarray(order, dtype=np.int64), sorted_boxes)
     geo[1:1 + n_nodes] = _node_bounds(sorted_boxes, per_leaf, leaves, ROUNDING_GUARD_M)
     grid_f, grid = _build_grid(sorted_boxes, n)
     geo[0] = [*grid_f, n_nodes, per_leaf]

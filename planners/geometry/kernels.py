@@ -11,8 +11,17 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 ROUNDING_GUARD_M = 1e-9
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a``, for a kernel that only reads it: numba compiles a kernel once
+    per argument type, and a writable and a read-only array are two (a map's arrays are read-only)."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

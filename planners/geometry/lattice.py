@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from planners.geometry.kernels import ROUNDING_GUARD_M
+from planners.geometry.kernels import ROUNDING_GUARD_M, read_only
 
 
 @dataclass
@@ -178,7 +178,7 @@ def narrow_gaps(boundary: np.ndarray, boxes: np.ndarray, narrower_than: float, m
     at the first ``GAP_BUFFER`` gaps found; ``most`` then picks the narrowest of those.
     ``orders``: ``low_face_orders(boxes)``, when already known."""
     boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 6)
-    boundary = np.ascontiguousarray(boundary, dtype=np.float64)[:6]
+    boundary = read_only(np.ascontiguousarray(boundary, dtype=np.float64)[:6])
     most = np.ascontiguousarray(np.broadcast_to(np.asarray(most, dtype=np.int64), (3,)))
     middle = np.empty((3, GAP_BUFFER))
     width = np.empty((3, GAP_BUFFER))
