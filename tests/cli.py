@@ -24,17 +24,20 @@ def env(**extra) -> dict:
 
 
 VALIDATE = ROOT / "scripts" / "validate.py"
-IN_PROCESS = (RUN_SIM, VALIDATE)   # scripts whose runs need no interpreter of their own by default
+# scripts whose runs need no interpreter of their own by default (a user's code, when there is
+# any, runs in the sandbox's child either way)
+IN_PROCESS = (RUN_SIM, VALIDATE, *(ROOT / "scripts" / f"{name}.py" for name in
+                                   ("check_checker", "import_mesh", "make_example_mesh", "plot_blend")))
 
 
 def run(script: Path, *args, cwd=None, timeout: float = 600, prefix: tuple = (), umask: int | None = None,
         process: bool = False):
     """Run a script to completion; ``prefix`` (e.g. a prlimit command) goes before the interpreter.
 
-    run_sim.py and validate.py run in this process (``run_here``: the same main, outputs and exit
-    status, without the second of an interpreter's start-up and its kernels' loading) unless the
-    case is about the process itself: ``process=True``, a ``prefix`` or a ``umask`` (and ``timeout``
-    then bounds it). The other scripts start pools or import others' code: always a process."""
+    The scripts of ``IN_PROCESS`` run in this process (``run_here``: the same main, outputs and
+    exit status, without the second of an interpreter's start-up and its kernels' loading) unless
+    the case is about the process itself: ``process=True``, a ``prefix`` or a ``umask`` (and
+    ``timeout`` then bounds it). The others start process pools: always a process."""
     if script in IN_PROCESS and not (process or prefix or umask is not None):
         return run_here(script, *args, cwd=cwd)
     return run_process(script, *args, cwd=cwd, timeout=timeout, prefix=prefix, umask=umask)

@@ -1,20 +1,18 @@
 """Mesh import: greedy merging is exact; bad meshes and pitches are one-line errors."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from cli import ROOT, run_here, run_sim
+from cli import ROOT, run, run_here, run_sim
 from maps.voxels import greedy_boxes, rasterize, to_metres
 
-IMPORT = str(ROOT / "scripts" / "import_mesh.py")
-EXAMPLE = str(ROOT / "scripts" / "make_example_mesh.py")
+IMPORT = ROOT / "scripts" / "import_mesh.py"
+EXAMPLE = ROOT / "scripts" / "make_example_mesh.py"
 
 
 def _import(*args):
-    return subprocess.run([sys.executable, IMPORT, *map(str, args)], capture_output=True, text=True, timeout=300)
+    return run(IMPORT, *args)
 
 
 @pytest.mark.parametrize("density", [0.05, 0.5, 0.95])
@@ -40,7 +38,7 @@ def test_greedy_boxes_merge_blocky_shapes_into_few_boxes():
 def building(tmp_path_factory):
     d = tmp_path_factory.mktemp("mesh")
     stl = d / "building.stl"
-    r = subprocess.run([sys.executable, EXAMPLE, str(stl)], capture_output=True, text=True, timeout=120)
+    r = run(EXAMPLE, stl)
     assert r.returncode == 0, r.stderr
     return stl
 
