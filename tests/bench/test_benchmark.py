@@ -3,13 +3,12 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from sim import bench
 
-from cli import ROOT
+from cli import ROOT, run_here
 
 
 @pytest.mark.slow
@@ -40,8 +39,7 @@ def test_benchmark_cli_writes_csv_summary_and_figures(tmp_path):
 @pytest.mark.slow
 def test_benchmark_bad_input_exit_2(tmp_path):
     for args in (["--planners", "dijkstra"], ["--weights", "0.5"], ["--maps", "nope"], ["--runs", "0"]):
-        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), *args, "--out", str(tmp_path)],
-                           capture_output=True, text=True, timeout=120)
+        r = run_here(ROOT / "scripts" / "benchmark.py", *args, "--out", tmp_path)   # refused before any pool
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
