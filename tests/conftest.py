@@ -38,8 +38,9 @@ def pytest_xdist_auto_num_workers(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """The long end-to-end tests first, so a worker does not start one when the rest are done."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """The longest test (marked ``first``) at the very start, then the long end-to-end tests, so
+    that no worker starts a long one when the rest are done."""
+    items.sort(key=lambda item: (item.get_closest_marker("first") is None, item.get_closest_marker("slow") is None))
 
 
 def pytest_report_header(config):

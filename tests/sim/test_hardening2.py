@@ -258,6 +258,7 @@ def test_a_sample_limit_met_after_planning_is_exit_1_with_the_report(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.first   # about a minute and a half of compiling: started at once, beside the rest
 def test_an_empty_kernel_cache_is_not_plan_time(tmp_path):
     import json
     import os
