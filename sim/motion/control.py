@@ -96,6 +96,12 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def norm3(v: np.ndarray) -> float:
+    """np.linalg.norm of a vector: its own arithmetic (the square root of the vector's dot with
+    itself), without its per-call overhead (this too runs every control or physics step)."""
+    return math.sqrt(float(v @ v))
+
+
 def _vee(m: np.ndarray) -> np.ndarray:
     return np.array([m[2, 1], m[0, 2], m[1, 0]])
 
@@ -135,15 +141,15 @@ class SE3Controller:
             self._dist += min(1.0, dt / self.gains.observer_s) * (seen - self._dist)
         force = m * (-self._kp * err - self._kv * (vel - ref_v) - self._ki * self._integral + ref_a
                      + GRAVITY_M_S2 * E3 - self._dist) + drag
-        norm = math.sqrt(float(force @ force))     # np.linalg.norm's own arithmetic, without its wrapper
+        norm = norm3(force)
         if norm < 1e-9:
             force, norm = m * 1e-3 * E3, m * 1e-3      # free fall asked: keep a defined attitude
         b3 = force / norm
         cy, sy = math.cos(ref.yaw), math.sin(ref.yaw)
         b2 = _cross(b3, np.array([cy, sy, 0.0]))      # body x toward the heading, in the thrust's plane
-        if math.sqrt(float(b2 @ b2)) < 1e-6:          # thrust along the heading: take it from its normal
+        if norm3(b2) < 1e-6:                          # thrust along the heading: take it from its normal
             b2 = _cross(b3, np.array([-sy, cy, 0.0]))
-        b2 /= math.sqrt(float(b2 @ b2))
+        b2 /= norm3(b2)
         b1 = _cross(b2, b3)
         Rd = np.array([b1, b2, b3]).T
         thrust = float(force @ R[:, 2])

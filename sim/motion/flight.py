@@ -23,7 +23,7 @@ import numpy as np
 from planners.collision import BoxChecker, segments_free_tree
 from planners.geometry.boxtree import distance_to_boxes, overlapping_rows
 from planners.geometry.world import world_tree
-from sim.motion.control import ControlGains, Controller, Reference, SE3Controller, State
+from sim.motion.control import ControlGains, Controller, Reference, SE3Controller, State, norm3
 from sim.motion.sensing import Estimator, SensorModel, attitude_error_deg
 from sim.motion.vehicle import CRAZYFLIE, GRAVITY_M_S2, Vehicle
 from sim.motion.wind import Wind, WindModel
@@ -305,8 +305,7 @@ class FlightWorld(OwnedClient):
         within ``horizon_s`` (s, the time to the next call), at any acceleration the plant's
         rotors and gravity allow, with ``load_m`` to spare: so the engine sees each box before
         the vehicle can touch it, however far from the reference it strays."""
-        v = np.asarray(velocity, dtype=float)
-        reach = (self.plant.radius_m + self.params.load_m + math.sqrt(float(v @ v)) * horizon_s
+        reach = (self.plant.radius_m + self.params.load_m + norm3(np.asarray(velocity, dtype=float)) * horizon_s
                  + 0.5 * self._max_accel * horizon_s ** 2)
         self._add(self._rows_near(np.asarray(position, float).reshape(1, 3), reach))
 
@@ -355,7 +354,7 @@ class FlightWorld(OwnedClient):
             state = self._state(rotors.omega)
             if est is not None:
                 est.step(state, force / self.plant.mass_kg)
-                est_err[n + 1] = float(np.linalg.norm(est.p - state.p)), attitude_error_deg(est.R, state.R)
+                est_err[n + 1] = norm3(est.p - state.p), attitude_error_deg(est.R, state.R)
             self._log_row(rows[n + 1], (n + 1) * dt, state, rotors.omega)
             if progress is not None and time.perf_counter() - t_last > 5.0:
                 progress(f"flying: {(n + 1) * dt:.1f} of {horizon:.1f} s simulated ...")
@@ -413,7 +412,7 @@ class FlightWorld(OwnedClient):
         force = R[:, 2] * np.add.reduce(thrusts) - np.add.reduce(omega) * (R @ (rotors.drag * (R.T @ air)))
         if self.params.quadratic_drag:
             air_body = R.T @ air
-            force = force - R @ (rotors.quadratic * math.sqrt(float(air_body @ air_body)) * air_body)
+            force = force - R @ (rotors.quadratic * norm3(air_body) * air_body)
         pybullet.applyExternalForce(body, -1, force.tolist(), state.p.tolist(), pybullet.WORLD_FRAME,
                                     physicsClientId=cid)
         pybullet.applyExternalTorque(body, -1, (R @ torque_body).tolist(), self.torque_flag, physicsClientId=cid)
