@@ -20,15 +20,24 @@ bundled maps' lengths at 0.4 m and 0.1 m agree within 0.1 %); what the fine latt
 that no opening it could pass is missed, and the fallback keeps exactly that, while the gap
 planes let the coarse lattice through the narrow openings of facing box faces. Why no fine
 pass in a corridor round the coarse route: the corridor holds routes of the coarse route's
-own homotopy class, which smoothing already shortens to the same length. The weight's bound
-is on the lattice that produced the path (``stats.extra["lattice_spacing_m"]``, uneven when
-``lattice_planes`` > 0): its cost is <= w times that lattice's optimum. What the coarse lattice
+own homotopy class, which smoothing already shortens to the same length.
+
+Any-angle on the coarse lattices (``AStarParams.any_angle``, Lazy Theta*, Nash et al. 2010): a
+node reached from u takes u's parent as its own, at the straight-line cost from there, and on
+expansion keeps it only if the segment from it is free (else the cheapest expanded neighbour by
+a checked edge). Why: the taut stage can move bends but not change the way round, and the
+lattice metric, up to 8 % over the straight line off the 26 directions, ranks ways round by
+lattice lengths, not by their taut ones. The finest even lattice, which decides ``no_path``,
+keeps the lattice metric. The weight's bound is on the lattice metric searches (the finest
+lattice, or ``any_angle`` off): the path's lattice cost is <= w times the optimum of the lattice
+that produced it (``stats.extra["lattice_spacing_m"]``, uneven when ``lattice_planes`` > 0); an
+any-angle search has none (Lazy Theta* is not optimal either). What the coarse lattice
 can miss is an opening narrower than its spacing that is not between facing faces (a gap
 between box corners): a route through one is then found only when no coarser route exists.
 
-Heuristic: on an even lattice the lattice norm (the shortest 26-connected move sequence's
-length, ignoring boxes), far tighter than the Euclidean distance for the 26 directions; on an
-uneven one the Euclidean distance.
+Heuristic: on an even lattice searched by the lattice metric the lattice norm (the shortest
+26-connected move sequence's length, ignoring boxes), far tighter than the Euclidean distance
+for the 26 directions; on an uneven one, or any-angle, the Euclidean distance.
 
 Why numba: a grid search is a tight loop of heap operations and neighbour relaxations that
 numpy cannot vectorise. Compiling it keeps every array indexed by cell (no dicts of tuples),
@@ -73,7 +82,9 @@ TIE_BREAK = 1e-9
 GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded axes (m), flat uint8 flags
 # per direction: node step, cell step, length (m; empty on an uneven lattice), (dx, dy, dz)
 Moves = namedtuple("Moves", "offset cell_offset step_len dirs")
-OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state")  # g in m; see _search for state
+# g in m; see _search for state; ``via`` (any-angle search only, else empty): each node's parent
+# node, -1 for the start point
+OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state via")
 # goal (m), lattice nodes that see it, their costs (m), and how much the lattice norm may
 # overstate a goal link's length (m; see ``_slack``)
 GoalLinks = namedtuple("GoalLinks", "point flag nodes costs slack")
@@ -93,7 +104,13 @@ class AStarParams:
     thorough one gave the same lengths on every bundled and held-out map for 1.1-2.5 x the time);
     ``alternative_points``: when the first (coarse) lattice has at most this many points, a
     second one shifted by a quarter spacing is searched too and its route handed to the
-    pipeline as an alternative (the taut stage tightens both; the shorter wins; 0 = never)."""
+    pipeline as an alternative (the taut stage tightens both; the shorter wins; 0 = never);
+    ``any_angle``: the coarse lattices (all but the finest, which decides ``no_path``) are
+    searched any-angle (Lazy Theta*, see ``_settle``): a node's parent is any expanded node it
+    sees, so a route costs nearly its straight-line length, not its lattice length (the lattice
+    metric overstates diagonal-ish legs by up to 8 %, and so may prefer a way round whose taut
+    path is up to 2 % longer: measured in forests of pillars). The shifted alternative keeps the
+    lattice metric: a second opinion of another kind."""
 
     weight: float = cli(1.0, "weight", "A* heuristic weight w >= 1 of f = g + w h (default 1)")
     resolution_m: float = cli(0.1, "resolution", "A* lattice spacing in m: the finest, at which it is complete "
@@ -102,6 +119,7 @@ class AStarParams:
     max_grid_bytes: float = 4e9
     expansions_per_slice: int = 200_000
     alternative_points: int = 20_000
+    any_angle: bool = True
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
     def __post_init__(self) -> None:
@@ -161,7 +179,7 @@ def _heuristic(dx, dy, dz, uniform, slack):
 
 
 @numba.njit(cache=True, nogil=True)
-def _search(budget, weight, grid, moves, open_set, goal_links, tree):
+def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
     """Run up to ``budget`` expansions. ``open_set.state``: [heap size, expansions, checks, best
     goal node].
 
@@ -170,8 +188,9 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
     """
     xs, ys, zs, ny, nz, blocked, dirty = grid
     offset, cell_offset, step_len, dirs = moves
-    g, parent, heap_node, heap_key, heap_pos, state = open_set
+    g, parent, heap_node, heap_key, heap_pos, state, via = open_set
     goal, goal_flag, goal_nodes, goal_costs, slack = goal_links
+    any_angle = via.shape[0] > 0
     size = state[0]
     expansions = state[1]
     checks = state[2]
@@ -189,9 +208,13 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             result = 1
             break
         expansions += 1
-        gu = g[u]
         ui, uj, uk = u // sx, (u // nz) % ny, u % nz
         xu, yu, zu = xs[ui], ys[uj], zs[uk]
+        if any_angle:
+            checks += _settle(u, ui, uj, uk, grid, moves, open_set, start, tree)
+            if g[u] == np.inf:   # no free way in after all (cannot happen: the edge that reached u was checked)
+                continue
+        gu = g[u]
         if goal_flag[u]:
             for q in range(goal_nodes.shape[0]):
                 if goal_nodes[q] == u:
@@ -205,7 +228,11 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
             if blocked[v] or heap_pos[v] == CLOSED:
                 continue
             xv, yv, zv = xs[ui + dirs[d, 0]], ys[uj + dirs[d, 1]], zs[uk + dirs[d, 2]]
-            if uniform:
+            if any_angle:   # through u's parent; whether it sees v is settled when v is expanded
+                p = via[u]
+                px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
+                ng = (0.0 if p < 0 else g[p]) + math.sqrt((xv - px) ** 2 + (yv - py) ** 2 + (zv - pz) ** 2)
+            elif uniform:
                 ng = gu + step_len[d]
             else:   # an uneven lattice: the edge's own length
                 ng = gu + math.sqrt((xv - xu) ** 2 + (yv - yu) ** 2 + (zv - zu) ** 2)
@@ -216,13 +243,56 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree):
                 if tree_hits(tree, xu, yu, zu, xv, yv, zv):
                     continue
             g[v] = ng
-            parent[v] = d
-            h = _heuristic(xv - gx, yv - gy, zv - gz, uniform, slack)
+            if any_angle:
+                via[v] = via[u]
+            else:
+                parent[v] = d
+            h = _heuristic(xv - gx, yv - gy, zv - gz, uniform and not any_angle, slack)
             size = heap_push(heap_node, heap_key, heap_pos, size, v, ng + (weight + TIE_BREAK) * h)
     state[0] = size
     state[1] = expansions
     state[2] = checks
     return result
+
+
+@numba.njit(cache=True, nogil=True)
+def _point(node, xs, ys, zs, ny, nz, start):
+    """The coordinates (m) of a lattice node, or of the start point for -1."""
+    if node < 0:
+        return start[0], start[1], start[2]
+    return xs[node // (ny * nz)], ys[(node // nz) % ny], zs[node % nz]
+
+
+@numba.njit(cache=True, nogil=True)
+def _settle(u, ui, uj, uk, grid, moves, open_set, start, tree):
+    """Any-angle search, on expanding ``u``: keep its parent if the segment from it is free, else
+    take the expanded neighbour (by a checked lattice edge) that reaches ``u`` cheapest (Lazy
+    Theta*'s vertex update). Returns the segments tested."""
+    xs, ys, zs, ny, nz, blocked, dirty = grid
+    g, via, heap_pos = open_set.g, open_set.via, open_set.heap_pos
+    xu, yu, zu = xs[ui], ys[uj], zs[uk]
+    p = via[u]
+    px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
+    if not tree_hits(tree, px, py, pz, xu, yu, zu):
+        return 1
+    tested = 1
+    best = np.inf
+    for d in range(26):
+        v = u + moves.offset[d]
+        if blocked[v] or heap_pos[v] != CLOSED:
+            continue
+        xv, yv, zv = xs[ui + moves.dirs[d, 0]], ys[uj + moves.dirs[d, 1]], zs[uk + moves.dirs[d, 2]]
+        cand = g[v] + math.sqrt((xv - xu) ** 2 + (yv - yu) ** 2 + (zv - zu) ** 2)
+        if cand >= best:
+            continue
+        if dirty[u + moves.cell_offset[d]]:
+            tested += 1
+            if tree_hits(tree, xu, yu, zu, xv, yv, zv):
+                continue
+        best = cand
+        via[u] = v
+    g[u] = best
+    return tested
 
 
 # ----------------------------------------------------------------------------------------
@@ -277,7 +347,8 @@ class AStar(Planner):
                 stats.extra["message"] = f"the {problem.time_limit_s:g} s time limit ran out building the {r:g} m lattice"
                 return Result(Status.TIMEOUT, stats=stats)
             level = Stats()
-            res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
+            res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None,
+                                      p.any_angle and factor > 1)
             spacings.append(r)
             expansions.append(level.expansions)
             stats.expansions += level.expansions
@@ -322,7 +393,7 @@ class AStar(Planner):
         return [res.path] if res.ok else []
 
     def search_lattice(self, problem: Problem, checker, lat: Lattice, deadline: Deadline, stats: Stats,
-                       spacing_m: float | None) -> Result:
+                       spacing_m: float | None, any_angle: bool = False) -> Result:
         """The search on a lattice built by ``build_lattice`` at even ``spacing_m`` (None: an
         uneven lattice, each edge costing its own length): the raw path start..goal (no
         straight-line shortcut, no size check: ``search`` does those)."""
@@ -356,7 +427,8 @@ class AStar(Planner):
         slack = _slack(goal_nodes, xs, ys, zs, ny, nz, goal) if uniform else 0.0
         grid = GridArrays(xs, ys, zs, ny, nz, lat.blocked, lat.dirty)
         moves = Moves(offset, cell_offset, step_len, DIRS)
-        open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state)
+        via = np.full(n if any_angle else 0, -1, dtype=np.int32)
+        open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state, via)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
         weight = float(p.weight)   # an int weight would compile a second copy of both kernels
         _seed(weight, grid, moves, open_set, links, start_nodes, start_costs)
@@ -364,14 +436,14 @@ class AStar(Planner):
         while outcome == _SEARCHING:
             if deadline.expired():
                 break
-            outcome = _search(int(p.expansions_per_slice), weight, grid, moves, open_set, links, tree)
+            outcome = _search(int(p.expansions_per_slice), weight, grid, moves, open_set, links, tree, start)
         stats.expansions = int(state[1])
         stats.collision_checks += int(state[2])
         if outcome == _EXHAUSTED:
             return Result(Status.NO_PATH, stats=stats)
         if outcome == _SEARCHING:
             return Result(Status.TIMEOUT, stats=stats)
-        pts = _node_coords(_trace(parent, offset, state[3]), xs, ys, zs, ny, nz)
+        pts = _node_coords(_trace(parent, offset, via, state[3]), xs, ys, zs, ny, nz)
         stats.extra["grid_cost"] = float(g[n])  # the search's g of the goal
         return Result(Status.SOLVED, np.vstack([start, pts, goal]), stats=stats)
 
@@ -387,11 +459,16 @@ def _node_coords(nodes, xs, ys, zs, ny, nz):
 
 
 @numba.njit(cache=True, nogil=True)
-def _trace(parent, offset, last):
-    """The lattice nodes from the one joined to the start to ``last``, following ``parent``."""
+def _trace(parent, offset, via, last):
+    """The lattice nodes from the one joined to the start to ``last``, following ``parent``
+    (``via`` in an any-angle search)."""
     nodes = [last]
-    while parent[nodes[-1]] != START_PARENT:
-        nodes.append(nodes[-1] - offset[parent[nodes[-1]]])
+    if via.shape[0] > 0:
+        while via[nodes[-1]] >= 0:
+            nodes.append(via[nodes[-1]])
+    else:
+        while parent[nodes[-1]] != START_PARENT:
+            nodes.append(nodes[-1] - offset[parent[nodes[-1]]])
     out = np.empty(len(nodes), dtype=np.int64)
     for q in range(len(nodes)):
         out[q] = nodes[len(nodes) - 1 - q]
@@ -416,14 +493,17 @@ def _seed(weight, grid, moves, open_set, goal_links, nodes, costs):
     """Put the lattice nodes joined to the start on the heap, at their link costs (m)."""
     xs, ys, zs, ny, nz, _blocked, _dirty = grid
     uniform = moves.step_len.shape[0] > 0   # as in _search
-    g, parent, heap_node, heap_key, heap_pos, state = open_set
+    g, parent, heap_node, heap_key, heap_pos, state, via = open_set
+    any_angle = via.shape[0] > 0
     goal, slack = goal_links.point, goal_links.slack
     pts = _node_coords(nodes, xs, ys, zs, ny, nz)
     size = state[0]
     for q in range(nodes.shape[0]):
-        h = _heuristic(pts[q, 0] - goal[0], pts[q, 1] - goal[1], pts[q, 2] - goal[2], uniform, slack)
+        h = _heuristic(pts[q, 0] - goal[0], pts[q, 1] - goal[1], pts[q, 2] - goal[2], uniform and not any_angle, slack)
         g[nodes[q]] = costs[q]
         parent[nodes[q]] = START_PARENT
+        if any_angle:
+            via[nodes[q]] = -1
         size = heap_push(heap_node, heap_key, heap_pos, size, nodes[q], costs[q] + (weight + TIE_BREAK) * h)
     state[0] = size
 

@@ -74,7 +74,9 @@ class BiRRTParams:
     the latter up to ``lead_box_cells``, at least ``lead_cells`` and at most
     ``lead_max_cells``; ``lead_cells`` 0 = none; see ``BiRRT._lead``);
     ``lead_alternative_factor``: that route and one on a lattice of this many times the points
-    are alternatives the pipeline tautens too (the shortest wins; 0 = none). Only without a lattice
+    are alternatives the pipeline tautens too (the shortest wins; 0 = none); ``lead_any_angle``:
+    both are searched any-angle (``AStarParams.any_angle``: the way round chosen by nearly
+    straight-line costs, not lattice lengths). Only without a lattice
     route: ``explore_factor`` /
     ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
@@ -99,6 +101,7 @@ class BiRRTParams:
     lead_box_cells: int = 4096
     lead_max_cells: int = 65536
     lead_alternative_factor: float = 4.0
+    lead_any_angle: bool = True
     searches: int = 3
     search_budget_factor: float = 1.5
     search_carry: float = 0.75
@@ -600,7 +603,8 @@ class BiRRT(Planner):
         lead_stats = Stats()
         # small slices: the time limit is checked every few milliseconds
         lattice_search = AStar(AStarParams(expansions_per_slice=20_000, smoothing=SmoothingParams(enabled=False)))
-        res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if planes == 0 else None)
+        res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if planes == 0 else None,
+                                            p.lead_any_angle)
         # the compiled lattice search counts its checks in its stats only
         checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r

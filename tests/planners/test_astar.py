@@ -95,14 +95,17 @@ def test_w1_matches_dijkstra_and_weight_bound(k):
 
 @pytest.mark.parametrize("k", range(5))
 @pytest.mark.parametrize("w", (1.0, 2.0))
-def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
-    """The default search's path costs at most w times the optimum of the lattice that produced
-    it (the one its stats name), and its statistics name every lattice it searched."""
+@pytest.mark.parametrize("any_angle", (False, True))
+def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w, any_angle):
+    """The coarse-to-fine search's path costs at most w times the optimum of the lattice that
+    produced it (the one its stats name), and its statistics name every lattice it searched. By
+    the lattice metric it costs no less than that optimum; any-angle (the default) it may cost less."""
     from planners.geometry.lattice import gap_lattice
 
     m, start, goal, problem, checker = small_problem(k)
     r = 0.1
-    res = AStar(AStarParams(weight=w, resolution_m=r, coarse_factor=4, smoothing=RAW)).solve(problem)
+    res = AStar(AStarParams(weight=w, resolution_m=r, coarse_factor=4, smoothing=RAW,
+                            any_angle=any_angle)).solve(problem)
     assert res.ok and np.all(collision.segments_free(m, res.path[:-1], res.path[1:]))
     extra = res.stats.extra
     spacing = extra["lattice_spacing_m"]
@@ -116,7 +119,8 @@ def test_coarse_to_fine_bound_is_on_the_lattice_it_used(k, w):
     else:
         lat = build_lattice(checker.boundary, checker.boxes, spacing)
     ref = dijkstra_cost(checker, lat, start, goal, spacing)
-    assert ref <= res.length <= w * ref * (1 + 1e-9)
+    assert res.length <= w * ref * (1 + 1e-9)
+    assert any_angle or ref <= res.length
 
 
 @pytest.mark.parametrize("k", range(5))

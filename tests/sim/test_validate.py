@@ -275,10 +275,11 @@ def test_a_densely_sampled_path_is_executed_on_its_chords(tmp_path):
 
 
 def test_shorten_writes_a_taut_path_that_validates_and_names_how_much_shorter(tmp_path):
-    """A* without smoothing gives a lattice path; --shorten writes it taut in its own corridor:
-    full-precision CSV that validates again, at most as long, and the report and summary say how much."""
+    """A* by the lattice metric without smoothing gives a lattice path; --shorten writes it taut in
+    its own corridor: full-precision CSV that validates again, at most as long, and the report and
+    summary say how much."""
     m, (s, g) = maps.load_map("window"), maps.scenario("window")
-    raw = registry.make_planner("astar_raw").solve(Problem(m, s, g))
+    raw = registry.make_planner("astar_raw", any_angle=False).solve(Problem(m, s, g))
     src = save(tmp_path / "raw", raw.path, "csv")
     out_csv = tmp_path / "short.csv"
     r = run_here(VALIDATE, "--map", "window", "--path", src, "--shorten", out_csv, "--clearance", "0.01",
