@@ -83,6 +83,23 @@ def test_birrt_median_is_as_short_as_the_reference(kind, seed):
     assert np.median(lengths) <= QUALITY * ref, (lengths, ref)
 
 
+# forests where the lattice metric ranked the ways round wrongly (1.007-1.023 x the reference):
+# found in the held-out table, kept here so that the any-angle search keeps them right
+WRONG_WAY_ROUND = (18, 20, 23, 25)
+
+
+@pytest.mark.parametrize("seed", WRONG_WAY_ROUND)
+def test_the_any_angle_search_takes_the_shorter_way_round_the_pillars(seed):
+    m, a, b, ref, _ = world("pillars", seed)
+    problem = Problem(m, a, b)
+    res = make_planner("astar").solve(problem)
+    assert res.ok and _free_exactly(m, res.path) and res.length <= QUALITY * ref, (res.length, ref)
+    # the test can tell: by lattice lengths A* goes round the other side, longer
+    assert make_planner("astar", any_angle=False).solve(problem).length > QUALITY * ref
+    lengths = [make_planner("birrt").solve(problem, rng=np.random.default_rng(s)).length for s in range(5)]
+    assert np.median(lengths) <= QUALITY * ref, (lengths, ref)
+
+
 def _wiggled(m, path, rng, clearance=0.01):
     """The path cut into 12 pieces a segment, each new point pushed up to 5 cm aside where
     that keeps it free: the same corridor, longer and with bends in free space."""
