@@ -82,9 +82,9 @@ TIE_BREAK = 1e-9
 GridArrays = namedtuple("GridArrays", "xs ys zs ny nz blocked dirty")  # padded axes (m), flat uint8 flags
 # per direction: node step, cell step, length (m; empty on an uneven lattice), (dx, dy, dz)
 Moves = namedtuple("Moves", "offset cell_offset step_len dirs")
-# g in m; see _search for state; ``via`` (any-angle search only, else empty): each node's parent
-# node, -1 for the start point
-OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state via")
+# g in m; see _search for state. Any-angle search only (else empty): ``via`` each node's parent
+# node (-1: the start point), ``dirty_sum`` the dirty cells' 3-D prefix sums (see ``_clean_between``)
+OpenSet = namedtuple("OpenSet", "g parent heap_node heap_key heap_pos state via dirty_sum")
 # goal (m), lattice nodes that see it, their costs (m), and how much the lattice norm may
 # overstate a goal link's length (m; see ``_slack``)
 GoalLinks = namedtuple("GoalLinks", "point flag nodes costs slack")
@@ -188,7 +188,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
     """
     xs, ys, zs, ny, nz, blocked, dirty = grid
     offset, cell_offset, step_len, dirs = moves
-    g, parent, heap_node, heap_key, heap_pos, state, via = open_set
+    g, parent, heap_node, heap_key, heap_pos, state, via, _sum = open_set
     goal, goal_flag, goal_nodes, goal_costs, slack = goal_links
     any_angle = via.shape[0] > 0
     size = state[0]
@@ -198,6 +198,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
     sx = ny * nz
     gx, gy, gz = goal[0], goal[1], goal[2]
     uniform = step_len.shape[0] > 0
+    p, px, py, pz, gp = -1, 0.0, 0.0, 0.0, 0.0   # any-angle: the parent offered to u's neighbours
     result = 0
     for _ in range(budget):
         if size == 0:
@@ -214,6 +215,9 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
             checks += _settle(u, ui, uj, uk, grid, moves, open_set, start, tree)
             if g[u] == np.inf:   # no free way in after all (cannot happen: the edge that reached u was checked)
                 continue
+            p = via[u]   # u's neighbours are offered u's parent
+            px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
+            gp = 0.0 if p < 0 else g[p]
         gu = g[u]
         if goal_flag[u]:
             for q in range(goal_nodes.shape[0]):
@@ -229,9 +233,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
                 continue
             xv, yv, zv = xs[ui + dirs[d, 0]], ys[uj + dirs[d, 1]], zs[uk + dirs[d, 2]]
             if any_angle:   # through u's parent; whether it sees v is settled when v is expanded
-                p = via[u]
-                px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
-                ng = (0.0 if p < 0 else g[p]) + math.sqrt((xv - px) ** 2 + (yv - py) ** 2 + (zv - pz) ** 2)
+                ng = gp + math.sqrt((xv - px) ** 2 + (yv - py) ** 2 + (zv - pz) ** 2)
             elif uniform:
                 ng = gu + step_len[d]
             else:   # an uneven lattice: the edge's own length
@@ -244,7 +246,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
                     continue
             g[v] = ng
             if any_angle:
-                via[v] = via[u]
+                via[v] = p
             else:
                 parent[v] = d
             h = _heuristic(xv - gx, yv - gy, zv - gz, uniform and not any_angle, slack)
@@ -264,6 +266,38 @@ def _point(node, xs, ys, zs, ny, nz, start):
 
 
 @numba.njit(cache=True, nogil=True)
+def _dirty_sums(dirty, shape):
+    """Flat (nx+1, ny+1, nz+1) prefix sums of the flat dirty-cell flags: entry (i, j, k) counts
+    the dirty cells with all three indices below (i, j, k)."""
+    nx, ny, nz = shape
+    out = np.zeros((nx + 1) * (ny + 1) * (nz + 1), dtype=np.int32)
+    sy, sx = nz + 1, (ny + 1) * (nz + 1)
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                q = (i + 1) * sx + (j + 1) * sy + k + 1
+                out[q] = (dirty[(i * ny + j) * nz + k] + out[q - sx] + out[q - sy] + out[q - 1]
+                          - out[q - sx - sy] - out[q - sx - 1] - out[q - sy - 1] + out[q - sx - sy - 1])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _clean_between(sums, ny, nz, pi, pj, pk, ui, uj, uk):
+    """Whether no box touches the closed cells spanning the lattice points (pi, pj, pk) and
+    (ui, uj, uk): then the segment between them, inside those cells, is free with no exact test.
+    Cell c spans points c..c+1 and is dirty when any box touches it closed, so a segment in
+    the plane of points c is covered by cell c alone."""
+    i0, i1 = min(pi, ui), max(max(pi, ui), min(pi, ui) + 1)
+    j0, j1 = min(pj, uj), max(max(pj, uj), min(pj, uj) + 1)
+    k0, k1 = min(pk, uk), max(max(pk, uk), min(pk, uk) + 1)
+    sy, sx = nz + 1, (ny + 1) * (nz + 1)
+    count = (sums[i1 * sx + j1 * sy + k1] - sums[i0 * sx + j1 * sy + k1] - sums[i1 * sx + j0 * sy + k1]
+             - sums[i1 * sx + j1 * sy + k0] + sums[i0 * sx + j0 * sy + k1] + sums[i0 * sx + j1 * sy + k0]
+             + sums[i1 * sx + j0 * sy + k0] - sums[i0 * sx + j0 * sy + k0])
+    return count == 0
+
+
+@numba.njit(cache=True, nogil=True)
 def _settle(u, ui, uj, uk, grid, moves, open_set, start, tree):
     """Any-angle search, on expanding ``u``: keep its parent if the segment from it is free, else
     take the expanded neighbour (by a checked lattice edge) that reaches ``u`` cheapest (Lazy
@@ -272,6 +306,8 @@ def _settle(u, ui, uj, uk, grid, moves, open_set, start, tree):
     g, via, heap_pos = open_set.g, open_set.via, open_set.heap_pos
     xu, yu, zu = xs[ui], ys[uj], zs[uk]
     p = via[u]
+    if p >= 0 and _clean_between(open_set.dirty_sum, ny, nz, p // (ny * nz), (p // nz) % ny, p % nz, ui, uj, uk):
+        return 0
     px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
     if not tree_hits(tree, px, py, pz, xu, yu, zu):
         return 1
@@ -428,7 +464,8 @@ class AStar(Planner):
         grid = GridArrays(xs, ys, zs, ny, nz, lat.blocked, lat.dirty)
         moves = Moves(offset, cell_offset, step_len, DIRS)
         via = np.full(n if any_angle else 0, -1, dtype=np.int32)
-        open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state, via)
+        dirty_sum = _dirty_sums(lat.dirty, lat.shape) if any_angle else np.zeros(0, dtype=np.int32)
+        open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state, via, dirty_sum)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
         weight = float(p.weight)   # an int weight would compile a second copy of both kernels
         _seed(weight, grid, moves, open_set, links, start_nodes, start_costs)
@@ -493,7 +530,7 @@ def _seed(weight, grid, moves, open_set, goal_links, nodes, costs):
     """Put the lattice nodes joined to the start on the heap, at their link costs (m)."""
     xs, ys, zs, ny, nz, _blocked, _dirty = grid
     uniform = moves.step_len.shape[0] > 0   # as in _search
-    g, parent, heap_node, heap_key, heap_pos, state, via = open_set
+    g, parent, heap_node, heap_key, heap_pos, state, via, _sum = open_set
     any_angle = via.shape[0] > 0
     goal, slack = goal_links.point, goal_links.slack
     pts = _node_coords(nodes, xs, ys, zs, ny, nz)

@@ -325,3 +325,51 @@ def test_lattice_norm_is_the_free_lattice_distance():
         r = 0.1
         assert lattice_norm(q[0] * r, q[1] * r, q[2] * r) == pytest.approx(d * r, rel=1e-12, abs=1e-12)
         assert lattice_norm(q[0] * r, q[1] * r, q[2] * r) >= math.hypot(*q) * r - 1e-12
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed):
+    """The any-angle search skips the exact test of a segment whose cells no box touches
+    (``_clean_between``): every segment so skipped is free by the reference test, the prefix sums
+    count each box of cells exactly, and segments in a lattice plane beside a box are not skipped."""
+    from planners.astar import _clean_between, _dirty_sums
+    from maps.generate import HELD_OUT
+    from planners.geometry.lattice import gap_lattice
+    from reference import reference_free
+
+    rng = np.random.default_rng(seed)
+    m, *_ = HELD_OUT["pillars"](rng)
+    checker = BoxChecker(m, 0.01)
+    lat, _planes = gap_lattice(checker.boundary, checker.boxes, 0.4)
+    nx, ny, nz = lat.shape
+    dirty = lat.dirty.reshape(lat.shape)
+    sums = _dirty_sums(lat.dirty, lat.shape)
+    free_idx = np.flatnonzero(lat.blocked == 0)
+    skipped = 0
+    for _ in range(3000):
+        p, u = (int(v) for v in rng.choice(free_idx, 2))
+        pi, pj, pk = p // (ny * nz), (p // nz) % ny, p % nz
+        ui, uj, uk = u // (ny * nz), (u // nz) % ny, u % nz
+        if rng.random() < 0.5:   # in a lattice plane: the degenerate case
+            ui = pi
+        lo = np.minimum([pi, pj, pk], [ui, uj, uk])
+        hi = np.maximum(np.maximum([pi, pj, pk], [ui, uj, uk]), lo + 1)
+        count = int(dirty[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]].sum())
+        clean = _clean_between(sums, ny, nz, pi, pj, pk, ui, uj, uk)
+        assert clean == (count == 0)
+        if clean:
+            skipped += 1
+            a = np.array([lat.axes[0][pi], lat.axes[1][pj], lat.axes[2][pk]])
+            b = np.array([lat.axes[0][ui], lat.axes[1][uj], lat.axes[2][uk]])
+            assert reference_free(np.asarray(m.boundary, float), m.blocks, a[None], b[None], grow=0.01).all()
+    assert skipped > 50
+    # a segment lying in a box's face, on a lattice plane through it: touching, so never skipped
+    box = np.array([[1.0, 1.0, 0.0, 2.0, 2.0, 3.0]])
+    wall = BoxChecker(maps.Map([0, 0, 0, 4, 4, 3], box, name="face"), 0.0)
+    lat = build_lattice(wall.boundary, wall.boxes, 1.0)
+    xs, ys, zs = lat.axes
+    i, j0, j1, k0, k1 = (int(np.searchsorted(ax, v)) for ax, v in ((xs, 2.0), (ys, 1.0), (ys, 2.0), (zs, 1.0), (zs, 2.0)))
+    assert (xs[i], ys[j0], ys[j1], zs[k0], zs[k1]) == (2.0, 1.0, 2.0, 1.0, 2.0)
+    s = _dirty_sums(lat.dirty, lat.shape)
+    assert not _clean_between(s, lat.shape[1], lat.shape[2], i, j0, k0, i, j1, k1)   # on the face x = 2
+    assert _clean_between(s, lat.shape[1], lat.shape[2], i + 1, j0, k0, i + 1, j1, k1)   # 1 m off it: clean
