@@ -332,8 +332,8 @@ def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed
     """The any-angle search skips the exact test of a segment whose cells no box touches
     (``_clean_between``): every segment so skipped is free by the reference test, the prefix sums
     count each box of cells exactly, and segments in a lattice plane beside a box are not skipped."""
-    from planners.astar import _clean_between, _dirty_sums
     from maps.generate import HELD_OUT
+    from planners.astar import _clean_between, _dirty_sums
     from planners.geometry.lattice import gap_lattice
     from reference import reference_free
 
@@ -368,7 +368,8 @@ def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed
     wall = BoxChecker(maps.Map([0, 0, 0, 4, 4, 3], box, name="face"), 0.0)
     lat = build_lattice(wall.boundary, wall.boxes, 1.0)
     xs, ys, zs = lat.axes
-    i, j0, j1, k0, k1 = (int(np.searchsorted(ax, v)) for ax, v in ((xs, 2.0), (ys, 1.0), (ys, 2.0), (zs, 1.0), (zs, 2.0)))
+    i, j0, j1, k0, k1 = (int(np.searchsorted(ax, v))
+                         for ax, v in ((xs, 2.0), (ys, 1.0), (ys, 2.0), (zs, 1.0), (zs, 2.0)))
     assert (xs[i], ys[j0], ys[j1], zs[k0], zs[k1]) == (2.0, 1.0, 2.0, 1.0, 2.0)
     s = _dirty_sums(lat.dirty, lat.shape)
     assert not _clean_between(s, lat.shape[1], lat.shape[2], i, j0, k0, i, j1, k1)   # on the face x = 2
