@@ -58,7 +58,7 @@ import numpy as np
 
 from planners.collision import checker_arrays, segment_free_kernel
 from planners.geometry.boxtree import tree_hits
-from planners.geometry.lattice import Lattice, build_lattice, face_orders_of, gap_lattice, grid_cells
+from planners.geometry.lattice import Lattice, build_lattice, edge_lattice, face_orders_of, gap_lattice, grid_cells
 from planners.heap import CLOSED, heap_pop, heap_push
 from planners.params import cli
 from planners.pipeline import Planner
@@ -106,6 +106,8 @@ class AStarParams:
     ``alternative_points``: when the first (coarse) lattice has at most this many points, a
     second one shifted by a quarter spacing is searched too and its route handed to the
     pipeline as an alternative (the taut stage tightens both; the shorter wins; 0 = never);
+    ``edge_points``: then also the any-angle route on a lattice of twice that spacing with a
+    plane beside every box face (``edge_route``), when it has at most this many points (0 = never);
     ``any_angle``: the coarse lattices (all but the finest, which decides ``no_path``) are
     searched any-angle (Lazy Theta*, see ``_settle``): a node's parent is any expanded node it
     sees, so a route costs nearly its straight-line length, not its lattice length (the lattice
@@ -120,6 +122,7 @@ class AStarParams:
     max_grid_bytes: float = 4e9
     expansions_per_slice: int = 200_000
     alternative_points: int = 20_000
+    edge_points: int = 250_000
     any_angle: bool = True
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
@@ -132,6 +135,7 @@ class AStarParams:
         check_number(self.max_grid_bytes, "max grid bytes", above=0)
         check_number(self.expansions_per_slice, "expansions per slice", minimum=1, integer=True)
         check_number(self.alternative_points, "alternative points", minimum=0, integer=True)
+        check_number(self.edge_points, "edge points", minimum=0, integer=True)
 
 
 # the 26 moves (dx, dy, dz), their lengths on a lattice of spacing 1, and the corner of the cell
@@ -409,6 +413,7 @@ class AStar(Planner):
         if (res.ok and factor > 1 and lat.blocked.size <= p.alternative_points and p.smoothing.enabled
                 and p.smoothing.taut and not deadline.expired()):
             alternatives = self._shifted(problem, checker, boundary, r, orders, deadline, stats)
+            alternatives += self.edge_route(problem, checker, 2 * r, deadline, stats)
         return Result(res.status, res.path, stats=stats, alternatives=alternatives)
 
     def _shifted(self, problem: Problem, checker, boundary, r: float, orders, deadline: Deadline, stats: Stats) -> list:
@@ -424,6 +429,28 @@ class AStar(Planner):
         level = Stats()
         res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
         stats.extra["alternative_expansions"] = level.expansions
+        stats.expansions += level.expansions
+        stats.nodes += level.nodes
+        stats.collision_checks += level.collision_checks
+        return [res.path] if res.ok else []
+
+    def edge_route(self, problem: Problem, checker, spacing_m: float, deadline: Deadline, stats: Stats) -> list:
+        """The any-angle route on the edge lattice at ``spacing_m`` (``planners.geometry.lattice.edge_lattice``:
+        a plane beside every box face) as a list of at most one alternative path; none when that
+        lattice has more than ``edge_points`` points. Why: the coarse lattices' points lie up to
+        half a spacing off the box edges, so which of two ways round within about 1 % is the
+        shorter is the lattices' luck (measured: 3 of 60 held-out forests and 2 of 60 bug traps
+        went the longer way); beside the edges the route's cost is close to its taut length."""
+        if self.params.edge_points <= 0 or deadline.expired():
+            return []
+        boundary, _ = checker_arrays(checker)
+        lat = edge_lattice(boundary, checker.boxes, spacing_m, self.params.edge_points, deadline,
+                           face_orders_of(checker))
+        if lat is None:
+            return []
+        level = Stats()
+        res = self.search_lattice(problem, checker, lat, deadline, level, None, any_angle=True)
+        stats.extra["edge_expansions"] = level.expansions
         stats.expansions += level.expansions
         stats.nodes += level.nodes
         stats.collision_checks += level.collision_checks

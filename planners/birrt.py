@@ -76,7 +76,11 @@ class BiRRTParams:
     ``lead_alternative_factor``: that route and one on a lattice of this many times the points
     are alternatives the pipeline tautens too (the shortest wins; 0 = none); ``lead_any_angle``:
     both are searched any-angle (``AStarParams.any_angle``: the way round chosen by nearly
-    straight-line costs, not lattice lengths). Only without a lattice
+    straight-line costs, not lattice lengths); ``lead_edge_spacings`` / ``lead_edge_points``:
+    with them, the routes on the edge lattices (``AStar.edge_route``: a plane beside every box
+    face) of these multiples of the lead's spacing, each when it has at most this many points
+    (two spacings: on either one alone 2 of 90 held-out forests or bug traps still went the
+    longer way, on both none). Only without a lattice
     route: ``explore_factor`` /
     ``explore_min``: after the trees join, keep growing them for this many
     times the iterations the join took, and at least ``explore_min`` iterations (more of the
@@ -102,6 +106,8 @@ class BiRRTParams:
     lead_max_cells: int = 65536
     lead_alternative_factor: float = 4.0
     lead_any_angle: bool = True
+    lead_edge_points: int = 250_000
+    lead_edge_spacings: tuple = (1.0, 2.0)
     searches: int = 3
     search_budget_factor: float = 1.5
     search_carry: float = 0.75
@@ -123,6 +129,9 @@ class BiRRTParams:
         check_number(self.lead_box_cells, "lead box cells", minimum=0, integer=True)
         check_number(self.lead_max_cells, "lead max cells", minimum=0, integer=True)
         check_number(self.lead_alternative_factor, "lead alternative factor", minimum=0)
+        check_number(self.lead_edge_points, "lead edge points", minimum=0, integer=True)
+        for factor in self.lead_edge_spacings:
+            check_number(factor, "lead edge spacing", above=0)
         check_number(self.searches, "searches", minimum=1, integer=True)
         check_number(self.search_budget_factor, "search budget factor", above=0)
         check_number(self.search_carry, "search carry", minimum=0, maximum=1)
@@ -523,7 +532,7 @@ class BiRRT(Planner):
         if lead is not None:
             forest.append(lead)
             allowed = 1
-            alternatives += self._alternatives(problem, checker, used, deadline, lead)
+            alternatives += self._alternatives(problem, checker, used, deadline, lead, stats)
         else:
             allowed = p.searches
             if p.explore_factor > 0:
@@ -558,15 +567,25 @@ class BiRRT(Planner):
             return path
         return best
 
-    def _alternatives(self, problem: Problem, checker, used: int, deadline: Deadline, lead: "_Chain") -> list:
-        """The lattice route and one on a lattice ``lead_alternative_factor`` times as fine: paths
-        for the pipeline to tauten too (none when the factor is 0)."""
-        if self.params.lead_alternative_factor <= 0:
+    def _alternatives(self, problem: Problem, checker, used: int, deadline: Deadline, lead: "_Chain",
+                      stats: Stats) -> list:
+        """The lattice route, one on a lattice ``lead_alternative_factor`` times as fine and the
+        routes on the edge lattices (``lead_edge_spacings``, ``AStar.edge_route``): paths for the
+        pipeline to tauten too (none when the factor is 0)."""
+        p = self.params
+        if p.lead_alternative_factor <= 0:
             return []
         out = [lead.P[0].copy()]
-        finer = self._lead(problem, checker, used, deadline, Stats(), self.params.lead_alternative_factor)
+        finer = self._lead(problem, checker, used, deadline, Stats(), p.lead_alternative_factor)
         if finer is not None:
             out.append(finer.P[0].copy())
+        edge_search = AStar(AStarParams(expansions_per_slice=20_000, edge_points=p.lead_edge_points,
+                                        smoothing=SmoothingParams(enabled=False)))
+        before = checker.checks
+        level = Stats()
+        for factor in p.lead_edge_spacings:
+            out += edge_search.edge_route(problem, checker, factor * stats.extra["lead_resolution_m"], deadline, level)
+        checker.checks += level.collision_checks - (checker.checks - before)   # as in _lead
         return out
 
     def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats, factor: float = 1.0):

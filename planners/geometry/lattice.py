@@ -229,6 +229,30 @@ def gap_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline=None
     return build_lattice(boundary, boxes, r, deadline, extra if planes else None), planes
 
 
+EDGE_MARGIN_M = 1e-3   # how far outside each box face ``edge_lattice`` puts its plane
+
+
+def edge_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, max_points: int, deadline=None,
+                 orders: np.ndarray | None = None) -> Lattice | None:
+    """The lattice at spacing ``r`` (m) with a plane ``EDGE_MARGIN_M`` outside every box face and
+    through every opening narrower than ``r`` (all uneven): its points sit beside every box edge,
+    so an any-angle route over it costs close to the taut length of its way round (a visibility
+    graph over the edges, sampled at the planes). None when it would have more than
+    ``max_points`` points (many boxes: the face planes multiply) or ``deadline`` expires."""
+    boundary = np.asarray(boundary, dtype=np.float64)
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
+    lines = np.floor((boundary[3:6] - boundary[:3]) / r + 1).astype(np.int64)
+    gaps = narrow_gaps(boundary, boxes, r, lines + 1, orders)
+    extra, points = [], 1.0
+    for a in range(3):
+        faces = np.concatenate([boxes[:, a] - EDGE_MARGIN_M, boxes[:, a + 3] + EDGE_MARGIN_M, gaps[a]])
+        extra.append(np.unique(faces[(faces > boundary[a]) & (faces < boundary[a + 3])]))
+        points *= float(len(extra[a]) + lines[a] + 2)
+    if points > max_points:
+        return None
+    return build_lattice(boundary, boxes, r, deadline, extra)
+
+
 def face_orders_of(checker) -> np.ndarray | None:
     """The checker's cached ``low_face_orders`` for ``gap_lattice``, or None for a checker
     without that cache (a test's own; ``gap_lattice`` then computes them)."""

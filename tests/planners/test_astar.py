@@ -374,3 +374,26 @@ def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed
     s = _dirty_sums(lat.dirty, lat.shape)
     assert not _clean_between(s, lat.shape[1], lat.shape[2], i, j0, k0, i, j1, k1)   # on the face x = 2
     assert _clean_between(s, lat.shape[1], lat.shape[2], i + 1, j0, k0, i + 1, j1, k1)   # 1 m off it: clean
+
+
+def test_the_edge_lattice_has_a_plane_beside_every_face_and_refuses_too_many_points():
+    from planners.geometry.lattice import EDGE_MARGIN_M, edge_lattice
+
+    boxes = np.array([[1.0, 1.0, 0.0, 1.3, 1.2, 2.0], [2.5, 0.5, 0.5, 2.6, 3.0, 1.5]])
+    boundary = np.array([0.0, 0, 0, 4, 4, 3])
+    lat = edge_lattice(boundary, boxes, 0.8, 100_000)
+    for a in range(3):
+        for f in np.concatenate([boxes[:, a] - EDGE_MARGIN_M, boxes[:, a + 3] + EDGE_MARGIN_M]):
+            if boundary[a] < f < boundary[a + 3]:
+                assert np.isclose(lat.axes[a], f, rtol=0, atol=1e-12).any(), (a, f)
+    # the points just beside the first box's +x face are free
+    xs, ys, zs = lat.axes
+    i = int(np.argmin(abs(xs - (1.3 + EDGE_MARGIN_M))))
+    j, k = int(np.argmin(abs(ys - 1.2 - EDGE_MARGIN_M))), int(np.argmin(abs(zs - 2.0 - EDGE_MARGIN_M)))
+    jin, kin = int(np.argmin(abs(ys - (1.0 - EDGE_MARGIN_M)))), int(np.argmin(abs(zs - 1.0)))
+    blocked = lat.blocked.reshape(lat.shape)
+    assert not blocked[i, j, k] and not blocked[i, jin, kin]
+    # and the cell between the planes round the box's +x face is marked for the exact test
+    dirty = lat.dirty.reshape(lat.shape)
+    assert dirty[i - 1, jin, kin]
+    assert edge_lattice(boundary, boxes, 0.8, 10) is None

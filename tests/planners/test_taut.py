@@ -83,19 +83,20 @@ def test_birrt_median_is_as_short_as_the_reference(kind, seed):
     assert np.median(lengths) <= QUALITY * ref, (lengths, ref)
 
 
-# forests where the lattice metric ranked the ways round wrongly (1.007-1.023 x the reference):
-# found in the held-out table, kept here so that the any-angle search keeps them right
-WRONG_WAY_ROUND = (18, 20, 23, 25)
+# worlds where the coarse lattice searches ranked the ways round wrongly (1.007-1.023 x the
+# reference): found in the held-out tables, kept here so that the any-angle searches and the edge
+# lattice's route keep them right
+WRONG_WAY_ROUND = [("pillars", 18), ("pillars", 20), ("pillars", 23), ("pillars", 25), ("bug_trap", 24)]
 
 
-@pytest.mark.parametrize("seed", WRONG_WAY_ROUND)
-def test_the_any_angle_search_takes_the_shorter_way_round_the_pillars(seed):
-    m, a, b, ref, _ = world("pillars", seed)
+@pytest.mark.parametrize("kind, seed", WRONG_WAY_ROUND)
+def test_the_shorter_way_round_is_taken(kind, seed):
+    m, a, b, ref, _ = world(kind, seed)
     problem = Problem(m, a, b)
     res = make_planner("astar").solve(problem)
     assert res.ok and _free_exactly(m, res.path) and res.length <= QUALITY * ref, (res.length, ref)
-    # the test can tell: by lattice lengths A* goes round the other side, longer
-    assert make_planner("astar", any_angle=False).solve(problem).length > QUALITY * ref
+    # the test can tell: by lattice lengths alone A* goes round the other side, longer
+    assert make_planner("astar", any_angle=False, edge_points=0).solve(problem).length > QUALITY * ref
     lengths = [make_planner("birrt").solve(problem, rng=np.random.default_rng(s)).length for s in range(5)]
     assert np.median(lengths) <= QUALITY * ref, (lengths, ref)
 
