@@ -230,6 +230,7 @@ def gap_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, deadline=None
 
 
 EDGE_MARGIN_M = 1e-3   # how far outside each box face ``edge_lattice`` puts its plane
+EDGE_SAMPLE = 4096     # boxes whose faces ``edge_lattice`` counts first, to refuse a large lattice cheaply
 
 
 def edge_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, max_points: int, deadline=None,
@@ -242,13 +243,22 @@ def edge_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, max_points: 
     boundary = np.asarray(boundary, dtype=np.float64)
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
     lines = np.floor((boundary[3:6] - boundary[:3]) / r + 1).astype(np.int64)
-    gaps = narrow_gaps(boundary, boxes, r, lines + 1, orders)
-    extra, points = [], 1.0
+
+    def too_many(planes: list) -> bool:
+        return math.prod(float(len(e) + n + 2) for e, n in zip(planes, lines)) > max_points
+
+    faces = []
     for a in range(3):
-        faces = np.concatenate([boxes[:, a] - EDGE_MARGIN_M, boxes[:, a + 3] + EDGE_MARGIN_M, gaps[a]])
-        extra.append(np.unique(faces[(faces > boundary[a]) & (faces < boundary[a + 3])]))
-        points *= float(len(extra[a]) + lines[a] + 2)
-    if points > max_points:
+        f = np.concatenate([boxes[:EDGE_SAMPLE, a] - EDGE_MARGIN_M, boxes[:EDGE_SAMPLE, a + 3] + EDGE_MARGIN_M])
+        faces.append(np.unique(f[(f > boundary[a]) & (f < boundary[a + 3])]))
+    if too_many(faces):   # the first boxes' planes already are too many: refused before sorting them all
+        return None
+    gaps = narrow_gaps(boundary, boxes, r, lines + 1, orders)
+    extra = []
+    for a in range(3):
+        f = np.concatenate([boxes[:, a] - EDGE_MARGIN_M, boxes[:, a + 3] + EDGE_MARGIN_M, gaps[a]])
+        extra.append(np.unique(f[(f > boundary[a]) & (f < boundary[a + 3])]))
+    if too_many(extra):
         return None
     return build_lattice(boundary, boxes, r, deadline, extra)
 
