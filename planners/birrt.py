@@ -586,6 +586,8 @@ class BiRRT(Planner):
         for factor in p.lead_edge_spacings:
             out += edge_search.edge_route(problem, checker, factor * stats.extra["lead_resolution_m"], deadline, level)
         checker.checks += level.collision_checks - (checker.checks - before)   # as in _lead
+        if level.expansions:
+            stats.extra["edge_expansions"] = level.expansions
         return out
 
     def _lead(self, problem: Problem, checker, used: int, deadline: Deadline, stats: Stats, factor: float = 1.0):
