@@ -426,13 +426,8 @@ class AStar(Planner):
         lat, planes = gap_lattice(shifted, checker.boxes, r, deadline, orders)
         if lat is None:
             return []
-        level = Stats()
-        res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None)
-        stats.extra["alternative_expansions"] = level.expansions
-        stats.expansions += level.expansions
-        stats.nodes += level.nodes
-        stats.collision_checks += level.collision_checks
-        return [res.path] if res.ok else []
+        return self._alternative(problem, checker, lat, r if planes == 0 else None, False, deadline, stats,
+                                 "alternative_expansions")
 
     def edge_route(self, problem: Problem, checker, spacing_m: float, deadline: Deadline, stats: Stats) -> list:
         """The any-angle route on the edge lattice at ``spacing_m`` (``planners.geometry.lattice.edge_lattice``:
@@ -448,9 +443,15 @@ class AStar(Planner):
                            face_orders_of(checker))
         if lat is None:
             return []
+        return self._alternative(problem, checker, lat, None, True, deadline, stats, "edge_expansions")
+
+    def _alternative(self, problem: Problem, checker, lat: Lattice, spacing_m: float | None, any_angle: bool,
+                     deadline: Deadline, stats: Stats, key: str) -> list:
+        """The route on ``lat`` as a list of at most one alternative path, its search counted in
+        ``stats`` (its expansions also under ``stats.extra[key]``)."""
         level = Stats()
-        res = self.search_lattice(problem, checker, lat, deadline, level, None, any_angle=True)
-        stats.extra["edge_expansions"] = level.expansions
+        res = self.search_lattice(problem, checker, lat, deadline, level, spacing_m, any_angle)
+        stats.extra[key] = level.expansions
         stats.expansions += level.expansions
         stats.nodes += level.nodes
         stats.collision_checks += level.collision_checks

@@ -247,17 +247,20 @@ def edge_lattice(boundary: np.ndarray, boxes: np.ndarray, r: float, max_points: 
     def too_many(planes: list) -> bool:
         return math.prod(float(len(e) + n + 2) for e, n in zip(planes, lines)) > max_points
 
-    faces = []
-    for a in range(3):
-        f = np.concatenate([boxes[:EDGE_SAMPLE, a] - EDGE_MARGIN_M, boxes[:EDGE_SAMPLE, a + 3] + EDGE_MARGIN_M])
-        faces.append(np.unique(f[(f > boundary[a]) & (f < boundary[a + 3])]))
-    if too_many(faces):   # the first boxes' planes already are too many: refused before sorting them all
+    def planes(some: np.ndarray, more=((), (), ())) -> list:
+        """Per axis, the distinct planes beside the faces of ``some`` boxes and at ``more``, inside the boundary."""
+        out = []
+        for a in range(3):
+            f = np.concatenate([some[:, a] - EDGE_MARGIN_M, some[:, a + 3] + EDGE_MARGIN_M, more[a]])
+            out.append(np.unique(f[(f > boundary[a]) & (f < boundary[a + 3])]))
+        return out
+
+    def too_many(per_axis: list) -> bool:
+        return math.prod(float(len(e) + n + 2) for e, n in zip(per_axis, lines)) > max_points
+
+    if too_many(planes(boxes[:EDGE_SAMPLE])):   # the first boxes' planes already are too many: refused cheaply
         return None
-    gaps = narrow_gaps(boundary, boxes, r, lines + 1, orders)
-    extra = []
-    for a in range(3):
-        f = np.concatenate([boxes[:, a] - EDGE_MARGIN_M, boxes[:, a + 3] + EDGE_MARGIN_M, gaps[a]])
-        extra.append(np.unique(f[(f > boundary[a]) & (f < boundary[a + 3])]))
+    extra = planes(boxes, narrow_gaps(boundary, boxes, r, lines + 1, orders))
     if too_many(extra):
         return None
     return build_lattice(boundary, boxes, r, deadline, extra)
