@@ -505,6 +505,7 @@ class AStar(Planner):
             outcome = _search(int(p.expansions_per_slice), weight, grid, moves, open_set, links, tree, start)
         stats.expansions = int(state[1])
         stats.collision_checks += int(state[2])
+        checker.checks += int(state[2])   # the checker counts every segment tested on it, as its own calls do
         if outcome == _EXHAUSTED:
             return Result(Status.NO_PATH, stats=stats)
         if outcome == _SEARCHING:

@@ -581,11 +581,9 @@ class BiRRT(Planner):
             out.append(finer.P[0].copy())
         edge_search = AStar(AStarParams(expansions_per_slice=20_000, edge_points=p.lead_edge_points,
                                         smoothing=SmoothingParams(enabled=False)))
-        before = checker.checks
         level = Stats()
         for factor in p.lead_edge_spacings:
             out += edge_search.edge_route(problem, checker, factor * stats.extra["lead_resolution_m"], deadline, level)
-        checker.checks += level.collision_checks - (checker.checks - before)   # as in _lead
         if level.expansions:
             stats.extra["edge_expansions"] = level.expansions
         return out
@@ -620,14 +618,11 @@ class BiRRT(Planner):
         lat, planes = gap_lattice(boundary, checker.boxes, r, deadline, face_orders_of(checker))
         if lat is None:
             return None
-        before = checker.checks
         lead_stats = Stats()
         # small slices: the time limit is checked every few milliseconds
         lattice_search = AStar(AStarParams(expansions_per_slice=20_000, smoothing=SmoothingParams(enabled=False)))
         res = lattice_search.search_lattice(problem, checker, lat, deadline, lead_stats, r if planes == 0 else None,
                                             p.lead_any_angle)
-        # the compiled lattice search counts its checks in its stats only
-        checker.checks += res.stats.collision_checks - (checker.checks - before)
         stats.extra["lead_resolution_m"] = r
         if not res.ok:
             log.info("Bi-RRT: no coarse lattice route (%s at %.3g m)", res.status.value, r)
