@@ -200,7 +200,6 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
     expansions = state[1]
     checks = state[2]
     goal_node = blocked.shape[0]
-    sx = ny * nz
     gx, gy, gz = goal[0], goal[1], goal[2]
     uniform = step_len.shape[0] > 0
     p, px, py, pz, gp = -1, 0.0, 0.0, 0.0, 0.0   # any-angle: the parent offered to u's neighbours
@@ -214,7 +213,7 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
             result = 1
             break
         expansions += 1
-        ui, uj, uk = u // sx, (u // nz) % ny, u % nz
+        ui, uj, uk = _split(u, ny, nz)
         xu, yu, zu = xs[ui], ys[uj], zs[uk]
         if any_angle:
             checks += _settle(u, ui, uj, uk, grid, moves, open_set, start, tree)
@@ -262,12 +261,19 @@ def _search(budget, weight, grid, moves, open_set, goal_links, tree, start):
     return result
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _split(node, ny, nz):
+    """The (i, j, k) lattice indices of flat node index ``node`` (a hot path: inlined)."""
+    return node // (ny * nz), (node // nz) % ny, node % nz
+
+
 @numba.njit(cache=True, nogil=True)
 def _point(node, xs, ys, zs, ny, nz, start):
     """The coordinates (m) of a lattice node, or of the start point for -1."""
     if node < 0:
         return start[0], start[1], start[2]
-    return xs[node // (ny * nz)], ys[(node // nz) % ny], zs[node % nz]
+    i, j, k = _split(node, ny, nz)
+    return xs[i], ys[j], zs[k]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -311,7 +317,7 @@ def _settle(u, ui, uj, uk, grid, moves, open_set, start, tree):
     g, via, heap_pos = open_set.g, open_set.via, open_set.heap_pos
     xu, yu, zu = xs[ui], ys[uj], zs[uk]
     p = via[u]
-    if p >= 0 and _clean_between(open_set.dirty_sum, ny, nz, p // (ny * nz), (p // nz) % ny, p % nz, ui, uj, uk):
+    if p >= 0 and _clean_between(open_set.dirty_sum, ny, nz, *_split(p, ny, nz), ui, uj, uk):
         return 0
     px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
     if not tree_hits(tree, px, py, pz, xu, yu, zu):
@@ -520,8 +526,8 @@ def _node_coords(nodes, xs, ys, zs, ny, nz):
     """(n, 3) coordinates (m) of flat lattice node indices."""
     out = np.empty((nodes.shape[0], 3))
     for q in range(nodes.shape[0]):
-        u = nodes[q]
-        out[q, 0], out[q, 1], out[q, 2] = xs[u // (ny * nz)], ys[(u // nz) % ny], zs[u % nz]
+        i, j, k = _split(nodes[q], ny, nz)
+        out[q, 0], out[q, 1], out[q, 2] = xs[i], ys[j], zs[k]
     return out
 
 
