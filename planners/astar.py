@@ -92,6 +92,7 @@ GoalLinks = namedtuple("GoalLinks", "point flag nodes costs slack")
 
 
 MAX_COARSE_FACTOR = 64
+PREFIX_SUM_BOXES = 64   # an any-angle search sums the dirty cells (``_dirty_sums``) from this many boxes on
 
 
 @dataclass(frozen=True)
@@ -317,7 +318,8 @@ def _settle(u, ui, uj, uk, grid, moves, open_set, start, tree):
     g, via, heap_pos = open_set.g, open_set.via, open_set.heap_pos
     xu, yu, zu = xs[ui], ys[uj], zs[uk]
     p = via[u]
-    if p >= 0 and _clean_between(open_set.dirty_sum, ny, nz, *_split(p, ny, nz), ui, uj, uk):
+    if p >= 0 and open_set.dirty_sum.shape[0] and _clean_between(open_set.dirty_sum, ny, nz, *_split(p, ny, nz),
+                                                                 ui, uj, uk):
         return 0
     px, py, pz = _point(p, xs, ys, zs, ny, nz, start)
     if not tree_hits(tree, px, py, pz, xu, yu, zu):
@@ -499,7 +501,9 @@ class AStar(Planner):
         grid = GridArrays(xs, ys, zs, ny, nz, lat.blocked, lat.dirty)
         moves = Moves(offset, cell_offset, step_len, DIRS)
         via = np.full(n if any_angle else 0, -1, dtype=np.int32)
-        dirty_sum = _dirty_sums(lat.dirty, lat.shape) if any_angle else np.zeros(0, dtype=np.int32)
+        # with few boxes the exact test is a few slab tests: cheaper than a pass over every cell
+        sums = any_angle and len(checker.boxes) >= PREFIX_SUM_BOXES
+        dirty_sum = _dirty_sums(lat.dirty, lat.shape) if sums else np.zeros(0, dtype=np.int32)
         open_set = OpenSet(g, parent, heap_node, heap_key, heap_pos, state, via, dirty_sum)
         links = GoalLinks(goal, goal_flag, goal_nodes, goal_costs, slack)
         weight = float(p.weight)   # an int weight would compile a second copy of both kernels

@@ -376,6 +376,25 @@ def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed
     assert _clean_between(s, lat.shape[1], lat.shape[2], i + 1, j0, k0, i + 1, j1, k1)   # 1 m off it: clean
 
 
+@pytest.mark.parametrize("kind", ["thin_walls", "pillars"])
+def test_the_prefix_sums_change_the_tests_run_not_the_route(kind, monkeypatch):
+    """With few boxes the any-angle search tests every segment exactly instead of summing the
+    dirty cells first (``PREFIX_SUM_BOXES``): the same route either way, fewer exact tests with the sums."""
+    import planners.astar as astar
+    from maps.generate import HELD_OUT
+
+    m, a, b = HELD_OUT[kind](np.random.default_rng(0))
+    routes, checks = [], []
+    for threshold in (0, 10**9):   # always sum, never sum
+        monkeypatch.setattr(astar, "PREFIX_SUM_BOXES", threshold)
+        res = AStar(AStarParams(smoothing=SmoothingParams(enabled=False))).solve(Problem(m, a, b))
+        assert res.ok
+        routes.append(res.path)
+        checks.append(res.stats.collision_checks)
+    assert np.array_equal(routes[0], routes[1])
+    assert checks[0] < checks[1]
+
+
 def test_the_edge_lattice_has_a_plane_beside_every_face_and_refuses_too_many_points():
     from planners.geometry.lattice import EDGE_MARGIN_M, edge_lattice
 
