@@ -41,7 +41,7 @@ for the 26 directions; on an uneven one, or any-angle, the Euclidean distance.
 
 Why numba: a grid search is a tight loop of heap operations and neighbour relaxations that
 numpy cannot vectorise. Compiling it keeps every array indexed by cell (no dicts of tuples),
-about 28 bytes a cell (36 on an any-angle lattice), and makes it as fast as a compiled Dijkstra (scikit-image's
+about 28 bytes a cell (up to 36 on an any-angle lattice), and makes it as fast as a compiled Dijkstra (scikit-image's
 MCP_Geometric) on the same grid. Edges are checked lazily: a cell that no box touches is free
 for every edge inside it (one byte lookup); only cells that a box touches run the exact slab
 test, through the checker's box tree (``planners.collision.BoxTree``).
@@ -68,7 +68,8 @@ from planners.smoothing import QUICK_SMOOTHING, SmoothingParams
 log = logging.getLogger(__name__)
 
 BYTES_PER_CELL = 28  # g 8, heap key 8, heap node 4, heap position 4, parent, blocked, dirty and goal flag 1 each
-# (an any-angle search, on the coarse lattices only, adds its parent node and prefix sum, 4 each)
+# (an any-angle search, on the coarse lattices only, adds its parent node and, from PREFIX_SUM_BOXES
+# boxes on, a prefix sum, 4 each)
 MAX_WEIGHT = 1e6   # beyond this, f = g + w*h orders nodes by h alone: greedy search already
 START_PARENT = 26  # parent code of lattice nodes joined to the start (0-25 are the 26 move directions)
 _SEARCHING, _FOUND, _EXHAUSTED = 0, 1, 2
