@@ -1,8 +1,8 @@
 """Weighted A* on 26-connected lattices with exact edge checks, coarse to fine.
 
-Corrections to the ECE276B course report this project started from (its section III.B): a move by d in {-1,0,1}^3 costs its true length
-r*|d| (r, sqrt2 r, sqrt3 r), so the heuristic is consistent and cost <= w * optimal;
-every traversed edge r*k -> r*k' is itself checked against the closed (inflated) boxes; and
+Corrections to the ECE276B course report this project started from (its section III.B): a move by
+d in {-1,0,1}^3 costs its true length r*|d| (r, sqrt2 r, sqrt3 r), so the heuristic is consistent
+and cost <= w * optimal; every traversed edge r*k -> r*k' is itself checked against the closed (inflated) boxes; and
 start and goal join the lattice through checked segments, so the path begins exactly at the
 start and ends exactly at the goal.
 
@@ -394,7 +394,8 @@ class AStar(Planner):
             else:   # the finest lattice is the even one at the resolution: it decides
                 lat, planes = build_lattice(boundary, checker.boxes, r, deadline), 0
             if lat is None or deadline.expired():
-                stats.extra["message"] = f"the {problem.time_limit_s:g} s time limit ran out building the {r:g} m lattice"
+                stats.extra["message"] = (f"the {problem.time_limit_s:g} s time limit ran out building the {r:g} m "
+                                          "lattice")
                 return Result(Status.TIMEOUT, stats=stats)
             level = Stats()
             res = self.search_lattice(problem, checker, lat, deadline, level, r if planes == 0 else None,
@@ -413,8 +414,8 @@ class AStar(Planner):
         if res.status is Status.NO_PATH:
             why = blocked_end or (f"searched all {level.expansions} lattice points reachable from the start without "
                                   "reaching the goal")
-            stats.extra["message"] = (f"{why} ({r:g} m lattice, the finest; {problem.clearance:g} m clearance): no path "
-                                      "at this resolution; a finer one may pass a narrower opening")
+            stats.extra["message"] = (f"{why} ({r:g} m lattice, the finest; {problem.clearance:g} m clearance): "
+                                      "no path at this resolution; a finer one may pass a narrower opening")
         elif res.status is Status.TIMEOUT:
             stats.extra["message"] = (f"the {problem.time_limit_s:g} s time limit ran out searching the {r:g} m "
                                       f"lattice after {stats.expansions} expansions")
