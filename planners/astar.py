@@ -123,8 +123,12 @@ class AStarParams:
     coarse_factor: int = 4
     max_grid_bytes: float = 4e9
     expansions_per_slice: int = 200_000
-    alternative_points: int = 20_000
-    edge_points: int = 250_000
+    alternative_points: int = cli(20_000, "alternative-points",
+                                  "A*: search other ways round (the first lattice shifted, an edge lattice) "
+                                  "when the first lattice has at most this many points; 0 = never: faster on "
+                                  "small maps, paths up to 1.07 x as long (default 20000)", kind="count")
+    edge_points: int = cli(250_000, "edge-points", "A*: the edge lattice's way round only when it has at most "
+                                                   "this many points; 0 = never (default 250000)", kind="count")
     any_angle: bool = True
     smoothing: SmoothingParams = QUICK_SMOOTHING
 
@@ -354,7 +358,8 @@ class AStar(Planner):
     checker's ``boundary`` and ``boxes``."""
 
     name = "astar"
-    reported = {"weight": "weight", "resolution": "resolution_m"}
+    reported = {"weight": "weight", "resolution": "resolution_m", "alternative_points": "alternative_points",
+                "edge_points": "edge_points"}
     Params = AStarParams
 
     def preflight(self, problem: Problem) -> None:

@@ -376,6 +376,26 @@ def test_a_segment_in_clean_cells_is_free_and_the_sums_count_the_dirty_ones(seed
     assert _clean_between(s, lat.shape[1], lat.shape[2], i + 1, j0, k0, i + 1, j1, k1)   # 1 m off it: clean
 
 
+def test_the_alternatives_run_on_a_small_first_lattice_and_can_be_turned_off():
+    """The room's first lattice is small, so the shifted and the edge lattices are searched too;
+    ``alternative_points`` 0 (``--alternative-points 0``) searches the first lattice alone, and
+    ``edge_points`` 0 leaves out the edge lattice only: fewer expansions, here the same length."""
+    from maps.bundled import load_bundled, scenario
+
+    problem = Problem(load_bundled("room"), *scenario("room"))
+    runs = {}
+    for kw in ({}, {"alternative_points": 0}, {"edge_points": 0}):
+        res = AStar(AStarParams(**kw)).solve(problem)
+        assert res.ok
+        runs[tuple(kw)] = res
+    default, alone, no_edge = runs[()], runs[("alternative_points",)], runs[("edge_points",)]
+    assert default.stats.extra["alternative_expansions"] > 0 and default.stats.extra["edge_expansions"] > 0
+    assert "alternative_expansions" not in alone.stats.extra and "edge_expansions" not in alone.stats.extra
+    assert no_edge.stats.extra["alternative_expansions"] > 0 and "edge_expansions" not in no_edge.stats.extra
+    assert alone.stats.expansions < no_edge.stats.expansions < default.stats.expansions
+    assert alone.length == pytest.approx(default.length, abs=1e-9)
+
+
 @pytest.mark.parametrize("kind", ["thin_walls", "pillars"])
 def test_the_prefix_sums_change_the_tests_run_not_the_route(kind, monkeypatch):
     """With few boxes the any-angle search tests every segment exactly instead of summing the

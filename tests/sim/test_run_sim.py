@@ -39,6 +39,7 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert np.linalg.norm(2 * d2, axis=1).max() <= 2.0 * (1 + 1e-6)
     assert np.linalg.norm(6 * d3, axis=1).max() <= 10.0 * (1 + 1e-4)
     assert rep["params"]["clearance"] == 0.01
+    assert rep["params"]["alternative_points"] == 20_000 and rep["params"]["edge_points"] == 250_000
     assert len(rep["frames"]) >= 10
     assert (out / "rollout.gif").stat().st_size > 0 and (out / "plot.png").stat().st_size > 0
     mp4 = (out / "rollout.mp4").read_bytes()
@@ -116,6 +117,8 @@ def test_no_path_exits_1_with_report(tmp_path):
     (["--map", "room", "--time-limit", "0"], "time-limit"),
     (["--map", "room", "--control-period", "0"], "control-period"),
     (["--map", "maze", "--resolution", "0.001"], "GB"),
+    (["--map", "room", "--alternative-points", "-1"], "alternative points must be >= 0"),
+    (["--map", "room", "--edge-points", "2.5"], "--edge-points: invalid int"),
     (["--map", "room", "--start", "1", "5", "1"], "both --start and --goal"),
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, needle):
