@@ -61,7 +61,9 @@ def test_variants_and_owners():
     assert registry.owners("weight") == ["astar"]
     raw = registry.make_planner("birrt_raw")
     assert raw.name == "birrt_raw" and raw.params.roadmap_radius_m == 0 and not raw.params.smoothing.enabled
-    assert registry.make_planner("astar", weight=2.0).describe() == {"weight": 2.0, "resolution": 0.1}
+    assert registry.owners("alternative-points") == registry.owners("edge-points") == ["astar"]
+    assert registry.make_planner("astar", weight=2.0, edge_points=0).describe() == {
+        "weight": 2.0, "resolution": 0.1, "alternative_points": 20_000, "edge_points": 0}
 
 
 @pytest.mark.slow
