@@ -163,6 +163,8 @@ def _search_line(st: dict) -> str:
     parts = [f"{n} on the {s:g} m lattice" for s, n in zip(levels, st.get("level_expansions", []))]
     if st.get("alternative_expansions"):
         parts.append(f"{st['alternative_expansions']} on it shifted")
+    if levels and st.get("edge_expansions"):   # A*'s are part of its count (Bi-RRT's lattice work is not)
+        parts.append(f"{st['edge_expansions']} on the edge lattice")
     where = f" ({', '.join(parts)})" if parts else ""
     line = (f"  search: {st.get('expansions', 0)} expansions{where}, {st.get('nodes', 0)} nodes, "
             f"{st.get('collision_checks', 0)} collision checks; raw length {st.get('raw_length', 0):.3f} m")

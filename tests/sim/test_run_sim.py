@@ -20,6 +20,11 @@ def test_room_end_to_end_with_osmesa(tmp_path):
     assert rep["status"] == "solved" and rep["renderer"] == "osmesa"
     assert rep["path"][0] == rep["start"] and rep["path"][-1] == rep["goal"]
     assert rep["verification"]["ray_hits"] == 0 and rep["verification"]["segments"] == len(rep["path"]) - 1
+    st = rep["stats"]   # the summary's search line accounts for every expansion, lattice by lattice
+    parts = (sum(st["level_expansions"]), st["alternative_expansions"], st["edge_expansions"])
+    assert sum(parts) == st["expansions"] and all(parts)
+    assert (f"search: {st['expansions']} expansions ({st['level_expansions'][-1]} on the 0.4 m lattice, "
+            f"{parts[1]} on it shifted, {parts[2]} on the edge lattice)") in r.stdout
     ex = rep["execution"]
     assert ex["mode"] == "blend" and ex["collisions"] == 0 and ex["samples"] > 100
     # blended: off the polyline only inside the certified corridor, never slower than stopping
