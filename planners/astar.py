@@ -2,9 +2,9 @@
 
 Corrections to the ECE276B course report this project started from (its section III.B): a move by
 d in {-1,0,1}^3 costs its true length r*|d| (r, sqrt2 r, sqrt3 r), so the heuristic is consistent
-and cost <= w * optimal; every traversed edge r*k -> r*k' is itself checked against the closed (inflated) boxes; and
-start and goal join the lattice through checked segments, so the path begins exactly at the
-start and ends exactly at the goal.
+and cost <= w * optimal; every traversed edge r*k -> r*k' is itself checked against the closed
+(inflated) boxes; and start and goal join the lattice through checked segments, so the path
+begins exactly at the start and ends exactly at the goal.
 
 Coarse to fine (``AStarParams.coarse_factor``): the search runs first on a lattice
 ``coarse_factor`` times coarser than ``resolution_m``, with a plane through the middle of every
@@ -126,7 +126,8 @@ class AStarParams:
     alternative_points: int = cli(20_000, "alternative-points",
                                   "A*: search other ways round (the first lattice shifted, an edge lattice) "
                                   "when the first lattice has at most this many points; 0 = never: faster on "
-                                  "small maps, paths up to 1.07 x as long (default 20000)", kind="count")
+                                  "small maps, measured up to 1.07 x as long on generated worlds (default 20000)",
+                                  kind="count")
     edge_points: int = cli(250_000, "edge-points", "A*: the edge lattice's way round only when it has at most "
                                                    "this many points; 0 = never (default 250000)", kind="count")
     any_angle: bool = True
